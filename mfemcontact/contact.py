@@ -152,6 +152,8 @@ class ContactSurface:
             self.nodes = primary
         else:
             self.nodes = all_nodes
+        self.all_nodes = all_nodes  # scalar dofs of every surface node, hanging ones included
+        self.primary = np.flatnonzero(~hanging) if P is not None else np.arange(self.n_all)
         self.lump = lump  # (n, n_all) or None
         self.face_dofs = dofs
         self.dN = dN

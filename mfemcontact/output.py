@@ -8,8 +8,11 @@ import platform
 import time
 from pathlib import Path
 
+import numpy as np
+
 HISTORY_COLUMNS = ["t", "d", "Q", "P", "w", "A", "n_contact", "n_stick", "n_slip", "newton_its",
-                   "phase", "dt", "cutbacks", "P_contact", "Q_y", "wall_time"]
+                   "phase", "dt", "cutbacks", "P_contact", "Q_y", "l_par", "l_perp", "lift", "lay",
+                   "dil", "comp", "total", "global_lift", "wall_time"]
 
 
 def versions() -> dict:
@@ -61,3 +64,49 @@ def write_run_json(out_dir: Path, scene_dict: dict, info: dict) -> None:
     data = {"scene": scene_dict, "versions": versions(), "written": time.strftime("%Y-%m-%dT%H:%M:%S"),
             **info}
     (Path(out_dir) / "run.json").write_text(json.dumps(data, indent=2, default=str))
+
+
+class SurfaceSnapshots:
+    """Per-step state of the candidate contact surface, for maps and the virtual experiment.
+
+    ``out/surface/reference.npz`` (written once): ``X_all`` (n_all, 3) reference
+    coordinates of every surface node (hanging ones included), ``face_nodes``
+    (nf, m) faces as indices into X_all, ``primary`` (n,) which of them carry
+    contact unknowns (the contact nodes), ``lump_rows/lump_cols/lump_vals``
+    the map from all surface nodes to contact nodes (hanging-node areas), and
+    ``z_plane``.  ``out/surface/step_NNNN.npz`` per converged step: ``t, d,
+    plate`` (in-plane plate offset, m), ``x_all`` current coordinates, and per
+    contact node ``state`` (0 open, 1 stick, 2 slip, 3 decaying), ``active``,
+    ``A`` (m^2), ``lam_N`` (Pa), ``lam_T`` (n, 2) (Pa), ``in0`` (contact at d = 0;
+    all false during the normal loading).  Areas are those of the modelled
+    (half) body.
+    """
+
+    def __init__(self, out_dir: Path, surface, z_plane: float):
+        self.folder = Path(out_dir) / "surface"
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.nodes_all = surface.all_nodes
+        lump = surface.lump
+        if lump is None:
+            rows = cols = np.arange(surface.n)
+            vals = np.ones(surface.n)
+        else:
+            c = lump.tocoo()
+            rows, cols, vals = c.row, c.col, c.data
+        self._X = None
+        self.reference = dict(face_nodes=surface.face_nodes, primary=surface.primary,
+                              lump_rows=rows, lump_cols=cols, lump_vals=vals, z_plane=z_plane)
+
+    def write(self, step: int, X: np.ndarray, u_full: np.ndarray, ev: dict, t: float, d: float,
+              plate, in0: np.ndarray | None) -> None:
+        """``X`` reference coordinates of all scalar dofs (m), ``u_full`` vdof displacement."""
+        if self._X is None:
+            self._X = X[self.nodes_all]
+            np.savez_compressed(self.folder / "reference.npz", X_all=self._X, **self.reference)
+        x_all = self._X + u_full.reshape(-1, 3)[self.nodes_all]
+        n = ev["active"].size
+        np.savez_compressed(
+            self.folder / f"step_{step:04d}.npz", t=t, d=d, plate=np.asarray(plate, float),
+            x_all=x_all, state=ev["state"].astype(np.int8), active=ev["active"], A=ev["areas"],
+            lam_N=ev["lam_N"], lam_T=ev["lam_T"],
+            in0=np.zeros(n, bool) if in0 is None else in0)

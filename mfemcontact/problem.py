@@ -317,7 +317,7 @@ class ContactProblem:
             Q_y=k * float(np.sum(A * -lam_T[:, 1])),
             A=k * float(A[active].sum()),
             areas=A, active=active, state=tstate, w=w, lam_N=lam_N, lam_T=lam_T,
-            g_N=c["g_N"], u_true=c["u_true"],
+            g_N=c["g_N"], u_true=c["u_true"], u_full=c["u_full"],
             n_contact=int(active.sum()),
             n_stick=int((tstate == STATE_STICK).sum()),
             n_slip=int((tstate == STATE_SLIP).sum()),

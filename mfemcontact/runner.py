@@ -41,6 +41,7 @@ class Result:
     info: dict = field(default_factory=dict)
     problem: object = None
     status: str = "ok"
+    static_u: object = None  # vdof displacement at the static point (contact runs)
 
 
 def material_law(scene) -> MaterialLaw:
@@ -59,11 +60,18 @@ def build_mesh(scene) -> "mfem.Mesh":
         params = dict(cylinder_radius=g.cylinder_radius, cylinder_height=g.cylinder_height,
                       cap_radius=g.cap_radius, cap_height=g.cap_height, element_size=d.element_size,
                       half=half, order=d.order)
+        nc_levels = d.rim_nc_levels if d.rim_element_size > 0 else 0
         if d.rim_element_size > 0:
-            params["contact_element_size"] = d.rim_element_size
-        if scene.rim_radius:
-            params["contact_region_radius"] = d.rim_refine_factor * scene.rim_radius
+            params["contact_element_size"] = min(d.element_size, d.rim_element_size * 2 ** nc_levels)
+        region = d.rim_refine_factor * scene.rim_radius if scene.rim_radius else None
+        if region:
+            params["contact_region_radius"] = region
         mesh = meshing.cached_mesh("sphere_cap", **params)
+        if nc_levels:
+            # nc_levels hanging-node bisections of every element meeting the ball of radius
+            # rim_refine_factor * a_H around the summit: rim_element_size * 2^L -> rim_element_size
+            meshing.refine_near(mesh, (0.0, 0.0, 0.0), region, 1e-3 * d.rim_element_size,
+                                nonconforming=True, max_passes=nc_levels)
     elif g.type == "box":
         n = [max(1, int(round(L / d.element_size))) for L in (g.lx, g.ly, g.lz)]
         mesh = meshing.box_mesh(g.lx, g.ly, g.lz, *n, order=d.order)
@@ -108,6 +116,10 @@ def newton_options(scene) -> newton.NewtonOptions:
 
 def build_contact_problem(scene) -> ContactProblem:
     """The contact problem of a scene: body, plane, friction law, only the unknowns it needs."""
+    if scene.discretisation.rim_following:
+        raise InputError("discretisation.rim_following", True,
+                         "false (rim-following adaptive refinement is not implemented; use "
+                         "static refinement: rim_element_size, rim_nc_levels)")
     mesh = build_mesh(scene)
     body = ElasticBody(mesh, scene.discretisation.order, material_law(scene),
                        scene.discretisation.locking,
@@ -129,6 +141,84 @@ def _controller(scene, h0, h_min, h_max):
                           easy_iterations=s.easy_iterations, max_cutbacks=s.max_cutbacks)
 
 
+class ContactRecorder:
+    """Turns converged states into history rows and field outputs (SPEC section 6).
+
+    Per row: forces, area and counts from :meth:`ContactProblem.evaluate`, the
+    contact sizes of the main region, and in shear the mechanism split against
+    the state at d = 0 and the global lifting (w - w_0)/w_0.  Writes
+    ``history.csv`` (flushed per row), ``surface/step_NNNN.npz`` and, when
+    ``output.vtu``, ``fields/step_NNNN.vtu`` every ``output.every`` steps.
+    """
+
+    def __init__(self, scene, prob: ContactProblem, out_dir: Path, t_start: float,
+                 result: Result, on_step=None, append: bool = False):
+        from .fields import VTUSeries
+        from .mechanisms import surface_adjacency
+        from .output import SurfaceSnapshots
+
+        self.scene, self.prob, self.result, self.on_step = scene, prob, result, on_step
+        self.t_start = t_start
+        s = prob.surface
+        self.adjacency = surface_adjacency(s.face_nodes, s.lump, s.n)
+        self.half = scene.geometry.symmetry == "half_y"
+        self.writer = HistoryWriter(out_dir, append=append)
+        self.snapshots = SurfaceSnapshots(out_dir, s, prob.plane.z0)
+        self.vtu = VTUSeries(out_dir, prob.body) if scene.output.vtu else None
+        self.in0 = None      # contact at d = 0
+        self.A0_nodes = None  # tributary areas at d = 0
+        self.w0 = None
+        self.static_u = None
+        self._last = None
+        self.step = len(result.history)
+
+    def reference_state(self, ev: dict) -> None:
+        """The state at d = 0 (end of the normal loading): S_0, A^i_0, w_0."""
+        self.in0 = ev["active"].copy()
+        self.A0_nodes = ev["areas"].copy()
+        self.w0 = float(ev["w"])
+
+    def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int) -> dict:
+        from .mechanisms import MECHANISMS, contact_sizes, mechanism_split
+
+        prob, body = self.prob, self.prob.body
+        x = body.X[prob.surface.nodes] + ev["u_full"].reshape(-1, 3)[prob.surface.nodes]
+        l_par, l_perp = contact_sizes(x, self.adjacency, ev["active"], ev["areas"], self.half)
+        row = dict(t=t, d=d, Q=ev["Q"], P=prob.step.P, w=ev["w"], A=ev["A"], n_contact=ev["n_contact"],
+                   n_stick=ev["n_stick"], n_slip=ev["n_slip"], newton_its=its, phase=phase, dt=dt,
+                   cutbacks=cut, P_contact=ev["P_contact"], Q_y=ev["Q_y"], l_par=l_par, l_perp=l_perp)
+        if self.in0 is not None and self.in0.any():
+            row.update(mechanism_split(self.in0, self.A0_nodes, ev["active"], ev["areas"]))
+            row["global_lift"] = (float(ev["w"]) - self.w0) / self.w0 if self.w0 else float("nan")
+        else:
+            row.update({k: float("nan") for k in MECHANISMS + ("global_lift",)})
+        row["wall_time"] = time.perf_counter() - self.t_start
+        self.writer.write(row)
+        self.result.history.append(row)
+        self.step += 1
+        if phase == "shear" and self.static_u is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
+            self.static_u = ev["u_full"].copy()  # the static point (onset of gross sliding)
+        self.snapshots.write(self.step, body.X, ev["u_full"], ev, t, d, prob.step.plate, self.in0)
+        every = self.scene.output.every
+        if self.vtu is not None and self.step % every == 0:
+            self.write_fields(ev, t)
+        self._last = (ev, t)
+        if self.on_step is not None:
+            self.on_step(prob, ev, row)
+        return row
+
+    def write_fields(self, ev: dict, t: float) -> None:
+        state = np.zeros(self.prob.body.X.shape[0])
+        state[self.prob.surface.nodes] = ev["state"]
+        self.vtu.write(self.step, t, ev["u_full"], point_data={"contact_state": state})
+
+    def close(self):
+        """Close the history; the last step's fields are written if ``output.every`` skipped it."""
+        self.writer.close()
+        if self.vtu is not None and self._last is not None and self.step % self.scene.output.every:
+            self.write_fields(*self._last)
+
+
 def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = True,
                 on_step=None) -> Result:
     """Normal loading to P (force control), then shear at V until gross sliding and beyond."""
@@ -143,21 +233,10 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                 n_unknowns=prob.size, blocks=dict(zip(prob.block_names, np.diff(prob.block_offsets).tolist())),
                 n_elements=prob.body.mesh.GetNE(), rho_N=prob.rho_N, rho_T=prob.rho_T)
     write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
-    writer = HistoryWriter(out_dir)
     result = Result(info=info, problem=prob)
+    rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step)
     x = prob.initial_guess()
     frictional_approach = L.approach == "stick"
-
-    def record(ev, t, d, its, phase, dt, cut):
-        row = dict(t=t, d=d, Q=ev["Q"], P=prob.step.P, w=ev["w"], A=ev["A"], n_contact=ev["n_contact"],
-                   n_stick=ev["n_stick"], n_slip=ev["n_slip"], newton_its=its, phase=phase, dt=dt,
-                   cutbacks=cut, P_contact=ev["P_contact"], Q_y=ev["Q_y"],
-                   wall_time=time.perf_counter() - t_start)
-        writer.write(row)
-        result.history.append(row)
-        if on_step is not None:
-            on_step(prob, ev, row)
-        return row
 
     try:
         # -- phase 1: normal loading (force control) ------------------------------------
@@ -165,6 +244,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         s = 0.0
         bar = tqdm(total=1.0, desc="normal load", disable=not progress, leave=False,
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.0f}")
+        ev = None
         while s < 1.0 - 1e-12:
             h = min(ctl.h, 1.0 - s)
             prob.set_step(Step(P=(s + h) * L.normal_load, dt=0.0, frictional=frictional_approach))
@@ -175,7 +255,9 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
             s += h
             x = res.x
             ev = prob.commit(x, 0.0)
-            record(ev, 0.0, 0.0, res.iterations, "normal", 0.0, ctl.cutbacks)
+            if s >= 1.0 - 1e-12:
+                rec.reference_state(ev)
+            rec.record(ev, 0.0, 0.0, res.iterations, "normal", 0.0, ctl.cutbacks)
             ctl.accepted(res.iterations)
             bar.update(h)
         bar.close()
@@ -200,7 +282,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                 t += dt
                 x = res.x
                 ev = prob.commit(x, t)
-                record(ev, t, V * t, res.iterations, "shear", dt, ctl.cutbacks)
+                rec.record(ev, t, V * t, res.iterations, "shear", dt, ctl.cutbacks)
                 ctl.accepted(res.iterations)
                 bar.update(V * dt * 1e3)
                 if d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
@@ -212,7 +294,15 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     except SteppingError as exc:
         result.status = f"failed: {exc}"
     finally:
-        writer.close()
+        rec.close()
+    result.static_u = rec.static_u
+    if result.history:
+        from .summary import static_point
+        k = static_point(result.history)
+        if k is not None:
+            info["static_point"] = {key: result.history[k][key] for key in
+                                    ("d", "Q", "A", "l_par", "l_perp", "lift", "lay", "dil", "comp",
+                                     "total", "global_lift")}
     info.update(wall_time=time.perf_counter() - t_start, n_steps=len(result.history), status=result.status)
     write_run_json(out_dir, scene.to_dict(), info)
     return result

@@ -625,6 +625,12 @@ class Discretisation(_Section):
     element_size: float = _spec(1.5e-3, "base element size of the generated mesh", "m",
                                 interval="(0, inf)",
                                 used=lambda s: s.geometry.type != "mesh_file")
+    rim_nc_levels: int = _spec(0, "hanging-node levels at the rim: the generated mesh is graded "
+                               "to rim_element_size * 2^levels in the contact region and MFEM "
+                               "refines it nonconformingly to rim_element_size within "
+                               "rim_refine_factor * a_H; 0 = graded mesh only", type="int",
+                               interval="[0, 4]", used=lambda s: s.rim_radius is not None
+                               and s.discretisation.rim_element_size > 0)
     rim_following: bool = _spec(False, "adaptive refinement following the moving contact rim",
                                 type="bool", used=_kind("contact"))
     quadrature_order: int = _spec(0, "order of the volume quadrature; 0 = automatic (exact "

@@ -1,0 +1,189 @@
+"""The sphere/plane shear study (issue 4): 4 loads x 3 models, summary table and figures.
+
+Sample runs:
+    python drivers/sphere_study.py                      # all twelve, results/sphere + results/summary.csv
+    python drivers/sphere_study.py --loads 0.27 2.12 --models neo-hookean
+    python drivers/sphere_study.py --summary-only       # rebuild table and figures from finished runs
+    mpirun -n 2 python drivers/sphere_study.py          # one case per rank (needs mpi4py)
+
+Each case is drivers/sphere_shear.py on scenes/sphere_shear_P<load>_<model>.toml (see
+that driver for the boundary conditions); its folder results/sphere/P<load>_<model>
+holds history.csv and the per-case figures.  A case whose run.json says "ok" is not
+run again.  Writes results/summary.csv (columns: load_N, model, A0, As, Qs,
+As_over_A0, ds, lpar_over_lperp_s, lift, lay, dil, comp, total, global_lift; SI units,
+mechanism shares as fractions of A0 at d_s, the onset of gross sliding) and the study
+figures results/sphere/{A_vs_Q_all,area_ratio_vs_load,mechanisms_at_ds}.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from sphere_shear import LOADS, MODELS, ROOT, scene_path  # noqa: E402
+
+
+def case_dir(out: Path, load: float, model: str) -> Path:
+    return out / f"P{load:g}_{MODELS[model]}"
+
+
+def finished(folder: Path) -> bool:
+    p = folder / "run.json"
+    return p.exists() and json.loads(p.read_text()).get("status") == "ok"
+
+
+def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False) -> None:
+    import sphere_shear
+
+    from mfemcontact.scene import load_scene
+
+    for k, (load, model) in enumerate(cases):
+        if k % size != rank:
+            continue
+        folder = case_dir(out, load, model)
+        if finished(folder) and not force:
+            print(f"[rank {rank}] P = {load} N {model}: done already ({folder})")
+            continue
+        t0 = time.perf_counter()
+        try:
+            res, row = sphere_shear.run(load_scene(scene_path(load, model)), folder, progress=False)
+            print(f"[rank {rank}] P = {load} N {model}: {res.status}, {len(res.history)} steps, "
+                  f"{res.info['n_unknowns']} unknowns, {time.perf_counter() - t0:.0f} s, "
+                  f"As/A0 = {row['As_over_A0']:.4f}, ds = {row['ds'] * 1e3:.3f} mm", flush=True)
+        except Exception as exc:  # a failing case is recorded and does not stop the others
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
+            print(f"[rank {rank}] P = {load} N {model}: FAILED {exc}", flush=True)
+
+
+def write_summary(cases, out: Path, summary: Path) -> list[dict]:
+    from mfemcontact.output import read_history
+    from mfemcontact.summary import SUMMARY_COLUMNS, summary_row
+
+    rows = []
+    for load, model in cases:
+        h = case_dir(out, load, model) / "history.csv"
+        if h.exists():
+            rows.append(summary_row(read_history(h), load, model))
+    summary.parent.mkdir(parents=True, exist_ok=True)
+    with open(summary, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return rows
+
+
+def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from mfemcontact.output import read_history
+
+    paths = []
+    styles = {"neo-hookean": "-", "mooney-rivlin": "--", "linear": ":"}
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    for j, load in enumerate(sorted({c[0] for c in cases})):
+        for model in MODELS:
+            h = case_dir(out, load, model) / "history.csv"
+            if (load, model) not in cases or not h.exists():
+                continue
+            hist = read_history(h)
+            sh = [r for r in hist if r["phase"] == "shear"]
+            A0 = [r for r in hist if r["phase"] == "normal"][-1]["A"]
+            Q = np.array([0.0] + [r["Q"] for r in sh])
+            A = np.array([A0] + [r["A"] for r in sh]) * 1e6
+            ax.plot(Q, A, styles[model], color=f"C{j}", label=f"{load} N {MODELS[model]}")
+    amax = ax.get_ylim()[1]
+    a = np.linspace(0, amax, 20)
+    ax.plot(sigma * a * 1e-6, a, "k-", lw=0.8, label=r"$Q = \sigma A$")
+    ax.set_xlabel("Q [N]")
+    ax.set_ylabel("A [mm$^2$]")
+    ax.legend(fontsize=6, ncol=2)
+    ax.set_title("contact area against tangential force")
+    fig.tight_layout()
+    p = out / "A_vs_Q_all.png"
+    fig.savefig(p, dpi=130)
+    plt.close(fig)
+    paths.append(p)
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    for model, tag in MODELS.items():
+        rr = sorted([r for r in rows if r["model"] == tag], key=lambda r: r["load_N"])
+        if rr:
+            ax.plot([r["load_N"] for r in rr], [r["As_over_A0"] for r in rr], "o" + styles[model], label=tag)
+    ax.set_xlabel("P [N]")
+    ax.set_ylabel("$A_s/A_0$")
+    ax.legend()
+    ax.set_title("area reduction at the onset of sliding")
+    fig.tight_layout()
+    p = out / "area_ratio_vs_load.png"
+    fig.savefig(p, dpi=130)
+    plt.close(fig)
+    paths.append(p)
+    if rows:
+        fig, ax = plt.subplots(figsize=(8, 3.8))
+        labels = [f"{r['load_N']:g} N\n{r['model'][:6]}" for r in rows]
+        x = np.arange(len(rows))
+        bottom_pos = np.zeros(len(rows))
+        bottom_neg = np.zeros(len(rows))
+        for key, name, col in (("lift", "lifting", "C0"), ("lay", "laying", "C2"),
+                               ("dil", "dilation", "C1"), ("comp", "compression", "C4")):
+            v = np.array([r[key] for r in rows])
+            base = np.where(v >= 0, bottom_pos, bottom_neg)
+            ax.bar(x, v, bottom=base, color=col, label=name)
+            bottom_pos += np.maximum(v, 0)
+            bottom_neg += np.minimum(v, 0)
+        ax.plot(x, [r["total"] for r in rows], "k_", ms=18, mew=2, label="total")
+        ax.set_xticks(x, labels, fontsize=7)
+        ax.axhline(0, color="0.5", lw=0.6)
+        ax.set_ylabel("contribution at $d_s$ / $A_0$")
+        ax.legend(fontsize=7, ncol=5)
+        fig.tight_layout()
+        p = out / "mechanisms_at_ds.png"
+        fig.savefig(p, dpi=130)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--loads", type=float, nargs="+", default=list(LOADS))
+    ap.add_argument("--models", nargs="+", default=list(MODELS), choices=sorted(MODELS))
+    ap.add_argument("--out", default=str(ROOT / "results" / "sphere"))
+    ap.add_argument("--summary", default=str(ROOT / "results" / "summary.csv"))
+    ap.add_argument("--summary-only", action="store_true")
+    ap.add_argument("--force", action="store_true", help="re-run finished cases")
+    args = ap.parse_args(argv)
+    cases = [(load, model) for load in args.loads for model in args.models]
+    print(f"cases: {len(cases)}; out = {args.out}; summary = {args.summary}")
+    out = Path(args.out)
+    rank, size, comm = 0, 1, None
+    try:
+        from mpi4py import MPI
+
+        comm = MPI.COMM_WORLD
+        rank, size = comm.Get_rank(), comm.Get_size()
+    except ImportError:
+        pass
+    if not args.summary_only:
+        run_cases(cases, out, rank, size, args.force)
+    if comm is not None:
+        comm.Barrier()
+    if rank == 0:
+        rows = write_summary(cases, out, Path(args.summary))
+        figs = study_figures(cases, out, rows, 0.41e6)
+        print(f"{len(rows)} rows -> {args.summary}; figures: {', '.join(str(p) for p in figs)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
