@@ -8,11 +8,13 @@ sweep SWEEP.toml --out DIR
     ``mfemcontact.sweep.main([SWEEP, "--out", DIR])``
 tracers ...
     ``mfemcontact.tracers.cli.main(remaining argv)``
-identify-mu --load P --area A0 [SCENE.toml] [--set ...]
-    ``mfemcontact.identify.identify_mu(scene, load=P, area=A0)`` (scene: the default contact
-    scene, with loading.normal_load = P)
-identify-sigma TABLE.csv
-    ``mfemcontact.identify.identify_sigma(path)``
+identify-mu --load P --area A0 [--scene SCENE.toml] [--mu0 MU] [--mesh-mu MU] [--rtol TOL]
+            [--area-measure pressure|nodal] [--max-evaluations N] [--out DIR] [--set ...]
+    print the options in effect, then ``mfemcontact.identify.identify_mu(scene, load=P,
+    area=A0, ...)`` (scene: scenes/identify_mu.toml unless given, with
+    loading.normal_load = P); exit 1 when a model run fails or the tolerance is not met
+identify-sigma TABLE.csv [--model MODEL]
+    ``mfemcontact.identify.identify_sigma(path[, model=MODEL])``
 check SCENE.toml [...] [--set ...] [--toml] [--quiet]
     validate and print scenes
 schema [--kind KIND]
@@ -124,31 +126,102 @@ def _cmd_tracers(args) -> int:
     return _code(main(list(args.rest)))
 
 
-def _positive(flag: str, value: float) -> float:
+def _positive(flag: str, value: float, unit: str = "") -> float:
     import math
 
     if not (math.isfinite(value) and value > 0):
-        raise InputError(flag, value, "expected a number > 0")
+        raise InputError(flag, value,
+                         "expected a number in (0, inf)" + (f" [{unit}]" if unit else ""))
     return value
+
+
+def _accepts(fn, name: str) -> bool:
+    import inspect
+
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(p.name == name or p.kind is p.VAR_KEYWORD for p in params)
+
+
+#: default scene of identify-mu (neo-Hookean PDMS cap, pure normal load)
+IDENTIFY_MU_SCENE = Path(__file__).resolve().parents[1] / "scenes" / "identify_mu.toml"
 
 
 def _cmd_identify_mu(args) -> int:
     from .scene import default_scene
 
-    load = _positive("--load", args.load)
-    area = _positive("--area", args.area)
+    load = _positive("--load", args.load, "N")
+    area = _positive("--area", args.area, "m^2")
+    # options passed on only when given (identify_mu's defaults otherwise)
+    extra = {}
+    if args.mu0 is not None:
+        extra["mu0"] = _positive("--mu0", args.mu0, "Pa")
+    if args.mesh_mu is not None:
+        extra["mesh_mu"] = _positive("--mesh-mu", args.mesh_mu, "Pa")
+    if args.rtol is not None:
+        if not (0 < args.rtol <= 0.1):
+            raise InputError("--rtol", args.rtol, "expected a number in (0, 0.1]")
+        extra["rtol"] = args.rtol
+    if args.max_evaluations is not None:
+        if args.max_evaluations < 1:
+            raise InputError("--max-evaluations", args.max_evaluations,
+                             "expected an integer in [1, inf)")
+        extra["max_evaluations"] = args.max_evaluations
+    if args.area_measure is not None:
+        extra["area_measure"] = args.area_measure
+    if args.out is not None:
+        extra["work_dir"] = Path(args.out)
+    if args.scene and args.scene_opt:
+        raise InputError("--scene", args.scene_opt,
+                         f"give the scene once (also given as {args.scene!r})")
+    path = args.scene or args.scene_opt
     over = _overrides(args)
     over["loading.normal_load"] = load
-    if args.scene:
-        scene = _load(args.scene, argparse.Namespace()).with_overrides(over)
+    if path:
+        scene = _load(path, argparse.Namespace()).with_overrides(over)
+    elif IDENTIFY_MU_SCENE.is_file():
+        path = str(IDENTIFY_MU_SCENE)
+        scene = _load(path, argparse.Namespace()).with_overrides(over)
     else:
+        path = "built-in default contact scene"
         scene = default_scene("contact").with_overrides(over)
     identify_mu = _attr("mfemcontact.identify", "identify_mu", "identify-mu")
-    result = identify_mu(scene, load=load, area=area)
+    failure = getattr(_import("mfemcontact.identify", "identify-mu"), "IdentificationError", ())
+    _print_scene(scene)
+    print("Identification (identify-mu): mu such that the model's contact area at the pure "
+          "normal load P equals the measured A0; nu held fixed")
+    print(f"   scene             = {path}")
+    print(f"   --load P          = {load!r} N")
+    print(f"   --area A0         = {area!r} m^2")
+    print("   --mu0             = " + (f"{extra['mu0']!r} Pa" if "mu0" in extra
+                                       else "Hertz estimate from A0 (default)"))
+    print("   --mesh-mu         = " + (f"{extra['mesh_mu']!r} Pa" if "mesh_mu" in extra
+                                       else f"{scene.material.mu!r} Pa (the scene's mu, default)"))
+    print(f"   --area-measure    = {extra.get('area_measure', 'pressure (default)')}")
+    print(f"   --rtol            = {extra.get('rtol', '1e-4 (default)')}")
+    print(f"   --max-evaluations = {extra.get('max_evaluations', '20 (default)')}")
+    print(f"   --out             = {extra.get('work_dir', 'temporary directory (default)')}")
+    sys.stdout.flush()
+    if _accepts(identify_mu, "log"):
+        extra["log"] = lambda line: print("   " + line, flush=True)
+    try:
+        result = identify_mu(scene, load=load, area=area, **extra)
+    except failure as exc:  # a model run failed: say so, no traceback
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except InputError as exc:  # name the command-line option, not the Python argument
+        if exc.field in ("load", "area", "mu0", "mesh_mu", "rtol", "max_evaluations"):
+            raise InputError("--" + exc.field.replace("_", "-"), exc.value, exc.allowed) from None
+        raise
     if isinstance(result, float):
         print(f"mu = {result!r} Pa")
-    elif result is not None:
+        return EXIT_OK
+    if result is not None:
         print(result)
+        if getattr(result, "converged", True) is False:
+            return 1
     return EXIT_OK
 
 
@@ -157,7 +230,18 @@ def _cmd_identify_sigma(args) -> int:
     if not table.is_file():
         raise InputError("identify-sigma TABLE", str(table), "no such file")
     identify_sigma = _attr("mfemcontact.identify", "identify_sigma", "identify-sigma")
-    result = identify_sigma(table)
+    print("Identification (identify-sigma): sigma = slope of the least-squares line of Q_s "
+          "against A_s")
+    print(f"   TABLE   = {table}")
+    print(f"   --model = {args.model if args.model else 'all rows (default)'}")
+    sys.stdout.flush()
+    try:
+        result = (identify_sigma(table, model=args.model) if args.model
+                  else identify_sigma(table))
+    except InputError as exc:  # name the command-line option
+        if exc.field == "model":
+            raise InputError("--model", exc.value, exc.allowed) from None
+        raise
     if isinstance(result, float):
         print(f"sigma = {result!r} Pa")
     elif result is not None:
@@ -219,19 +303,41 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("identify-mu", help="identify mu from the contact area at a load",
                        description="Solve the normal-contact model for the shear modulus mu "
-                                   "that gives the measured area A0 at the load P.")
-    p.add_argument("--load", type=float, required=True, metavar="P", help="normal load [N]")
+                                   "that gives the measured area A0 at the load P (nu held "
+                                   "fixed; mfemcontact.identify).")
+    p.add_argument("--load", type=float, required=True, metavar="P", help="normal load [N], > 0")
     p.add_argument("--area", type=float, required=True, metavar="A0",
-                   help="measured contact area [m^2]")
+                   help="measured contact area [m^2], > 0")
     p.add_argument("scene", nargs="?", metavar="SCENE.toml",
-                   help="scene to start from (default: the reference contact scene)")
+                   help="scene to start from (same as --scene)")
+    p.add_argument("--scene", dest="scene_opt", metavar="SCENE.toml",
+                   help="scene to start from (default: scenes/identify_mu.toml, the neo-Hookean "
+                        "PDMS cap under pure normal load)")
+    p.add_argument("--mu0", type=float, metavar="PA",
+                   help="start value of mu [Pa] (default: Hertz estimate from A0)")
+    p.add_argument("--mesh-mu", type=float, metavar="PA",
+                   help="mu that sizes the refined rim region of the mesh [Pa] (default: the "
+                        "scene's mu)")
+    p.add_argument("--area-measure", choices=("pressure", "nodal"),
+                   help="model area to match: pressure (second moment of the contact "
+                        "pressure, continuous in mu; default) or nodal (SPEC 6 nodal area)")
+    p.add_argument("--rtol", type=float, metavar="TOL",
+                   help="tolerance on |A/A0 - 1|, in (0, 0.1] (default 1e-4)")
+    p.add_argument("--max-evaluations", type=int, metavar="N",
+                   help="maximum number of model runs (default 20)")
+    p.add_argument("--out", metavar="DIR",
+                   help="keep the mesh and the model runs in DIR (default: a temporary directory)")
     _add_overrides(p)
     p.set_defaults(func=_cmd_identify_mu)
 
     p = sub.add_parser("identify-sigma", help="identify sigma from Q_s against A_s",
                        description="Slope of the best linear fit of static friction Q_s "
-                                   "against the contact area A_s.")
-    p.add_argument("table", metavar="TABLE.csv")
+                                   "against the contact area A_s (free fit; the fit through "
+                                   "the origin is reported too).")
+    p.add_argument("table", metavar="TABLE.csv",
+                   help="CSV with columns As [m^2] and Qs [N], e.g. results/summary.csv")
+    p.add_argument("--model", metavar="MODEL",
+                   help="keep only rows whose model column is MODEL (e.g. neohookean)")
     p.set_defaults(func=_cmd_identify_sigma)
 
     p = sub.add_parser("check", help="validate and print scenes",
