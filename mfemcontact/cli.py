@@ -3,7 +3,8 @@
 Commands
 --------
 run SCENE.toml --out DIR [--resume] [--set section.key=value ...] [--unset section.key ...]
-    print the options in effect, then ``mfemcontact.runner.run_scene(scene, out_dir, resume=)``
+    print the options in effect, then ``mfemcontact.runner.run_scene(scene, out_dir, resume=)``;
+    --resume continues from DIR/checkpoint.npz (``mfemcontact.checkpoint``)
 sweep SWEEP.toml --out DIR
     ``mfemcontact.sweep.main([SWEEP, "--out", DIR])``
 tracers ...
@@ -286,7 +287,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "options in effect, then solve and write results to --out.")
     p.add_argument("scene", metavar="SCENE.toml")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    p.add_argument("--resume", action="store_true",
+                   help="continue a killed run from DIR/checkpoint.npz (its last converged "
+                        "step); starts afresh when there is none; refused for another scene")
     _add_overrides(p)
     p.set_defaults(func=_cmd_run)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -28,12 +29,25 @@ def versions() -> dict:
 
 
 class HistoryWriter:
-    """Appends rows to ``out/history.csv``; every row is flushed to disk when written."""
+    """Appends rows to ``out/history.csv``; every row is flushed to disk when written.
+
+    ``append=True`` continues an existing file (a resumed run): its header must be
+    ``columns``, and a file that does not exist yet is started with the header.  Cut the
+    file to a known number of rows first with :func:`truncate_history`.
+    """
 
     def __init__(self, out_dir: Path, columns=HISTORY_COLUMNS, append: bool = False):
         self.path = Path(out_dir) / "history.csv"
         self.columns = list(columns)
         exists = self.path.exists() and append
+        if exists:
+            with open(self.path, newline="") as fh:
+                header = next(csv.reader(fh), None)
+            if header is None:
+                exists = False  # empty file: start it again
+            elif header != self.columns:
+                raise ValueError(f"{self.path}: cannot append, its columns {header} are not "
+                                 f"{self.columns}")
         self._fh = open(self.path, "a" if exists else "w", newline="")
         self._w = csv.DictWriter(self._fh, fieldnames=self.columns, extrasaction="ignore")
         if not exists:
@@ -44,8 +58,38 @@ class HistoryWriter:
         self._w.writerow({k: (f"{v:.12g}" if isinstance(v, float) else v) for k, v in row.items()})
         self._fh.flush()
 
+    def sync(self) -> None:
+        """Flush and fsync: the rows written so far survive a crash of the machine too."""
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
     def close(self) -> None:
         self._fh.close()
+
+
+def truncate_history(path: Path, n_rows: int) -> int:
+    """Keep the header and the first ``n_rows`` complete rows of a history file.
+
+    Rows after them (and a partial last line left by a kill mid-write) are dropped;
+    the file is replaced atomically.  Returns the number of rows dropped.  Raises
+    ``ValueError`` when the file holds fewer than ``n_rows`` complete rows.
+    """
+    path = Path(path)
+    with open(path, newline="") as fh:
+        lines = fh.readlines()
+    keep = lines[:1 + n_rows]
+    if len(keep) < 1 + n_rows or not all(ln.endswith("\n") for ln in keep):
+        n_have = sum(ln.endswith("\n") for ln in keep) - 1
+        raise ValueError(f"{path}: {max(n_have, 0)} complete rows, {n_rows} expected")
+    dropped = len(lines) - len(keep)
+    if dropped:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with open(tmp, "w", newline="") as fh:
+            fh.writelines(keep)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    return dropped
 
 
 def read_history(path: Path) -> list[dict]:

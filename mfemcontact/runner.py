@@ -13,6 +13,7 @@ contact, no tangential multipliers without friction.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -207,6 +208,26 @@ class ContactRecorder:
             self.on_step(prob, ev, row)
         return row
 
+    def checkpoint_entries(self) -> dict:
+        """``rec.*`` entries of a checkpoint: the state at d = 0, the static point, the step."""
+        return {"rec.in0": self.in0, "rec.A0_nodes": self.A0_nodes, "rec.w0": self.w0,
+                "rec.static_u": self.static_u, "rec.step": self.step}
+
+    def restore(self, ck: dict) -> None:
+        """Continue from a checkpoint (``result.history`` already holds its rows)."""
+        self.in0 = None if ck["rec.in0"] is None else np.asarray(ck["rec.in0"], dtype=bool)
+        self.A0_nodes = None if ck["rec.A0_nodes"] is None else np.array(ck["rec.A0_nodes"], float)
+        self.w0 = None if ck["rec.w0"] is None else float(ck["rec.w0"])
+        self.static_u = None if ck["rec.static_u"] is None else np.array(ck["rec.static_u"], float)
+        self.step = int(ck["rec.step"])
+        self.t_start -= float(ck["wall_time"])  # wall_time continues from the checkpoint
+        if self.vtu is not None:  # the pvd lists the field files already written
+            rows = self.result.history
+            for k in range(self.scene.output.every, self.step + 1, self.scene.output.every):
+                name = f"step_{k:04d}.vtu"
+                if (self.vtu.folder / name).exists():
+                    self.vtu.entries.append((float(rows[k - 1]["t"]), name))
+
     def write_fields(self, ev: dict, t: float) -> None:
         state = np.zeros(self.prob.body.X.shape[0])
         state[self.prob.surface.nodes] = ev["state"]
@@ -219,12 +240,61 @@ class ContactRecorder:
             self.write_fields(*self._last)
 
 
+_INT_COLUMNS = ("n_contact", "n_stick", "n_slip", "newton_its", "cutbacks")
+
+
+def _history_rows(path: Path) -> list[dict]:
+    """History rows read back from a file, the integer columns as ints."""
+    from .output import read_history
+
+    rows = read_history(path)
+    for r in rows:
+        for k in _INT_COLUMNS:
+            if isinstance(r.get(k), float) and math.isfinite(r[k]):
+                r[k] = int(r[k])
+    return rows
+
+
+def _try_step(prob, x, step: Step, solve, opts, ctl: StepController, where: str):
+    """One Newton solve of the increment ``step`` from the committed state.
+
+    Returns the converged NewtonResult, or None after cutting the step back
+    (``ctl.rejected``, which raises SteppingError when it cannot cut further).
+    """
+    prob.set_step(step)
+    res = newton.solve(prob, x, solve, opts)
+    if not res.converged:
+        ctl.rejected(where, res.reason)
+        return None
+    return res
+
+
 def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = True,
                 on_step=None) -> Result:
-    """Normal loading to P (force control), then shear at V until gross sliding and beyond."""
+    """Normal loading to P (force control), then shear at V until gross sliding and beyond.
+
+    Checkpoints (:mod:`mfemcontact.checkpoint`): with ``output.checkpoint`` every committed
+    step writes its history row, then ``out/checkpoint.npz``.  ``resume=True`` continues
+    from that file when it exists (``InputError`` if it belongs to another scene): the
+    history is cut back to the checkpoint's rows and continued, and the rest of the run is
+    the same as without the interruption (same steps, same numbers).  Without a checkpoint
+    the run starts afresh.  The checkpoint is kept when the run ends, so resuming a
+    finished run only rewrites run.json.
+    """
+    from . import checkpoint as ckpt
+    from .output import truncate_history
+
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    ck_path = out_dir / ckpt.FILENAME
+    ckpt.remove_stale(out_dir)
+    ck = None
+    if resume and ck_path.exists():
+        ck = ckpt.read(ck_path)
+        ckpt.check_scene(ck, scene, ck_path)
+    elif ck_path.exists():
+        ck_path.unlink()  # a fresh run: an old checkpoint must not be resumed onto its history
     prob = build_contact_problem(scene)
     solve = linear_solver(scene, prob)
     opts = newton_options(scene)
@@ -232,52 +302,92 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     info = dict(n_true_dofs=prob.body.n_true, n_displacement_unknowns=prob.n_u, n_contact_nodes=prob.n_c,
                 n_unknowns=prob.size, blocks=dict(zip(prob.block_names, np.diff(prob.block_offsets).tolist())),
                 n_elements=prob.body.mesh.GetNE(), rho_N=prob.rho_N, rho_T=prob.rho_T)
-    write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
     result = Result(info=info, problem=prob)
-    rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step)
-    x = prob.initial_guess()
     frictional_approach = L.approach == "stick"
+    shear = L.shear_distance > 0 and scene.needs_friction
+    # loop variables (all of them go into the checkpoint)
+    phase, s, t, d_gross, stopped = "normal", 0.0, 0.0, None, False
+    if ck is None:
+        x = prob.initial_guess()
+        ctl = _controller(scene, 1.0 / L.normal_steps, 1e-6, 1.0)
+        rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step)
+    else:
+        if int(ck["n_unknowns"]) != prob.size:
+            raise InputError("--resume", str(ck_path),
+                             f"the checkpoint has {ck['n_unknowns']} unknowns, this scene builds "
+                             f"{prob.size} (a different mesh or code version); start afresh")
+        n_rows = int(ck["n_rows"])
+        try:
+            truncate_history(out_dir / "history.csv", n_rows)
+        except (OSError, ValueError) as exc:
+            raise InputError("--resume", str(out_dir / "history.csv"),
+                             f"cannot continue the history of the checkpoint: {exc}") from None
+        result.history = _history_rows(out_dir / "history.csv")
+        rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step, append=True)
+        rec.restore(ck)
+        prob.state = ckpt.contact_state(ck)
+        x = np.array(ck["x"], dtype=float)
+        ctl = ckpt.controller(ck)
+        phase, s, t, stopped = str(ck["phase"]), float(ck["s"]), float(ck["t"]), bool(ck["stopped"])
+        d_gross = None if ck["d_gross"] is None else float(ck["d_gross"])
+        info["resumed_at_step"] = n_rows
+    write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
+    ck_time, ck_count = 0.0, 0
+    ck_scene = dict(scene_hash=ckpt.scene_hash(scene),
+                    scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
+
+    def save() -> None:
+        """The checkpoint of the step just committed (after its history row)."""
+        nonlocal ck_time, ck_count
+        if not scene.output.checkpoint:
+            return
+        t0 = time.perf_counter()
+        rec.writer.sync()
+        data = dict(format=ckpt.FORMAT, **ck_scene, n_unknowns=prob.size, x=x, phase=phase, s=s, t=t, d_gross=d_gross,
+                    stopped=stopped, n_rows=len(result.history),
+                    wall_time=time.perf_counter() - rec.t_start,
+                    **ckpt.state_entries(prob.state), **ckpt.controller_entries(ctl),
+                    **rec.checkpoint_entries())
+        ckpt.write(ck_path, data)
+        ck_time += time.perf_counter() - t0
+        ck_count += 1
 
     try:
         # -- phase 1: normal loading (force control) ------------------------------------
-        ctl = _controller(scene, 1.0 / L.normal_steps, 1e-6, 1.0)
-        s = 0.0
-        bar = tqdm(total=1.0, desc="normal load", disable=not progress, leave=False,
-                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.0f}")
-        ev = None
-        while s < 1.0 - 1e-12:
-            h = min(ctl.h, 1.0 - s)
-            prob.set_step(Step(P=(s + h) * L.normal_load, dt=0.0, frictional=frictional_approach))
-            res = newton.solve(prob, x, solve, opts)
-            if not res.converged:
-                ctl.rejected(f"normal loading at P = {(s + h) * L.normal_load:.4g} N", res.reason)
-                continue
-            s += h
-            x = res.x
-            ev = prob.commit(x, 0.0)
-            if s >= 1.0 - 1e-12:
-                rec.reference_state(ev)
-            rec.record(ev, 0.0, 0.0, res.iterations, "normal", 0.0, ctl.cutbacks)
-            ctl.accepted(res.iterations)
-            bar.update(h)
-        bar.close()
+        if phase == "normal":
+            bar = tqdm(total=1.0, initial=s, desc="normal load", disable=not progress, leave=False,
+                       bar_format="{l_bar}{bar}| {n:.3f}/{total:.0f}")
+            while s < 1.0 - 1e-12:
+                h = min(ctl.h, 1.0 - s)
+                res = _try_step(prob, x, Step(P=(s + h) * L.normal_load, dt=0.0, frictional=frictional_approach),
+                                solve, opts, ctl, f"normal loading at P = {(s + h) * L.normal_load:.4g} N")
+                if res is None:
+                    continue
+                s += h
+                x = res.x
+                ev = prob.commit(x, 0.0)
+                if s >= 1.0 - 1e-12:
+                    rec.reference_state(ev)
+                rec.record(ev, 0.0, 0.0, res.iterations, "normal", 0.0, ctl.cutbacks)
+                ctl.accepted(res.iterations)
+                bar.update(h)
+                save()
+            bar.close()
+            if shear:
+                phase, ctl = "shear", _controller(scene, L.dt_initial, L.dt_min, L.dt_max)
         # -- phase 2: shear at constant P ---------------------------------------------
-        if L.shear_distance > 0 and scene.needs_friction:
+        if shear:
             V = L.shear_velocity
-            ctl = _controller(scene, L.dt_initial, L.dt_min, L.dt_max)
-            t = 0.0
-            d_gross = None
             t_end = L.shear_distance / V
-            bar = tqdm(total=L.shear_distance * 1e3, desc="shear d [mm]", disable=not progress, leave=False,
-                       bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f}")
-            while t < t_end * (1 - 1e-12):
+            bar = tqdm(total=L.shear_distance * 1e3, initial=V * t * 1e3, desc="shear d [mm]",
+                       disable=not progress, leave=False, bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f}")
+            while not stopped and t < t_end * (1 - 1e-12):
                 dt = min(ctl.h, t_end - t)
                 if d_gross is not None:
                     dt = min(dt, (d_gross + L.stop_after_gross_sliding) / V - t)
-                prob.set_step(Step(P=L.normal_load, dt=dt, plate=(V * (t + dt), 0.0), frictional=True))
-                res = newton.solve(prob, x, solve, opts)
-                if not res.converged:
-                    ctl.rejected(f"shear at d = {V * (t + dt) * 1e3:.4g} mm (dt = {dt:.3g} s)", res.reason)
+                res = _try_step(prob, x, Step(P=L.normal_load, dt=dt, plate=(V * (t + dt), 0.0), frictional=True),
+                                solve, opts, ctl, f"shear at d = {V * (t + dt) * 1e3:.4g} mm (dt = {dt:.3g} s)")
+                if res is None:
                     continue
                 t += dt
                 x = res.x
@@ -288,7 +398,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                 if d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
                     d_gross = V * t
                 elif d_gross is not None and V * t >= d_gross + L.stop_after_gross_sliding * (1 - 1e-9):
-                    break
+                    stopped = True
+                save()
             bar.close()
             info["d_gross_sliding"] = d_gross
     except SteppingError as exc:
@@ -303,7 +414,10 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
             info["static_point"] = {key: result.history[k][key] for key in
                                     ("d", "Q", "A", "l_par", "l_perp", "lift", "lay", "dil", "comp",
                                      "total", "global_lift")}
-    info.update(wall_time=time.perf_counter() - t_start, n_steps=len(result.history), status=result.status)
+    if ck_count:
+        info.update(checkpoints=ck_count, checkpoint_time=ck_time)
+    info.update(wall_time=time.perf_counter() - rec.t_start, n_steps=len(result.history),
+                status=result.status)
     write_run_json(out_dir, scene.to_dict(), info)
     return result
 

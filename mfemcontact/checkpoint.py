@@ -1,0 +1,186 @@
+"""Restart checkpoints of contact runs (``out/checkpoint.npz``), for ``run --resume``.
+
+A contact run (:func:`mfemcontact.runner.run_contact`) with ``output.checkpoint = true``
+(the default) ends every committed step by appending its row to ``history.csv`` and
+then replacing ``checkpoint.npz`` atomically (written to a temporary file, fsynced,
+``os.replace``d).  A kill can land between the two writes; the checkpoint therefore
+counts the history rows it belongs to and a resume cuts ``history.csv`` back to them.
+
+The file is a plain ``.npz`` (no pickles; ``np.load(..., allow_pickle=False)``), one
+entry per value, scalars as 0-d arrays:
+
+============================  =========================================================
+``format``                    :data:`FORMAT` (an int)
+``scene_hash``, ``scene``     :func:`scene_hash` and the JSON of :func:`scene_fingerprint`
+``n_unknowns``                size of the unknown vector (a check that the mesh is the same)
+``x``                         the unknown vector [u, lambda_N, lambda_T, w] of the last
+                              committed step
+``state.*``                   the committed :class:`~mfemcontact.problem.ContactState`:
+                              ``u, w, lam_N, lam_T, in_contact, t, plate``
+``phase, s, t, d_gross,       loop variables: ``normal`` (load fraction s) or ``shear``
+stopped``                     (time t, the plate travel at gross sliding d_gross or
+                              none, stopped = the stop after gross sliding was reached)
+``ctl.*``                     every field of the current phase's
+                              :class:`~mfemcontact.stepping.StepController` (h, bounds,
+                              factors, consecutive and total cut-backs)
+``rec.*``                     the recorder's reference state at d = 0 (``in0, A0_nodes,
+                              w0``), the static-point displacement ``static_u`` and the
+                              step counter ``step``
+``n_rows``                    the number of history rows this state belongs to
+``wall_time``                 run time (s) up to this step, carried over by a resume
+``none_keys``                 names of the entries whose value is None
+============================  =========================================================
+
+The scene hash covers every field that changes the computed history: all sections
+except ``[output]``, and not ``scene.description``.  Resuming with another scene is
+refused (:func:`check_scene` raises ``InputError`` naming the fields that differ).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+FILENAME = "checkpoint.npz"
+FORMAT = 1
+#: the sections and fields of a scene that do not change the computed history
+_IGNORED = {"output": None, "scene": ("description",)}
+
+
+def scene_fingerprint(scene) -> dict:
+    """The scene as a plain dict without the fields that cannot change the history."""
+    d = json.loads(json.dumps(scene.to_dict(), default=str))
+    for sec, keys in _IGNORED.items():
+        if keys is None:
+            d.pop(sec, None)
+        else:
+            for k in keys:
+                d.get(sec, {}).pop(k, None)
+    return d
+
+
+def scene_hash(scene) -> str:
+    """sha256 of :func:`scene_fingerprint` (canonical JSON, floats by repr: exact)."""
+    text = json.dumps(scene_fingerprint(scene), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def write(path: Path, data: dict) -> float:
+    """Write ``data`` (names to arrays, numbers, bools, strings or None) atomically.
+
+    Returns the seconds it took.  The temporary file is ``.<name>.<pid>.tmp`` next to
+    ``path``; it is fsynced before it replaces ``path``.
+    """
+    t0 = time.perf_counter()
+    path = Path(path)
+    arrays, none = {}, []
+    for k, v in data.items():
+        if v is None:
+            none.append(k)
+        else:
+            arrays[k] = np.asarray(v)
+    arrays["none_keys"] = np.array(none, dtype=str)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return time.perf_counter() - t0
+
+
+def read(path: Path) -> dict:
+    """The entries of a checkpoint: 0-d arrays as Python scalars, None entries restored."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            raw = {k: z[k] for k in z.files}
+    except Exception as exc:  # truncated or foreign file
+        raise InputError("checkpoint", str(path), f"not a readable checkpoint ({exc})") from None
+    out = {}
+    for k, v in raw.items():
+        if k == "none_keys":
+            continue
+        out[k] = v.item() if v.ndim == 0 else v
+    for k in raw.get("none_keys", np.array([], dtype=str)).tolist():
+        out[str(k)] = None
+    if out.get("format") != FORMAT:
+        raise InputError("checkpoint", str(path),
+                         f"format {out.get('format')!r}, this version reads format {FORMAT}")
+    return out
+
+
+def remove_stale(out_dir: Path) -> None:
+    """Remove temporary checkpoint files left by a killed writer."""
+    for p in Path(out_dir).glob(f".{FILENAME}.*.tmp"):
+        p.unlink(missing_ok=True)
+
+
+def _differences(a: dict, b: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k in sorted(set(a) | set(b)):
+        va, vb = a.get(k), b.get(k)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += _differences(va, vb, f"{prefix}{k}.")
+        elif va != vb:
+            out.append(f"{prefix}{k} = {va!r} (checkpoint: {vb!r})")
+    return out
+
+
+def check_scene(ck: dict, scene, path: Path) -> None:
+    """Refuse (``InputError``) a checkpoint written for another scene."""
+    if ck.get("scene_hash") == scene_hash(scene):
+        return
+    try:
+        diff = _differences(scene_fingerprint(scene), json.loads(ck.get("scene", "{}")))
+    except ValueError:
+        diff = []
+    detail = "; ".join(diff[:6]) + (" ..." if len(diff) > 6 else "") if diff else "scene hash differs"
+    raise InputError("--resume", str(path),
+                     f"the checkpoint belongs to a different scene ({detail}); resume with the "
+                     "scene it was written for, or start afresh without --resume (or in "
+                     "another --out folder)")
+
+
+# ----------------------------------------------------------------------- parts of the state
+
+
+def state_entries(state) -> dict:
+    """``state.*`` entries of a ContactState."""
+    return {f"state.{f.name}": getattr(state, f.name) for f in dataclasses.fields(state)}
+
+
+def contact_state(ck: dict):
+    """The ContactState stored in a checkpoint."""
+    from .problem import ContactState
+
+    kw = {f.name: ck[f"state.{f.name}"] for f in dataclasses.fields(ContactState)}
+    kw["w"] = float(kw["w"])
+    kw["t"] = float(kw["t"])
+    kw["in_contact"] = np.asarray(kw["in_contact"], dtype=bool)
+    for k in ("u", "lam_N", "lam_T", "plate"):
+        kw[k] = np.array(kw[k], dtype=float)
+    return ContactState(**kw)
+
+
+def controller_entries(ctl) -> dict:
+    """``ctl.*`` entries: every field of a StepController."""
+    return {f"ctl.{k}": v for k, v in dataclasses.asdict(ctl).items()}
+
+
+def controller(ck: dict):
+    """The StepController stored in a checkpoint, exactly (same h, same counters)."""
+    from .stepping import StepController
+
+    kw = {f.name: ck[f"ctl.{f.name}"] for f in dataclasses.fields(StepController)}
+    for f in dataclasses.fields(StepController):
+        kw[f.name] = (int if f.type in ("int", int) else float)(kw[f.name])
+    return StepController(**kw)

@@ -1,0 +1,223 @@
+"""Runs that survive a kill: checkpoint on converged steps, ``run --resume`` (issue 6 section 4,
+issue 4 section 6).
+
+A tiny shear scene (the demo scene on a 3 mm / 0.4 mm mesh, 0.8 mm of travel: 4 normal and
+8 shear steps) is run uninterrupted once; a second run is killed with SIGKILL after a few
+shear rows and resumed; the resumed history must equal the uninterrupted one to 1e-10 (of
+each column's magnitude; wall_time excluded).  The subprocesses run with one numba/MKL
+thread each, the same for the reference and the killed run.
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mfemcontact import checkpoint
+from mfemcontact.errors import InputError
+from mfemcontact.output import read_history
+from mfemcontact.runner import run_contact
+from mfemcontact.scene import load_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = dict(os.environ, NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1", OMP_NUM_THREADS="1",
+           MPLBACKEND="Agg")
+
+# scenes/demo_shear.toml with a coarser rim and a shorter travel
+TINY = """\
+[scene]
+name = "resume_tiny"
+kind = "contact"
+description = "demo_shear on a tiny mesh: checkpoint / resume tests"
+
+[geometry]
+type = "sphere_cap"
+symmetry = "half_y"
+
+[material]
+model = "neo-hookean"
+E = 1.8e6
+nu = 0.49
+
+[effects]
+friction = "tresca"
+shear_strength = 0.41e6
+regularisation = true
+regularisation_time = 0.2
+
+[loading]
+normal_load = 0.27
+normal_steps = 4
+shear_velocity = 1e-4
+shear_distance = 0.8e-3
+stop_after_gross_sliding = 0.1e-3
+dt_initial = 0.5
+dt_min = 1e-3
+dt_max = 1.0
+
+[discretisation]
+order = 1
+locking = "fbar"
+element_size = 3e-3
+rim_element_size = 0.4e-3
+rim_refine_factor = 1.3
+"""
+
+
+def _run_cmd(scene: Path, out: Path, *extra) -> list[str]:
+    return [sys.executable, "-m", "mfemcontact", "run", str(scene), "--out", str(out), *extra]
+
+
+def assert_same_history(a_path: Path, b_path: Path, rtol: float = 1e-10) -> None:
+    """Every column but wall_time equal: numbers to rtol of the column's largest magnitude."""
+    a, b = read_history(a_path), read_history(b_path)
+    assert len(a) == len(b), f"{len(a)} rows against {len(b)}"
+    for k in a[0]:
+        if k == "wall_time":
+            continue
+        x, y = [r[k] for r in a], [r[k] for r in b]
+        if isinstance(x[0], str):
+            assert x == y, k
+            continue
+        x, y = np.array(x, float), np.array(y, float)
+        assert np.array_equal(np.isnan(x), np.isnan(y)), k
+        ok = ~np.isnan(x)
+        scale = np.max(np.abs(x[ok]), initial=0.0)
+        err = np.max(np.abs(x[ok] - y[ok]), initial=0.0)
+        assert err <= rtol * scale, f"{k}: max difference {err:.3g}, column scale {scale:.3g}"
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("resume")
+    scene = folder / "tiny.toml"
+    scene.write_text(TINY)
+    ref = folder / "reference"
+    proc = subprocess.run(_run_cmd(scene, ref), capture_output=True, text=True, env=ENV,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = read_history(ref / "history.csv")
+    assert sum(r["phase"] == "shear" for r in rows) >= 6  # room to kill after 4 shear rows
+    return scene, ref
+
+
+def test_sigkill_then_resume_equals_uninterrupted_run(tiny, tmp_path):
+    scene, ref = tiny
+    out = tmp_path / "killed"
+    hist = out / "history.csv"
+    proc = subprocess.Popen(_run_cmd(scene, out), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, env=ENV)
+    t0 = time.monotonic()
+    try:
+        while not (hist.exists() and hist.read_text().count(",shear,") >= 4):
+            assert proc.poll() is None, "the run ended before it could be killed"
+            assert time.monotonic() - t0 < 200, "no shear rows within 200 s"
+            time.sleep(0.01)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    n_killed = len(read_history(hist))
+    n_total = len(read_history(ref / "history.csv"))
+    assert n_killed < n_total
+    ck = checkpoint.read(out / checkpoint.FILENAME)
+    assert ck["n_rows"] in (n_killed - 1, n_killed)  # history first, then the checkpoint
+
+    r = subprocess.run(_run_cmd(scene, out, "--resume"), capture_output=True, text=True,
+                       env=ENV, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["resumed_at_step"] == ck["n_rows"]
+    assert info["n_steps"] == n_total
+    assert_same_history(ref / "history.csv", hist)
+    # every step's surface snapshot exists once the run is complete
+    assert sorted(p.name for p in (out / "surface").glob("step_*.npz")) == \
+        [f"step_{k:04d}.npz" for k in range(1, n_total + 1)]
+
+
+def test_kill_between_history_row_and_checkpoint(tiny, tmp_path):
+    """An interruption right after a history row (before its checkpoint): the resume drops
+    the extra row and recomputes it."""
+    scene_path, ref = tiny
+    scene = load_scene(scene_path)
+    out = tmp_path / "between"
+
+    class Killed(Exception):
+        pass
+
+    def on_step(prob, ev, row):  # called after the row is written, before the checkpoint
+        if row["phase"] == "shear" and row["t"] >= 2.0:
+            raise Killed
+
+    with pytest.raises(Killed):
+        run_contact(scene, out, progress=False, on_step=on_step)
+    rows = read_history(out / "history.csv")
+    ck = checkpoint.read(out / checkpoint.FILENAME)
+    assert ck["n_rows"] == len(rows) - 1
+    with open(out / "history.csv", "a") as fh:  # and a partial line, as if killed mid-write
+        fh.write("3.25,0.000325,0.85")
+    res = run_contact(scene, out, resume=True, progress=False)
+    assert res.status == "ok" and res.info["resumed_at_step"] == len(rows) - 1
+    assert len(res.history) == len(read_history(ref / "history.csv"))
+    # in-process threads may differ from the subprocess reference: round-off only
+    assert_same_history(ref / "history.csv", out / "history.csv", rtol=1e-10)
+
+
+def test_resume_refuses_a_changed_scene(tiny, tmp_path, capsys):
+    scene_path, ref = tiny
+    out = tmp_path / "copy"
+    shutil.copytree(ref, out)
+    before = (out / "history.csv").read_text()
+    changed = load_scene(scene_path).with_overrides({"effects.shear_strength": 0.42e6})
+    with pytest.raises(InputError, match="different scene.*shear_strength"):
+        run_contact(changed, out, resume=True, progress=False)
+    from mfemcontact import cli
+
+    rc = cli.main(["run", str(scene_path), "--out", str(out), "--resume",
+                   "--set", "loading.normal_load=0.3"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "error: --resume" in err and "loading.normal_load = 0.3" in err
+    assert (out / "history.csv").read_text() == before  # nothing touched
+    # output settings do not change the history: a resume with them changed is accepted
+    same = load_scene(scene_path).with_overrides({"output.every": 2})
+    assert checkpoint.scene_hash(same) == checkpoint.scene_hash(load_scene(scene_path))
+
+
+def test_resume_without_checkpoint_starts_fresh(tiny, tmp_path):
+    scene_path, ref = tiny
+    normal_only = load_scene(scene_path).with_overrides({"loading.shear_distance": 0.0})
+    out = tmp_path / "fresh"
+    res = run_contact(normal_only, out, resume=True, progress=False)
+    info = json.loads((out / "run.json").read_text())
+    assert res.status == "ok" and info["status"] == "ok" and "resumed_at_step" not in info
+    assert info["checkpoints"] == info["n_steps"] == 4
+    # the same numbers as the normal loading of the reference run
+    ref_rows = read_history(ref / "history.csv")
+    normal = tmp_path / "normal.csv"
+    with open(ref / "history.csv") as fh:
+        normal.write_text("".join(fh.readlines()[:1 + 4]))
+    assert all(r["phase"] == "normal" for r in ref_rows[:4])
+    assert_same_history(normal, out / "history.csv")
+
+
+def test_resume_of_a_finished_run_keeps_its_history(tiny, tmp_path):
+    """The checkpoint of a finished run is kept: resuming it only rewrites run.json."""
+    scene_path, ref = tiny
+    out = tmp_path / "done"
+    shutil.copytree(ref, out)
+    res = run_contact(load_scene(scene_path), out, resume=True, progress=False)
+    n = len(read_history(ref / "history.csv"))
+    assert res.status == "ok" and res.info["resumed_at_step"] == n and len(res.history) == n
+    assert (out / "history.csv").read_text() == (ref / "history.csv").read_text()
+    assert res.static_u is not None  # the static point is restored with the checkpoint
+    # (the rows of a resumed run are read back from history.csv: 12 digits)
+    assert json.loads((out / "run.json").read_text())["static_point"] == pytest.approx(
+        json.loads((ref / "run.json").read_text())["static_point"], rel=1e-10, nan_ok=True)
