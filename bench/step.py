@@ -1,0 +1,140 @@
+#!/usr/bin/env python
+"""Time per Newton iteration of the sphere shear problem, split into its parts (issue 6).
+
+The P = 2.12 N neo-Hookean study scene is solved for its normal loading and the
+first shear steps on meshes whose rim element is a_H / f (hanging-node
+refinement, so the unknowns grow like f^3 in the refined ball).  Every call is
+timed in place (wrappers around the instance methods, no change to the code):
+
+- assembly: the hyperelastic residual and tangent (``ElasticBody.internal``);
+- contact: gaps, tributary areas and their derivatives, the Alart-Curnier laws
+  (``ContactProblem._contact``);
+- linear solve: the linear solver of the scene (PARDISO by default);
+- bookkeeping: the rest of ``linearise``/``residual`` (block matrix assembly
+  with scipy.sparse, restriction to the free dofs) and of Newton.
+
+Prints per size the seconds per Newton iteration of each part and its share,
+and the growth exponent b of t = c n^b fitted over the sizes (numpy.polyfit on
+log-log).  Writes results/bench/step.csv.
+
+    python bench/step.py --quick            # a_H/8, a_H/12: about a minute
+    python bench/step.py                    # a_H/12, 16, 24 (~10 min on 2 cores)
+    python bench/step.py --factors 16 32 48 # up to ~10^6 unknowns needs most of 24 GB
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+PARTS = ("assembly", "contact", "linear_solve", "bookkeeping")
+
+
+class Timers(dict):
+    def wrap(self, name, fn):
+        def timed(*a, **k):
+            t = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self[name] = self.get(name, 0.0) + time.perf_counter() - t
+        return timed
+
+
+def measure(factor: int, shear_steps: int = 2) -> dict:
+    from mfemcontact import newton
+    from mfemcontact.problem import Step
+    from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
+    from mfemcontact.scene import load_scene
+
+    scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
+    h = scene.hertz_radius / factor
+    scene = scene.replace(discretisation__rim_element_size=h)
+    t0 = time.perf_counter()
+    prob = build_contact_problem(scene)
+    setup = time.perf_counter() - t0
+    T = Timers()
+    prob.body.internal = T.wrap("assembly", prob.body.internal)
+    prob._contact = T.wrap("contact", prob._contact)
+    solve = T.wrap("linear_solve", linear_solver(scene, prob))
+
+    class Timed:  # the system seen by Newton, timing linearise and residual as a whole
+        linearise = staticmethod(T.wrap("linearise", prob.linearise))
+        residual = staticmethod(T.wrap("residual", prob.residual))
+        block_norms = staticmethod(prob.block_norms)
+        describe = staticmethod(prob.describe)
+
+        @property
+        def scale(self):
+            return prob.scale
+
+    opts = newton_options(scene)
+    x = prob.initial_guess()
+    its = 0
+    t_newton = 0.0
+    P, V = scene.loading.normal_load, scene.loading.shear_velocity
+    steps = [Step(P=s * P, dt=0.0, frictional=False) for s in (0.25, 0.5, 0.75, 1.0)]
+    steps += [Step(P=P, dt=0.2, plate=(V * 0.2 * (k + 1), 0.0)) for k in range(shear_steps)]
+    for st in steps:
+        prob.set_step(st)
+        t = time.perf_counter()
+        res = newton.solve(Timed(), x, solve, opts)
+        t_newton += time.perf_counter() - t
+        if not res.converged:
+            raise RuntimeError(f"a_H/{factor}: Newton failed at {st}: {res.reason}")
+        x = res.x
+        prob.commit(x, 0.0 if st.dt == 0 else st.dt)
+        its += res.iterations
+    parts = dict(assembly=T["assembly"], contact=T["contact"], linear_solve=T["linear_solve"])
+    parts["bookkeeping"] = t_newton - sum(parts.values())
+    return dict(factor=factor, h_rim=h, n_unknowns=prob.size, n_contact=prob.n_c, setup_s=setup,
+                newton_its=its, **{f"{k}_s_per_it": v / its for k, v in parts.items()},
+                total_s_per_it=t_newton / its)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--factors", type=int, nargs="+", default=[12, 16, 24], help="a_H / rim element size")
+    ap.add_argument("--quick", action="store_true", help="a_H/8 and a_H/12 only")
+    ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "step.csv"))
+    args = ap.parse_args(argv)
+    factors = [8, 12] if args.quick else args.factors
+    import numba
+
+    print(f"bench/step.py: factors {factors}; numba threads {numba.get_num_threads()}")
+    rows = []
+    for f in factors:
+        r = measure(f)
+        rows.append(r)
+        shares = "  ".join(f"{p} {r[p + '_s_per_it']:.3f} s ({100 * r[p + '_s_per_it'] / r['total_s_per_it']:.0f} %)"
+                           for p in PARTS)
+        print(f"a_H/{f:<3d} {r['n_unknowns']:>8d} unknowns  {r['newton_its']:3d} its  "
+              f"{r['total_s_per_it']:.3f} s/it: {shares}", flush=True)
+    if len(rows) >= 2:
+        n = np.log([r["n_unknowns"] for r in rows])
+        for p in PARTS + ("total",):
+            b = np.polyfit(n, np.log([max(r[p + "_s_per_it"], 1e-9) for r in rows]), 1)[0]
+            for r in rows:
+                r[f"{p}_exponent"] = b
+            print(f"growth exponent {p:<13s} b = {b:.2f}")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[-1]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
