@@ -57,7 +57,12 @@ _IGNORED = {"output": None, "scene": ("description",)}
 
 def scene_fingerprint(scene) -> dict:
     """The scene as a plain dict without the fields that cannot change the history."""
-    d = json.loads(json.dumps(scene.to_dict(), default=str))
+    return fingerprint_of_dict(scene.to_dict())
+
+
+def fingerprint_of_dict(scene_dict: dict) -> dict:
+    """:func:`scene_fingerprint` of a scene given as ``Scene.to_dict()`` (e.g. from run.json)."""
+    d = json.loads(json.dumps(scene_dict, default=str))
     for sec, keys in _IGNORED.items():
         if keys is None:
             d.pop(sec, None)

@@ -5,8 +5,9 @@ Commands
 run SCENE.toml --out DIR [--resume] [--set section.key=value ...] [--unset section.key ...]
     print the options in effect, then ``mfemcontact.runner.run_scene(scene, out_dir, resume=)``;
     --resume continues from DIR/checkpoint.npz (``mfemcontact.checkpoint``)
-sweep SWEEP.toml --out DIR
-    ``mfemcontact.sweep.main([SWEEP, "--out", DIR])``
+sweep SWEEP.toml --out DIR [--list] [--force]
+    ``mfemcontact.sweep.main([SWEEP, "--out", DIR, ...])`` (``mpirun -n N python -m
+    mfemcontact sweep ...`` spreads the cases over the ranks)
 tracers ...
     ``mfemcontact.tracers.cli.main(remaining argv)``
 identify-mu --load P --area A0 [--scene SCENE.toml] [--mu0 MU] [--mesh-mu MU] [--rtol TOL]
@@ -119,7 +120,8 @@ def _cmd_run(args) -> int:
 
 def _cmd_sweep(args) -> int:
     main = _attr("mfemcontact.sweep", "main", "sweep")
-    return _code(main([args.sweep, "--out", args.out]))
+    extra = [flag for flag, on in (("--list", args.list), ("--force", args.force)) if on]
+    return _code(main([args.sweep, "--out", args.out, *extra]))
 
 
 def _cmd_tracers(args) -> int:
@@ -293,10 +295,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_overrides(p)
     p.set_defaults(func=_cmd_run)
 
-    p = sub.add_parser("sweep", help="run a parameter sweep",
-                       description="Run a sweep file (mfemcontact.sweep).")
+    p = sub.add_parser("sweep", help="run a parameter sweep (serial or mpirun -n N)",
+                       description="Run the cases of a sweep file, one folder each, over the "
+                                   "MPI ranks when started with mpirun (mfemcontact.sweep); "
+                                   "finished cases are skipped, interrupted ones resumed.")
     p.add_argument("sweep", metavar="SWEEP.toml")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--list", action="store_true", help="print the cases and their state, run nothing")
+    p.add_argument("--force", action="store_true",
+                   help="run every case afresh (no skipping, no resuming)")
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("tracers", help="tracer analysis of contact images", add_help=False,
