@@ -31,20 +31,21 @@ def main(argv=None) -> int:
     ap.add_argument("--scene", default=str(ROOT / "scenes" / "demo_shear.toml"))
     ap.add_argument("--out", default=str(ROOT / "results" / "demo"))
     args = ap.parse_args(argv)
-    from mfemcontact.plots import plot_history
-    from mfemcontact.runner import run_contact
+    sys.path.insert(0, str(ROOT / "drivers"))
+    from sphere_shear import run
+
     from mfemcontact.scene import format_options, load_scene
 
     scene = load_scene(args.scene)
     print(format_options(scene))
-    res = run_contact(scene, Path(args.out))
-    figs = plot_history(res.history, scene.effects.shear_strength, Path(args.out), title=scene.name)
+    res, row = run(scene, Path(args.out))
     last = res.history[-1]
     print(f"status {res.status}; {len(res.history)} steps, {res.info['n_unknowns']} unknowns, "
           f"wall {res.info['wall_time']:.1f} s")
     print(f"final: d = {last['d'] * 1e3:.3f} mm, Q = {last['Q']:.4f} N, A = {last['A'] * 1e6:.4f} mm^2, "
           f"Q/(sigma A) = {last['Q'] / (scene.effects.shear_strength * last['A']):.4f}")
-    print("figures:", ", ".join(str(p) for p in figs))
+    print(f"static point: A_s/A_0 = {row['As_over_A0']:.4f}, d_s = {row['ds'] * 1e3:.3f} mm, "
+          f"l_par/l_perp = {row['lpar_over_lperp_s']:.3f}; figures in {args.out}")
     return 0 if res.status == "ok" else 1
 
 

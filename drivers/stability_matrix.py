@@ -1,0 +1,148 @@
+"""Hard cases that must stay numerically stable (issue 6, section 2).
+
+Sample runs:
+    python drivers/stability_matrix.py                     # every case, results/stability/table.csv
+    python drivers/stability_matrix.py --cases hard_experiment large_steps
+    python drivers/stability_matrix.py --rim-factor 4      # coarser (faster) meshes
+    python drivers/stability_matrix.py --write-scenes      # refresh scenes/stability/*.toml
+
+Every case is the sphere/plane shear run of drivers/sphere_shear.py (same boundary
+conditions) from a study scene with a few fields changed (CASES below); the rim
+element is a_H / rim-factor of the case's own Hertz radius.  A case passes when it
+reaches gross sliding, its history has no NaN, the smallest element-centre J is
+positive, and the last row is on Q = sigma A within 1 %.  The table lists: passed,
+steps, cut-backs, Newton iterations (total, max per step), wall time, Q/(sigma A) at
+the end, min J, and the failure reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BASE = "scenes/sphere_shear_P2.12_neohookean.toml"
+
+#: name -> (base scene, overrides, what it stresses)
+CASES = {
+    "reference_P2.12": (BASE, {}, "sigma/mu = 0.68, the largest study load"),
+    "hard_experiment": (BASE, {"material.E": 1.5e6, "effects.shear_strength": 0.53e6, "loading.normal_load": 1.85},
+                        "E = 1.5 MPa, sigma = 0.53 MPa (sigma/mu = 1.05), P = 1.85 N: the published model diverged"),
+    "nu_0.499": (BASE, {"material.nu": 0.499}, "kappa/mu = 500"),
+    "nu_0.4999": (BASE, {"material.nu": 0.4999}, "kappa/mu = 5000"),
+    "P_0.05": ("scenes/sphere_shear_P0.27_neohookean.toml", {"loading.normal_load": 0.05}, "small load"),
+    "P_4": (BASE, {"loading.normal_load": 4.0}, "large load, a_H/R = 0.24"),
+    "mooney_rivlin_P2.12": ("scenes/sphere_shear_P2.12_mooneyrivlin.toml", {}, "Mooney-Rivlin"),
+    "order_2": ("scenes/sphere_shear_P0.27_neohookean.toml", {"discretisation.order": 2, "discretisation.locking": "none"},
+                "p = 2 hexahedra"),
+    "large_steps": (BASE, {"loading.dt_initial": 3.0, "loading.dt_max": 3.0, "loading.normal_steps": 1},
+                    "deliberately large initial steps: one normal step, 0.3 mm shear steps"),
+}
+COLUMNS = ["case", "passed", "steps", "cutbacks", "newton_its", "max_its_per_step", "wall_s", "Q_over_sigmaA",
+           "min_J", "d_gross_mm", "reason", "stresses"]
+
+
+def case_scene(name: str, rim_factor: float):
+    from mfemcontact.scene import load_scene
+
+    base, overrides, _ = CASES[name]
+    scene = load_scene(ROOT / base).with_overrides(overrides)
+    h = scene.hertz_radius / rim_factor
+    h *= 2 if scene.discretisation.order == 2 else 1  # same node spacing at p = 2
+    return scene.with_overrides({"discretisation.rim_element_size": float(f"{h:.3g}"),
+                                 "scene.name": f"stability_{name}"})
+
+
+def check(scene, res) -> dict:
+    """The pass criteria of a finished run."""
+    import numpy as np
+
+    from mfemcontact.fields import element_centre_F
+    from mfemcontact.summary import static_point
+
+    rows = res.history
+    sigma = scene.effects.shear_strength
+    out = dict(steps=len(rows), cutbacks=int(max([r["cutbacks"] for r in rows] + [0])),
+               newton_its=int(sum(r["newton_its"] for r in rows)),
+               max_its_per_step=int(max([r["newton_its"] for r in rows] + [0])))
+    reasons = []
+    if res.status != "ok":
+        reasons.append(res.status)
+    numeric = [v for r in rows for k, v in r.items() if k not in ("phase",) and k not in
+               ("lift", "lay", "dil", "comp", "total", "global_lift")]
+    if any(isinstance(v, float) and not math.isfinite(v) for v in numeric):
+        reasons.append("NaN in the history")
+    k = static_point(rows)
+    if k is None:
+        reasons.append("no gross sliding")
+    last = rows[-1] if rows else None
+    ratio = last["Q"] / (sigma * last["A"]) if last and last["A"] > 0 else math.nan
+    if not (abs(ratio - 1) <= 0.01):
+        reasons.append(f"Q/(sigma A) = {ratio:.4f} at the end")
+    prob = res.problem
+    x = prob.initial_guess()
+    J = np.linalg.det(element_centre_F(prob.body, prob.body.prolong(prob.displacement(x))))
+    if J.min() <= 0:
+        reasons.append(f"inverted element (min J = {J.min():.3g})")
+    d_gross = rows[k]["d"] * 1e3 if k is not None else math.nan
+    out.update(passed=not reasons, Q_over_sigmaA=ratio, min_J=float(J.min()), d_gross_mm=d_gross,
+               reason="; ".join(reasons))
+    return out
+
+
+def run_case(name: str, out: Path, rim_factor: float) -> dict:
+    from mfemcontact.runner import run_contact
+
+    scene = case_scene(name, rim_factor)
+    t0 = time.perf_counter()
+    try:
+        res = run_contact(scene, out / name, progress=False)
+        rec = check(scene, res)
+    except Exception as exc:  # recorded, the matrix goes on
+        rec = dict(passed=False, reason=f"{type(exc).__name__}: {exc}")
+    rec.update(case=name, wall_s=time.perf_counter() - t0, stresses=CASES[name][2])
+    return rec
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--rim-factor", type=float, default=6.0, help="a_H / rim element size")
+    ap.add_argument("--out", default=str(ROOT / "runs" / "stability"))
+    ap.add_argument("--table", default=str(ROOT / "results" / "stability" / "table.csv"))
+    ap.add_argument("--write-scenes", action="store_true", help="write scenes/stability/<case>.toml and exit")
+    args = ap.parse_args(argv)
+    if args.write_scenes:
+        from mfemcontact.scene import scene_to_toml
+
+        folder = ROOT / "scenes" / "stability"
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in args.cases:
+            text = f"# stability matrix case {name}: {CASES[name][2]}\n" + scene_to_toml(case_scene(name, args.rim_factor))
+            (folder / f"{name}.toml").write_text(text)
+        print(f"wrote {len(args.cases)} scenes to {folder}")
+        return 0
+    print(f"cases {args.cases}; rim element a_H/{args.rim_factor:g}; runs in {args.out}")
+    rows = []
+    table = Path(args.table)
+    table.parent.mkdir(parents=True, exist_ok=True)
+    for name in args.cases:
+        rec = run_case(name, Path(args.out), args.rim_factor)
+        rows.append(rec)
+        print(f"  {name:22s} {'PASS' if rec['passed'] else 'FAIL'}  steps {rec.get('steps')}  cut-backs "
+              f"{rec.get('cutbacks')}  its {rec.get('newton_its')}  {rec['wall_s']:.0f} s  {rec['reason']}", flush=True)
+        with open(table, "w", newline="") as fh:  # rewritten after every case
+            w = csv.DictWriter(fh, fieldnames=COLUMNS)
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k, "")) for k in COLUMNS})
+    print(f"{sum(r['passed'] for r in rows)}/{len(rows)} passed; table {table}")
+    return 0 if all(r["passed"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,31 @@
+"""Hard cases stay stable (issue 6, section 2): small versions in make test, the matrix as slow.
+
+The pass criteria (drivers/stability_matrix.py::check): gross sliding reached, no NaN
+in the history, no inverted element (element-centre J > 0), and the run ends on
+Q = sigma A within 1 %.
+"""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "drivers"))
+import stability_matrix as sm  # noqa: E402
+
+
+@pytest.mark.parametrize("name", ["hard_experiment", "large_steps"])
+def test_hard_case_on_a_coarse_mesh(name, tmp_path):
+    rec = sm.run_case(name, tmp_path, rim_factor=4.0)
+    print(rec)
+    assert rec["passed"], rec["reason"]
+    if name == "large_steps":
+        assert rec["steps"] < 30  # it really took large steps (and recovered where it cut back)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(sm.CASES))
+def test_stability_matrix_case(name, tmp_path):
+    rec = sm.run_case(name, tmp_path, rim_factor=6.0)
+    assert rec["passed"], rec["reason"]
