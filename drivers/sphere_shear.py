@@ -23,7 +23,8 @@ Writes into --out (default results/sphere/P<load>_<model>): history.csv (one row
 converged step, incl. the mechanism split), run.json, surface/ snapshots, and the
 figures Q_A_vs_d.png, A_vs_Q.png, mechanisms.png, contact_maps.png,
 surface_dilation.png, stress_slices.png; stress fields to ParaView (fields.pvd) at the
-static point.  Prints the summary row (results/summary.csv columns).
+static point.  Contact maps are drawn at output.snapshots_d (default: d = 0, d_s / 2, d_s
+and the last step).  Prints the summary row (results/summary.csv columns).
 """
 
 from __future__ import annotations
@@ -59,7 +60,8 @@ def run(scene, out: Path, progress: bool = True):
     if any(r.get("phase") == "shear" for r in rows):
         plots.plot_mechanisms(rows, out, title=title)
         ds = rows[k]["d"] if k is not None else rows[-1]["d"]
-        plots.plot_contact_maps(out, [0.0, 0.5 * ds, ds, rows[-1]["d"]], out, title=title)
+        chosen = list(scene.output.snapshots_d) or [0.0, 0.5 * ds, ds, rows[-1]["d"]]
+        plots.plot_contact_maps(out, chosen, out, title=title)
         plots.plot_surface_dilation(out, ds, out, title=f"{title}: d = d_s")
     if res.static_u is not None:
         body = res.problem.body
