@@ -41,6 +41,7 @@ __all__ = [
     "tresca_stick_radius_from_force",
     "tresca_force_from_displacement",
     "tresca_force_displacement_curve",
+    "tresca_partial_slip_axis_displacement",
     "boussinesq_displacement",
     "cerruti_displacement",
     "cerruti_disc_surface_uz",
@@ -229,6 +230,46 @@ def tresca_force_displacement_curve(a, sigma, G, nu, n=101):
     s = np.linspace(0.0, a, int(n))
     c = np.sqrt(np.clip(a * a - s * s, 0.0, None))
     return tresca_partial_slip_displacement(c, a, sigma, G, nu), tresca_partial_slip_force(c, a, sigma)
+
+
+def tresca_partial_slip_axis_displacement(depth, c, a, sigma, G, nu):
+    """Half-space displacement u_x(0, 0, -depth) [m] on the axis under the partial-slip traction.
+
+    depth >= 0 [m] below the contact centre; c, a [m], sigma, G [Pa].  The traction of
+    ``tresca_partial_slip_traction`` (along +x on r < a) integrated against the Cerruti
+    kernel (``cerruti_displacement``).  On the axis the angular integral is analytic
+    (x^2 averages to r^2 / 2), leaving one radial integral, done by adaptive quadrature
+    (scipy ``quad``, break at r = c):
+        u_x = 1/(4 pi G) int_0^a q(r) 2 pi r [1/rho + r^2/(2 rho^3)
+              + (1 - 2 nu)(1/s - r^2/(2 rho s^2))] dr,   rho = sqrt(r^2 + D^2), s = rho + D.
+    u_y = u_z = 0 there by symmetry.  Limits: at depth 0 the axis point is in the stick zone
+    and u_x = delta(c) (``tresca_partial_slip_displacement``; the kernel then reduces to
+    (2 - nu) / (2 G) int_0^a q dr and int_0^a q dr = sigma sqrt(a^2 - c^2)); for depth >> a
+    it tends to the Cerruti point force Q(c) (1 + (1 - 2 nu)/2) / (4 pi G depth), with a
+    relative correction O((a / depth)^2).  The displacement of the stick zone relative to
+    the axis point at that depth is therefore delta(c) minus this value: the reference
+    for a finite body whose far field is not a half-space's.  Relative accuracy ~1e-10.
+    Vectorised over depth (loop); c, a, sigma, G, nu scalars.
+    """
+    from scipy.integrate import quad
+
+    D = np.asarray(depth, dtype=float)
+    c, a, G, nu = float(c), float(a), float(G), float(nu)
+    b = 1.0 - 2.0 * nu
+    pts = [c] if 0.0 < c < a else None
+
+    def one(d):
+        def f(r):
+            rho = np.hypot(r, d)
+            if rho == 0.0:
+                return float(tresca_partial_slip_traction(r, c, a, sigma)) * 2.0 * np.pi * (1.5 + 0.5 * b)
+            s = rho + d
+            k = r / rho + r ** 3 / (2.0 * rho ** 3) + b * (r / s - r ** 3 / (2.0 * rho * s * s))
+            return float(tresca_partial_slip_traction(r, c, a, sigma)) * 2.0 * np.pi * k
+        return quad(f, 0.0, a, points=pts, epsabs=0.0, epsrel=1e-11, limit=200)[0] / (4.0 * np.pi * G)
+
+    out = np.array([one(float(d)) for d in D.ravel()]).reshape(D.shape)
+    return out[()] if out.ndim == 0 else out
 
 
 # ---------------------------------------------------------------------------

@@ -403,3 +403,54 @@ def test_tresca_stick_radius_inversion():
     assert isinstance(A.tresca_stick_radius_from_force(float(Q[1, 0]), A_T, SIG), float)
     with pytest.raises(ValueError):
         A.tresca_stick_radius_from_force(1.01 * SIG * np.pi * A_T ** 2, A_T, SIG)
+
+
+def _disc_integral_cerruti(x0, y0, z0, c, nu, G, ng=48, nphi=96):
+    """u(x0, y0, z0) (z0 < 0) of the partial-slip traction by 2D quadrature of the Cerruti kernel.
+
+    Source polar coordinates (r, theta) about the disc centre: Gauss-Legendre with a
+    cosine map on r in [0, c] and [c, a] (square-root behaviour of the traction at r = c
+    and the jump at a sit at segment ends), periodic trapezoid in theta.
+    """
+    t, w = np.polynomial.legendre.leggauss(ng)
+    s = 0.5 * (1 + t)
+    m = 0.5 * (1 - np.cos(np.pi * s))
+    dm = 0.25 * np.pi * np.sin(np.pi * s) * w
+    th = 2 * np.pi * (np.arange(nphi) + 0.5) / nphi
+    u = np.zeros(3)
+    for lo, hi in [(0.0, c), (c, A_T)]:
+        if hi <= lo:
+            continue
+        r = lo + (hi - lo) * m
+        wr = (hi - lo) * dm * r
+        q = A.tresca_partial_slip_traction(r, c, A_T, SIG)
+        X, Y = r[:, None] * np.cos(th), r[:, None] * np.sin(th)
+        uc = A.cerruti_displacement(x0 - X, y0 - Y, z0, 1.0, G, nu)
+        u += np.einsum("p,pkc->c", wr * q, uc) * (2 * np.pi / nphi)
+    return u
+
+
+@pytest.mark.parametrize("nu", NUS + [0.499])
+def test_tresca_axis_displacement(nu):
+    """u_x on the axis below the partial-slip traction: delta(c) at the surface (stick zone),
+    2D quadrature of the Cerruti kernel at depth, the point force far away."""
+    G = A.mu_from_E_nu(1.8e6, nu)
+    for c_over_a in (0.0, 0.4, 0.9, 0.995):
+        c = c_over_a * A_T
+        d = A.tresca_partial_slip_displacement(c, A_T, SIG, G, nu)
+        assert A.tresca_partial_slip_axis_displacement(0.0, c, A_T, SIG, G, nu) == pytest.approx(d, rel=1e-9)
+        depths = np.array([0.3, 1.0, 3.0]) * A_T
+        ux = A.tresca_partial_slip_axis_displacement(depths, c, A_T, SIG, G, nu)
+        assert ux.shape == (3,) and np.all(np.diff(ux) < 0) and np.all(ux < d)
+        for D, v in zip(depths, ux):
+            u = _disc_integral_cerruti(0.0, 0.0, -D, c, nu, G)
+            assert v == pytest.approx(u[0], rel=1e-8)
+            assert abs(u[1]) < 1e-12 * abs(u[0])
+            assert abs(u[2]) < 1e-9 * abs(u[0])
+        Q = A.tresca_partial_slip_force(c, A_T, SIG)
+        for D in (20 * A_T, 100 * A_T):
+            far = A.cerruti_displacement(0.0, 0.0, -D, Q, G, nu)[..., 0]
+            v = A.tresca_partial_slip_axis_displacement(D, c, A_T, SIG, G, nu)
+            assert isinstance(v, float)
+            assert abs(v / far - 1) < (A_T / D) ** 2  # O((a/D)^2) from the finite disc
+    assert A.tresca_partial_slip_axis_displacement(2 * A_T, A_T, A_T, SIG, G, nu) == 0.0  # no traction
