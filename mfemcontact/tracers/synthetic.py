@@ -290,3 +290,88 @@ def shrinking_disc_experiment(shape: tuple[int, int] = (240, 240), n_frames: int
                                         noise_sigma=noise_sigma, impulse_fraction=impulse_fraction,
                                         seed=seed + 1)
     return experiment
+
+
+def camera_frame(in_contact: np.ndarray, tracer_xy: np.ndarray, visible: np.ndarray, *,
+                 tracer_radius_px: float = 2.0, marker_xy=None, marker_radius_px: float = 5.0,
+                 levels: ImageLevels = ImageLevels(), blur_sigma_px: float = 0.0, noise_sigma: float = 0.0,
+                 impulse_fraction: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
+    """One grey frame in [0, 1] from a precomputed contact coverage, with optical blur.
+
+    As :func:`render_frame`, but ``in_contact`` is the (rows, cols) coverage
+    (e.g. from :func:`contact_coverage`, computed once and reused for many
+    tracer sets), ``visible`` (N,) is required, and the clean image is blurred
+    with a Gaussian of ``blur_sigma_px`` before the noise is added.
+    """
+    rng = np.random.default_rng() if rng is None else rng
+    shape = in_contact.shape
+    tracer_xy = np.asarray(tracer_xy, dtype=float).reshape(-1, 2)
+    image = levels.background * (1 - in_contact) + levels.contact * in_contact
+    tracers = disc_coverage(shape, tracer_xy[np.asarray(visible, dtype=bool)], tracer_radius_px) * in_contact
+    image = image * (1 - tracers) + levels.tracer * tracers
+    if marker_xy is not None:
+        marker = disc_coverage(shape, np.asarray(marker_xy, dtype=float), marker_radius_px)
+        image = image * (1 - marker) + levels.marker * marker
+    if blur_sigma_px > 0:
+        image = ndi.gaussian_filter(image, blur_sigma_px, mode="nearest")
+    if noise_sigma > 0:
+        image = image + rng.normal(0.0, noise_sigma, shape)
+    if impulse_fraction > 0:
+        hit = rng.random(shape) < impulse_fraction
+        image[hit] = rng.integers(0, 2, np.count_nonzero(hit)).astype(float)
+    return np.clip(image, 0.0, 1.0)
+
+
+def camera_sequence(coverages: np.ndarray, tracer_xy: np.ndarray, visible: np.ndarray, *,
+                    marker_xy: np.ndarray | None = None, tracer_radius_px: float = 2.0,
+                    marker_radius_px: float = 5.0, levels: ImageLevels = ImageLevels(),
+                    blur_sigma_px: float = 0.0, noise_sigma: float = 0.0, impulse_fraction: float = 0.0,
+                    seed: int | None = 0, dtype=np.uint8) -> np.ndarray:
+    """Frames (F, rows, cols) from coverages (F, rows, cols), tracers (F, N, 2), visibility (F, N).
+
+    :func:`camera_frame` per frame; ``dtype`` np.uint8, np.uint16 or float.
+    """
+    coverages = np.asarray(coverages, dtype=float)
+    tracer_xy = np.asarray(tracer_xy, dtype=float)
+    n_frames = len(coverages)
+    if tracer_xy.shape[0] != n_frames or len(visible) != n_frames or (marker_xy is not None and len(marker_xy) != n_frames):
+        raise InputError("tracer_xy/visible/marker_xy", f"{tracer_xy.shape[0]} frames",
+                         f"one entry per coverage ({n_frames})")
+    rng = np.random.default_rng(seed)
+    frames = np.stack([
+        camera_frame(coverages[k], tracer_xy[k], visible[k], tracer_radius_px=tracer_radius_px,
+                     marker_xy=None if marker_xy is None else marker_xy[k], marker_radius_px=marker_radius_px,
+                     levels=levels, blur_sigma_px=blur_sigma_px, noise_sigma=noise_sigma,
+                     impulse_fraction=impulse_fraction, rng=rng)
+        for k in range(n_frames)])
+    if dtype == np.uint8:
+        return img_as_ubyte(frames)
+    if dtype == np.uint16:
+        return img_as_uint(frames)
+    return frames.astype(dtype)
+
+
+def sampled_coverage(contact, shape: tuple[int, int], samples: int = 8) -> np.ndarray:
+    """Fraction (rows, cols) of each pixel covered by ``contact``, by point sampling near the boundary.
+
+    Same result as :func:`contact_coverage` within 1 / ``samples``^2 per
+    boundary pixel, but fast for polygons with many vertices: pixels whose
+    centre is inside and whose 3x3 neighbourhood is too are 1, those outside
+    likewise 0, and the boundary band is sampled on a ``samples`` x
+    ``samples`` grid of points (prepared ``contains_xy``).
+    """
+    contact = _as_polygonal(contact)
+    if not isinstance(contact, shapely.Geometry):
+        return contact_coverage(contact, shape)
+    contact = shapely.make_valid(contact)
+    shapely.prepare(contact)
+    rows, cols = np.indices(shape)
+    inside = shapely.contains_xy(contact, cols.ravel(), rows.ravel()).reshape(shape)
+    band = ndi.binary_dilation(inside, SQUARE_3x3) & ~ndi.binary_erosion(inside, SQUARE_3x3, border_value=1)
+    coverage = inside.astype(float)
+    offsets = (np.arange(samples) + 0.5) / samples - 0.5
+    ox, oy = (a.ravel() for a in np.meshgrid(offsets, offsets))
+    x = (cols[band][:, None] + ox[None, :]).ravel()
+    y = (rows[band][:, None] + oy[None, :]).ravel()
+    coverage[band] = shapely.contains_xy(contact, x, y).reshape(-1, samples * samples).mean(axis=1)
+    return coverage
