@@ -67,11 +67,21 @@ def parse(argv=None):
                     help="traction of the hyperelastic models")
     ap.add_argument("--direction", choices=("tangent", "fixed"), default="tangent",
                     help="follower direction: along the current surface, or fixed e_x")
-    ap.add_argument("--order", type=int, default=1, help="element order (F-bar at 1)")
+    ap.add_argument("--order", type=int, default=None,
+                    help="element order (F-bar at 1, none above); default: the scene's")
     ap.add_argument("--refine", type=int, default=0, help="divide every element size by 2^refine")
-    ap.add_argument("--rim-size", type=float, default=1.0 / 8.0, help="element size on the disc / r")
-    ap.add_argument("--far-size", type=float, default=2.5, help="largest element size / r")
+    ap.add_argument("--rim-size", type=float, default=None,
+                    help="element size at the disc edge / r (on the whole disc if --nc-levels "
+                         "is 0); default: the scene's")
+    ap.add_argument("--far-size", type=float, default=None,
+                    help="largest element size / r; default: the scene's")
     ap.add_argument("--growth", type=float, default=1.25, help="mesh grading factor per element")
+    ap.add_argument("--nc-levels", type=int, default=None,
+                    help="rim_nc_levels: mesh the disc at rim-size * 2^levels, then refine "
+                         "with hanging nodes to rim-size towards the disc edge; default: the scene's")
+    ap.add_argument("--rim-factor", type=float, default=None,
+                    help="rim_refine_factor: the edge refinement reaches (factor - 1) r from "
+                         "the edge; default: the scene's")
     ap.add_argument("--radius-factor", type=float, default=20.0, help="truncation radius and depth / r")
     ap.add_argument("--boundary-data", choices=("point", "disc"), default="point",
                     help="truncation data: Cerruti point force (SPEC) or the disc load")
@@ -90,13 +100,23 @@ def scene_for(model: str, args):
     base = load_scene(ROOT / "scenes" / SCENES[model])
     r = base.geometry.load_radius
     over = {"material.nu": args.nu, "loading.traction_ratios": list(args.ratios),
-            "loading.load_steps": args.load_steps, "discretisation.order": args.order,
-            "discretisation.locking": "fbar" if args.order == 1 else "none",
+            "loading.load_steps": args.load_steps,
             "discretisation.refine_uniform": args.refine,
-            "discretisation.rim_element_size": args.rim_size * r,
-            "discretisation.element_size": args.far_size * r,
             "geometry.radius_factor": args.radius_factor,
             "geometry.height_factor": args.radius_factor}
+    if args.order is not None:
+        over["discretisation.order"] = args.order
+        over["discretisation.locking"] = "fbar" if args.order == 1 else "none"
+    if args.rim_size is not None:
+        over["discretisation.rim_element_size"] = args.rim_size * r
+    if args.nc_levels is not None:
+        over["discretisation.rim_nc_levels"] = args.nc_levels
+    if args.rim_factor is not None:
+        over["discretisation.rim_refine_factor"] = args.rim_factor
+    if args.far_size is not None:
+        over["discretisation.element_size"] = args.far_size * r
+        if args.rim_size is None and base.discretisation.rim_element_size > args.far_size * r:
+            over["discretisation.rim_element_size"] = args.far_size * r
     if model != "linear":
         over["loading.traction_load"] = args.load
     return base.with_overrides(over)
@@ -249,9 +269,10 @@ def write_readme(results, out: Path, argv, wall: float) -> Path:
              "u_z > 0 out of the body), `summary.csv` (extremes per model and level; "
              "uz_bar_centre at the disc centre, uz_bar_side at (0, r)), `profiles.png`, "
              "`map_<model>.png` (uz_bar over the current (x, y) at the largest level, "
-             "mirrored to y < 0). Discussion: `docs/halfspace.md`.", "",
-             "| model | load | q/mu | uz_bar min (x/r) | uz_bar max (x/r) | centre | side (0, r) | n dofs | wall (s) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "mirrored to y < 0). Discussion and the linear accuracy table: the half-space section of the top-level "
+             "`README.md`; more in `docs/halfspace.md`.", "",
+             "| model | load | q/mu | uz_bar min (x/r) | uz_bar max (x/r) | centre | side (0, r) | p | hexes | n dofs | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         s = res.summary()
         lv, d = res.levels[-1], s["levels"][-1]
@@ -260,7 +281,8 @@ def write_readme(results, out: Path, argv, wall: float) -> Path:
         side = lv.uz_bar[np.argmin(np.hypot(lv.X[:, 0] / res.r, lv.X[:, 1] / res.r - 1.0))]
         lines.append(f"| {res.model} | {res.load} | {lv.q_over_mu:g} | {d['uz_bar_min']:.4f} "
                      f"({d['x_at_min_over_r']:.2f}) | {d['uz_bar_max']:.4f} ({d['x_at_max_over_r']:.2f}) "
-                     f"| {centre:.4f} | {side:.4f} | {res.n_dofs} | {res.wall_time:.0f} |")
+                     f"| {centre:.4f} | {side:.4f} | {res.order} | {res.n_elements} | {res.n_dofs} "
+                     f"| {res.wall_time:.0f} |")
     path = out / "README.md"
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -280,7 +302,8 @@ def main(argv=None) -> int:
     results = []
     for model in args.models:
         scene = scene_for(model, args)
-        print(f"\n== {model}: scene {SCENES[model]} (load {scene.loading.traction_load if model != 'linear' else 'dead'})")
+        print(f"\n== {model}: scene {SCENES[model]} (load {scene.loading.traction_load if model != 'linear' else 'dead'}, "
+              f"p = {scene.discretisation.order})")
         runs = Path(args.runs) / model.replace("-", "") if args.runs else None
         res = halfspace.run(scene, runs, boundary_data=args.boundary_data,
                             verbose=args.verbose, direction=args.direction, growth=args.growth)

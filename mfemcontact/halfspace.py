@@ -29,7 +29,19 @@ Mesh from the scene (``meshing.halfspace_cylinder_mesh``):
 ``discretisation.rim_element_size`` = element size on the loaded disc
 (0: r/8), ``discretisation.element_size`` = largest (far-field) element
 size, ``discretisation.refine_uniform`` = n divides every size by 2^n (the
-builder's ``refinement``; the geometry stays exact).
+builder's ``refinement``; the geometry stays exact).  With
+``discretisation.rim_nc_levels`` = L > 0 the disc is meshed at
+rim_element_size 2^L and then refined with hanging nodes towards the disc
+edge, where the traction jumps, to rim_element_size within
+(``rim_refine_factor`` - 1) r of the edge (:func:`refine_edge`).
+
+Accuracy (linear, nu = 0.49, README): the surface u_z is a (1 - 2 nu) = 0.02
+effect, about 1/50 of |u|, so 2 % of u_z needs the whole displacement to
+about 4e-4 of |u| pointwise out to a few r.  The study's discretisation is
+p = 3 (no locking treatment needed at nu = 0.49) on the mesh r/2 on the disc,
+growth 1.25, 5 r far, refined towards the edge to r/4 within r/2 of it
+(rim_element_size = r/4, rim_nc_levels = 1, rim_refine_factor = 1.5); p = 1
+F-bar and p = 2 stay at 5-50 % on affordable meshes.
 
 API: ``run(scene, out_dir=None, ...) -> HalfspaceResult``.
 """
@@ -48,7 +60,8 @@ import numpy as np
 from . import analytic, newton
 from .body import ElasticBody, StaticProblem, direct_solve
 from .materials import MaterialLaw
-from .meshing import halfspace_cylinder_mesh
+from .meshing import (_element_corners, element_sizes, halfspace_cylinder_mesh, mesh_geometry,
+                      snap_to_geometry)
 from .traction import SurfaceTraction
 
 ATTR_SYMMETRY, ATTR_DISC, ATTR_TOP, ATTR_TRUNCATION = 2, 3, 4, 5
@@ -102,6 +115,8 @@ class HalfspaceResult:
     n_dofs: int = 0
     wall_time: float = 0.0
     mesh_time: float = 0.0
+    order: int = 1
+    nc_levels: int = 0            # rim_nc_levels (edge refinement with hanging nodes)
 
     def level(self, q_over_mu: float) -> LevelResult:
         for lv in self.levels:
@@ -121,7 +136,8 @@ class HalfspaceResult:
     def summary(self) -> dict:
         out = {"name": self.name, "model": self.model, "load": self.load, "r": self.r,
                "mu": self.mu, "nu": self.nu, "completed": self.completed, "reason": self.reason,
-               "n_elements": self.n_elements, "n_dofs": self.n_dofs,
+               "n_elements": self.n_elements, "n_dofs": self.n_dofs, "order": self.order,
+               "nc_levels": self.nc_levels,
                "wall_time_s": round(self.wall_time, 2), "levels": []}
         for lv in self.levels:
             uz = lv.uz_bar
@@ -147,13 +163,68 @@ def material_law(material) -> MaterialLaw:
 
 
 def mesh_parameters(scene) -> dict:
-    """Keyword arguments of ``halfspace_cylinder_mesh`` for a half-space scene."""
+    """Keyword arguments of ``halfspace_cylinder_mesh`` for a half-space scene.
+
+    The disc is meshed at rim_element_size * 2^rim_nc_levels (r/8 if rim_element_size = 0).
+    """
     g, d = scene.geometry, scene.discretisation
     r = g.load_radius
+    h_disc = d.rim_element_size * 2 ** d.rim_nc_levels if d.rim_element_size > 0 else r / 8.0
     return dict(load_radius=r, radius_factor=g.radius_factor, height_factor=g.height_factor,
-                element_size_at_load=d.rim_element_size if d.rim_element_size > 0 else r / 8.0,
+                element_size_at_load=h_disc,
                 element_size_far=d.element_size, refinement=float(2 ** d.refine_uniform),
                 half=g.symmetry == "half_y", order=d.order)
+
+
+def refine_edge(mesh, r: float, size: float, band: float, max_passes: int = 8) -> int:
+    """Hanging-node refinement (in place) graded towards the loaded disc's edge circle.
+
+    The edge (rho = r, z = 0) is where the traction jumps and the strain is
+    log-singular.  Each pass refines (isotropically, at most one level between
+    neighbours) every element within ``band`` of the circle whose size
+    (longest corner-to-corner edge) exceeds max(``size``, its distance to the
+    circle); the distance of an element is the smallest distance of its
+    corners minus half its size.  Elements cut from a parent of about
+    ``size`` can stay slightly above it and are cut once more, so the
+    elements touching the edge end at about ``size``/2.  Boundary nodes are
+    snapped back onto the exact geometry after every pass.  Returns the
+    number of passes.
+    """
+    import mfem.ser as mfem
+
+    geom = mesh_geometry(mesh)
+    mesh.EnsureNCMesh()
+    passes = 0
+    for _ in range(max_passes):
+        mesh.NodesUpdated()
+        C = _element_corners(mesh)
+        h = element_sizes(mesh)
+        d = np.hypot(np.hypot(C[..., 0], C[..., 1]) - r, C[..., 2]).min(axis=1)
+        d = np.maximum(0.0, d - 0.5 * h)
+        marked = np.flatnonzero((d <= band) & (h > np.maximum(size, d) * (1.0 + 1e-9)))
+        if marked.size == 0:
+            break
+        mesh.GeneralRefinement(mfem.intArray([int(i) for i in marked]), 1, 1)
+        passes += 1
+        if geom is not None:
+            snap_to_geometry(mesh, geom)
+    mesh.NodesUpdated()
+    return passes
+
+
+def build_mesh(scene, growth: float = 1.25):
+    """The scene's graded mesh; with ``rim_nc_levels`` > 0 refined towards the disc edge.
+
+    Edge refinement (:func:`refine_edge`): to ``rim_element_size`` (divided by
+    2^refine_uniform) within (``rim_refine_factor`` - 1) r of the edge circle.
+    """
+    mesh = halfspace_cylinder_mesh(growth=growth, **mesh_parameters(scene))
+    d = scene.discretisation
+    if d.rim_nc_levels > 0 and d.rim_element_size > 0:
+        r = scene.geometry.load_radius
+        refine_edge(mesh, r, d.rim_element_size / 2 ** d.refine_uniform,
+                    (d.rim_refine_factor - 1.0) * r)
+    return mesh
 
 
 def boundary_displacement(X: np.ndarray, q: float, r: float, G: float, nu: float,
@@ -229,7 +300,7 @@ def run(scene, out_dir=None, *, mesh=None, boundary_data: str = "point", verbose
     law = material_law(mat)
     kind = "dead" if law.is_linear else load.traction_load
     if mesh is None:
-        mesh = halfspace_cylinder_mesh(growth=growth, **mesh_parameters(scene))
+        mesh = build_mesh(scene, growth)
     t_mesh = time.perf_counter() - t0
     body = ElasticBody(mesh, disc.order, law, disc.locking,
                        disc.quadrature_order if disc.quadrature_order > 0 else None)
@@ -255,7 +326,8 @@ def run(scene, out_dir=None, *, mesh=None, boundary_data: str = "point", verbose
     A0 = traction.reference_area()
 
     result = HalfspaceResult(name=scene.name, model=mat.model, load=kind, r=r, mu=G, nu=nu,
-                             n_elements=mesh.GetNE(), n_dofs=body.n_true, mesh_time=t_mesh)
+                             n_elements=mesh.GetNE(), n_dofs=body.n_true, mesh_time=t_mesh,
+                             order=disc.order, nc_levels=disc.rim_nc_levels)
     ut = np.zeros(body.n_true)
     lam = 0.0  # current q/mu
     prev_level = 0.0

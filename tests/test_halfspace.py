@@ -5,11 +5,15 @@ central finite differences of the load stiffness, MFEM's own boundary linear for
 and the closed-form linear-elastic surface displacement of a uniform tangential
 traction on a disc (``analytic.cerruti_disc_surface_uz``, verified in test_analytic).
 
-Measured linear-elastic accuracy (nu = 0.49, docs/halfspace.md): the surface u_z is a
-(1 - 2 nu) = 0.02 effect and the p = 1 F-bar (B-bar) discretisation error of u_z does
-not scale with (1 - 2 nu) (it is the same at nu = 0.4999), so relative to
-max |u_z| = 0.005 q r / mu it is large on affordable meshes; the tests pin the
-measured levels, their decrease under refinement, and 2 % at nu = 0.3.
+Measured linear-elastic accuracy (nu = 0.49, README): the surface u_z is a
+(1 - 2 nu) = 0.02 effect, about 1/50 of |u|, and the discretisation error of u_z does
+not scale with (1 - 2 nu) (p = 1 F-bar gives the same absolute error at nu = 0.4999),
+so 2 % of u_z needs |u| to about 4e-4 pointwise.  The study's linear discretisation
+(scenes/halfspace_linear.toml: p = 3, r/2 on the disc, hanging-node refinement to r/4
+within r/2 of the disc edge, 256k dofs) meets 2 % inside and outside (slow test); the
+default suite checks the cheaper members of the same family (p = 2 on the same mesh,
+p = 3 on the mesh one size coarser) and the p = 1 F-bar levels the hyperelastic study
+mesh reaches.
 """
 
 import math
@@ -172,12 +176,14 @@ def test_linear_sign_and_linearity(linear_default):
 
 
 def test_linear_matches_closed_form_default_mesh(linear_default):
-    """nu = 0.49, default mesh (12k hexes): measured 12.8 % inside (r <= 0.8 r), 28 % outside.
+    """p = 1 F-bar, the hyperelastic study mesh (12k hexes): measured 12.8 % inside, 28 % outside.
 
-    Within 3 % in the disc core r <= 0.5 r (measured 2.8 %); see the module docstring.
+    Within 3 % in the disc core r <= 0.5 r (measured 2.8 %).  This is why the linear
+    study uses p = 3 (see the module docstring); the absolute error, 6e-4 to 1.4e-3 in
+    uz_bar, is what the hyperelastic results carry.
     """
     inside, outside, err, rr = band_errors(linear_default, 0.1)
-    print(f"linear nu=0.49 default mesh: inside {inside:.4f}, outside {outside:.4f}, "
+    print(f"linear nu=0.49 p=1 default mesh: inside {inside:.4f}, outside {outside:.4f}, "
           f"core {err[rr <= 0.5].max():.4f}, far (3..10 r) {err[(rr >= 3) & (rr <= 10)].max():.4f}")
     assert err[rr <= 0.5].max() < 0.03
     assert inside < 0.15 and outside < 0.32
@@ -203,6 +209,59 @@ def test_linear_closed_form_within_2_percent_at_nu_03():
     inside, outside, err, rr = band_errors(res, 0.1)
     print(f"linear nu=0.3: inside {inside:.4f}, outside {outside:.4f}")
     assert inside < 0.02 and outside < 0.02
+
+
+# --------------------------------------------------------------------------- the p = 3 family
+LINEAR_SCENE = "scenes/halfspace_linear.toml"
+
+
+def study_linear(**over):
+    """The linear study scene (p = 3, edge refinement), level 0.1, with overrides."""
+    from pathlib import Path
+
+    from mfemcontact.scene import load_scene
+
+    base = load_scene(Path(__file__).resolve().parents[1] / LINEAR_SCENE)
+    over = {"loading.traction_ratios": [0.1], **over}
+    return halfspace.run(base.with_overrides(over))
+
+
+def test_linear_p2_and_coarse_p3():
+    """Cheaper members of the study's family (default suite; the study mesh itself is slow).
+
+    Measured: p = 2 on the study mesh (3076 hexes, 77k dofs, 20 s): 16.4 % inside, 25.6 %
+    outside; p = 3 on the mesh one size coarser (r on the disc, r/2 at the edge, 1744 hexes,
+    146k dofs, 80 s): 35 % inside (at 0.78 r, next to the edge; 8.3 % for rho <= 0.5 r),
+    7.6 % outside.  The slow test has p = 3 on the study mesh at 0.9 % / 1.5 %: the error
+    falls with p on a fixed mesh and with h at p = 3.
+    """
+    p2 = study_linear(**{"discretisation.order": 2})
+    p3c = study_linear(**{"discretisation.rim_element_size": R / 2})
+    assert p2.n_elements == 3076 and p3c.n_elements == 1744
+    i2, o2, _, _ = band_errors(p2, 0.1)
+    i3, o3, e3, rr3 = band_errors(p3c, 0.1)
+    print(f"p = 2 study mesh ({p2.n_dofs} dofs): inside {i2:.4f} outside {o2:.4f}; "
+          f"p = 3 coarse ({p3c.n_dofs} dofs): inside {i3:.4f} outside {o3:.4f} "
+          f"core {e3[rr3 <= 0.5].max():.4f}")
+    assert i2 < 0.20 and o2 < 0.30
+    assert i3 < 0.40 and o3 < 0.09 and e3[rr3 <= 0.5].max() < 0.10
+
+
+@pytest.mark.slow
+def test_linear_closed_form_within_2_percent_study_mesh():
+    """The study's linear scene: u_z within 2 % of the closed form inside and outside.
+
+    p = 3, 3076 hexes, 256k dofs, 2-4 min.  Measured 0.91 % inside (rho <= 0.8 r), 1.48 %
+    outside (1.2 r <= rho <= 5 r), 0.24 % for rho <= 0.5 r; against 35 % / 7.6 % on the
+    coarser p = 3 mesh and 16 % / 26 % at p = 2 on this mesh (default-suite test).
+    """
+    res = study_linear()
+    assert res.n_elements == 3076 and res.order == 3
+    inside, outside, err, rr = band_errors(res, 0.1)
+    print(f"linear p = 3 study mesh ({res.n_dofs} dofs, {res.wall_time:.0f} s): inside {inside:.4f}, "
+          f"outside {outside:.4f}, core {err[rr <= 0.5].max():.4f}")
+    assert inside < 0.02 and outside < 0.02
+    assert err[rr <= 0.5].max() < 0.005
 
 
 # --------------------------------------------------------------------------- hyperelastic limit
@@ -261,13 +320,3 @@ def test_truncation_radius_20_vs_30():
           f"(|x/r| - 1 > 0.2), {d.max():.4f} overall")
     assert d[off_edge].max() < 0.01
     assert d.max() < 0.03
-
-
-@pytest.mark.slow
-def test_linear_refined_mesh():
-    """growth 1.1, all sizes / 1.5 (93k hexes): measured 4.9 % inside, 10 % outside."""
-    mesh = halfspace_cylinder_mesh(load_radius=R, growth=1.1, refinement=1.5)
-    res = halfspace.run(make_scene("linear"), mesh=mesh)
-    inside, outside, err, rr = band_errors(res, 0.1)
-    print(f"refined: inside {inside:.4f} outside {outside:.4f}")
-    assert inside < 0.06 and outside < 0.12
