@@ -628,7 +628,10 @@ class Discretisation(_Section):
     rim_nc_levels: int = _spec(0, "hanging-node levels at the rim: the generated mesh is graded "
                                "to rim_element_size * 2^levels in the contact region and MFEM "
                                "refines it nonconformingly to rim_element_size within "
-                               "rim_refine_factor * a_H; 0 = graded mesh only", type="int",
+                               "rim_refine_factor * a_H (halfspace: the disc is meshed at "
+                               "rim_element_size * 2^levels and refined to rim_element_size "
+                               "within (rim_refine_factor - 1) r of its edge); 0 = graded mesh "
+                               "only", type="int",
                                interval="[0, 4]", used=lambda s: s.rim_radius is not None
                                and s.discretisation.rim_element_size > 0)
     rim_following: bool = _spec(False, "adaptive refinement following the moving contact rim",
