@@ -83,7 +83,8 @@ def table(out: Path) -> dict:
 
 
 def same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
-    """Every column but wall_time equal: numbers to rtol of the column's largest magnitude."""
+    """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
+    (Q_y, round-off around zero, to rtol of Q's)."""
     ra, rb = read_history(a), read_history(b)
     assert len(ra) == len(rb) > 0
     for k in ra[0]:
@@ -97,6 +98,8 @@ def same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
         assert np.array_equal(np.isnan(x), np.isnan(y)), k
         ok = ~np.isnan(x)
         scale = np.max(np.abs(x[ok]), initial=0.0)
+        if k == "Q_y":  # zero by symmetry up to round-off (thread counts differ): against Q
+            scale = max(scale, np.max(np.abs([r["Q"] for r in ra]), initial=0.0))
         assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= rtol * scale, k
 
 
