@@ -84,7 +84,7 @@ def table(out: Path) -> dict:
 
 def same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
     """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
-    (Q_y, round-off around zero, to rtol of Q's)."""
+    (Q_y, round-off around zero, to rtol of Q's; area fractions also to 1e-12 absolute)."""
     ra, rb = read_history(a), read_history(b)
     assert len(ra) == len(rb) > 0
     for k in ra[0]:
@@ -100,7 +100,9 @@ def same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
         scale = np.max(np.abs(x[ok]), initial=0.0)
         if k == "Q_y":  # zero by symmetry up to round-off (thread counts differ): against Q
             scale = max(scale, np.max(np.abs([r["Q"] for r in ra]), initial=0.0))
-        assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= rtol * scale, k
+        # area fractions (order 0.1) that may stay at round-off level in a tiny case
+        atol = 1e-12 if k in ("lift", "lay", "dil", "comp", "total", "global_lift") else 0.0
+        assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= rtol * scale + atol, k
 
 
 @pytest.fixture(scope="module")
