@@ -25,7 +25,6 @@ log-log).  Writes results/bench/step.csv.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -125,13 +124,9 @@ def main(argv=None) -> int:
             for r in rows:
                 r[f"{p}_exponent"] = b
             print(f"growth exponent {p:<13s} b = {b:.2f}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[-1]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    from mfemcontact.output import write_table
+
+    out = write_table(Path(args.out), rows, list(rows[-1]))
     print(f"wrote {out}")
     return 0
 

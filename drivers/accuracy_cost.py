@@ -22,7 +22,6 @@ Writes results/accuracy_cost/{table.csv, pareto.png}.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -84,7 +83,7 @@ def main(argv=None) -> int:
     ap.add_argument("--table-only", action="store_true")
     args = ap.parse_args(argv)
     from mfemcontact.costs import run_case
-    from mfemcontact.output import read_history
+    from mfemcontact.output import read_history, write_table
     from mfemcontact.scene import load_scene
     from mfemcontact.summary import summary_row
 
@@ -133,11 +132,7 @@ def main(argv=None) -> int:
             p = math.log2(abs((seq[1] - seq[0]) / (seq[2] - seq[1])))
             rich = seq[2] + (seq[2] - seq[1]) / (2 ** p - 1)
             print(f"P = {load} N: rim sequence As/A0 {seq}, order {p:.2f}, Richardson {rich:.4f}")
-    with open(out / "table.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in table:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_table(out / "table.csv", table, COLUMNS)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -17,7 +17,6 @@ and per load the Richardson estimate of A_s/A_0 from the three meshes.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from pathlib import Path
@@ -37,7 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--table-only", action="store_true")
     args = ap.parse_args(argv)
     from mfemcontact.costs import run_case
-    from mfemcontact.output import read_history
+    from mfemcontact.output import read_history, write_table
     from mfemcontact.scene import load_scene
     from mfemcontact.summary import summary_row
 
@@ -66,11 +65,7 @@ def main(argv=None) -> int:
                               wall_s=cost["wall_s"], peak_MB=cost["peak_MB"], A0=s["A0"],
                               As_over_A0=s["As_over_A0"], ds=s["ds"], Qs=s["Qs"], status=cost["status"]))
             curves[(load, f)] = rows
-    with open(out / "table.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in table:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_table(out / "table.csv", table, COLUMNS)
     for load in args.loads:
         rr = sorted([r for r in table if r["load_N"] == load], key=lambda r: -r["h_over_aH"])
         line = ", ".join(f"a_H/{round(1 / r['h_over_aH'])}: As/A0 = {r['As_over_A0']:.4f}, "

@@ -18,7 +18,6 @@ figures results/sphere/{A_vs_Q_all,area_ratio_vs_load,mechanisms_at_ds}.png.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 import time
@@ -62,7 +61,7 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
 
 
 def write_summary(cases, out: Path, summary: Path) -> list[dict]:
-    from mfemcontact.output import read_history
+    from mfemcontact.output import read_history, write_table
     from mfemcontact.summary import SUMMARY_COLUMNS, summary_row
 
     rows = []
@@ -70,12 +69,7 @@ def write_summary(cases, out: Path, summary: Path) -> list[dict]:
         h = case_dir(out, load, model) / "history.csv"
         if h.exists():
             rows.append(summary_row(read_history(h), load, model))
-    summary.parent.mkdir(parents=True, exist_ok=True)
-    with open(summary, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_table(summary, rows, SUMMARY_COLUMNS)
     return rows
 
 
@@ -87,6 +81,7 @@ def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path
     import numpy as np
 
     from mfemcontact.output import read_history
+    from mfemcontact.plots import save_figure
 
     paths = []
     styles = {"neo-hookean": "-", "mooney-rivlin": "--", "linear": ":"}
@@ -109,11 +104,7 @@ def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path
     ax.set_ylabel("A [mm$^2$]")
     ax.legend(fontsize=6, ncol=2)
     ax.set_title("contact area against tangential force")
-    fig.tight_layout()
-    p = out / "A_vs_Q_all.png"
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save_figure(fig, out / "A_vs_Q_all.png"))
     fig, ax = plt.subplots(figsize=(5, 3.8))
     for model, tag in MODELS.items():
         rr = sorted([r for r in rows if r["model"] == tag], key=lambda r: r["load_N"])
@@ -123,11 +114,7 @@ def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path
     ax.set_ylabel("$A_s/A_0$")
     ax.legend()
     ax.set_title("area reduction at the onset of sliding")
-    fig.tight_layout()
-    p = out / "area_ratio_vs_load.png"
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save_figure(fig, out / "area_ratio_vs_load.png"))
     if rows:
         fig, ax = plt.subplots(figsize=(8, 3.8))
         labels = [f"{r['load_N']:g} N\n{r['model'][:6]}" for r in rows]
@@ -146,11 +133,7 @@ def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path
         ax.axhline(0, color="0.5", lw=0.6)
         ax.set_ylabel("contribution at $d_s$ / $A_0$")
         ax.legend(fontsize=7, ncol=5)
-        fig.tight_layout()
-        p = out / "mechanisms_at_ds.png"
-        fig.savefig(p, dpi=130)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save_figure(fig, out / "mechanisms_at_ds.png"))
     return paths
 
 

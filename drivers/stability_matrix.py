@@ -18,7 +18,6 @@ the end, min J, and the failure reason.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 import time
@@ -126,20 +125,17 @@ def main(argv=None) -> int:
             (folder / f"{name}.toml").write_text(text)
         print(f"wrote {len(args.cases)} scenes to {folder}")
         return 0
+    from mfemcontact.output import write_table
+
     print(f"cases {args.cases}; rim element a_H/{args.rim_factor:g}; runs in {args.out}")
     rows = []
     table = Path(args.table)
-    table.parent.mkdir(parents=True, exist_ok=True)
     for name in args.cases:
         rec = run_case(name, Path(args.out), args.rim_factor)
         rows.append(rec)
         print(f"  {name:22s} {'PASS' if rec['passed'] else 'FAIL'}  steps {rec.get('steps')}  cut-backs "
               f"{rec.get('cutbacks')}  its {rec.get('newton_its')}  {rec['wall_s']:.0f} s  {rec['reason']}", flush=True)
-        with open(table, "w", newline="") as fh:  # rewritten after every case
-            w = csv.DictWriter(fh, fieldnames=COLUMNS)
-            w.writeheader()
-            for r in rows:
-                w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k, "")) for k in COLUMNS})
+        write_table(table, rows, COLUMNS)  # rewritten after every case
     print(f"{sum(r['passed'] for r in rows)}/{len(rows)} passed; table {table}")
     return 0 if all(r["passed"] for r in rows) else 1
 

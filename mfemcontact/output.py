@@ -92,6 +92,19 @@ def truncate_history(path: Path, n_rows: int) -> int:
     return dropped
 
 
+def write_table(path: Path, rows: list[dict], columns) -> Path:
+    """Write ``rows`` as CSV with ``columns`` (floats to 6 significant digits, missing keys
+    empty, other keys ignored); creates the parent folder.  For study tables and benchmarks."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(columns), restval="", extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return path
+
+
 def read_history(path: Path) -> list[dict]:
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))

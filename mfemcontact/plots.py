@@ -56,7 +56,8 @@ def plot_history(rows: list[dict], sigma: float | None, out: Path, title: str = 
     return paths
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
+    """tight_layout, save at 130 dpi, close; returns the path."""
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -78,7 +79,7 @@ def plot_mechanisms(rows: list[dict], out: Path, title: str = "") -> Path:
     ax.set_ylabel(r"contribution to $(A - A_0)/A_0$")
     ax.legend(fontsize=8)
     ax.set_title(title or "mechanism split")
-    return _save(fig, Path(out) / "mechanisms.png")
+    return save_figure(fig, Path(out) / "mechanisms.png")
 
 
 def load_surface(run_dir: Path) -> tuple[dict, list[dict]]:
@@ -144,7 +145,7 @@ def plot_contact_maps(run_dir: Path, d_values, out: Path, half: bool = True, tit
     axes[0][-1].legend(fontsize=7, loc="upper right")
     if title:
         fig.suptitle(title, fontsize=10)
-    return _save(fig, Path(out) / "contact_maps.png")
+    return save_figure(fig, Path(out) / "contact_maps.png")
 
 
 def plot_surface_dilation(run_dir: Path, d: float, out: Path, half: bool = True, title: str = "") -> Path:
@@ -168,7 +169,7 @@ def plot_surface_dilation(run_dir: Path, d: float, out: Path, half: bool = True,
     ax.set_xlabel("x - d [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_title(title or f"surface dilation at d = {1e3 * float(s['d']):.3f} mm", fontsize=9)
-    return _save(fig, Path(out) / "surface_dilation.png")
+    return save_figure(fig, Path(out) / "surface_dilation.png")
 
 
 def plot_stress_slices(body, u_full: np.ndarray, out: Path, title: str = "") -> Path:
@@ -196,4 +197,4 @@ def plot_stress_slices(body, u_full: np.ndarray, out: Path, title: str = "") -> 
     axes[0].set_ylabel("z [mm]")
     if title:
         fig.suptitle(title, fontsize=10)
-    return _save(fig, Path(out) / "stress_slices.png")
+    return save_figure(fig, Path(out) / "stress_slices.png")

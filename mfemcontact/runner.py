@@ -27,9 +27,11 @@ from . import meshing, newton
 from .body import ElasticBody, StaticProblem
 from .contact import RigidPlane
 from .errors import InputError
+from .fields import VTUSeries
 from .friction import FrictionLaw
 from .materials import MaterialLaw
-from .output import HistoryWriter, write_run_json
+from .mechanisms import MECHANISMS, contact_sizes, mechanism_split, surface_adjacency
+from .output import HistoryWriter, SurfaceSnapshots, write_run_json
 from .problem import ContactProblem, Step
 from .stepping import StepController, SteppingError
 
@@ -154,10 +156,6 @@ class ContactRecorder:
 
     def __init__(self, scene, prob: ContactProblem, out_dir: Path, t_start: float,
                  result: Result, on_step=None, append: bool = False):
-        from .fields import VTUSeries
-        from .mechanisms import surface_adjacency
-        from .output import SurfaceSnapshots
-
         self.scene, self.prob, self.result, self.on_step = scene, prob, result, on_step
         self.t_start = t_start
         s = prob.surface
@@ -180,8 +178,6 @@ class ContactRecorder:
         self.w0 = float(ev["w"])
 
     def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int) -> dict:
-        from .mechanisms import MECHANISMS, contact_sizes, mechanism_split
-
         prob, body = self.prob, self.prob.body
         x = body.X[prob.surface.nodes] + ev["u_full"].reshape(-1, 3)[prob.surface.nodes]
         l_par, l_perp = contact_sizes(x, self.adjacency, ev["active"], ev["areas"], self.half)
