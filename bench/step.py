@@ -19,7 +19,10 @@ log-log).  Writes results/bench/step.csv.
 
     python bench/step.py --quick            # a_H/8, a_H/12: about a minute
     python bench/step.py                    # a_H/12, 16, 24 (~10 min on 2 cores)
-    python bench/step.py --factors 16 32 48 # up to ~10^6 unknowns needs most of 24 GB
+    python bench/step.py --factors 32 --merge  # add a size to the committed table
+
+Peak memory (``peak_MB_so_far``) is the process high-water mark, so it is that
+of the largest size measured so far when the factors increase.
 """
 
 from __future__ import annotations
@@ -94,8 +97,11 @@ def measure(factor: int, shear_steps: int = 2) -> dict:
         its += res.iterations
     parts = dict(assembly=T["assembly"], contact=T["contact"], linear_solve=T["linear_solve"])
     parts["bookkeeping"] = t_newton - sum(parts.values())
+    import resource
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB (Linux)
     return dict(factor=factor, h_rim=h, n_unknowns=prob.size, n_contact=prob.n_c, setup_s=setup,
-                newton_its=its, **{f"{k}_s_per_it": v / its for k, v in parts.items()},
+                newton_its=its, peak_MB_so_far=peak, **{f"{k}_s_per_it": v / its for k, v in parts.items()},
                 total_s_per_it=t_newton / its)
 
 
@@ -104,6 +110,8 @@ def main(argv=None) -> int:
     ap.add_argument("--factors", type=int, nargs="+", default=[12, 16, 24], help="a_H / rim element size")
     ap.add_argument("--quick", action="store_true", help="a_H/8 and a_H/12 only")
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "step.csv"))
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the rows of the existing --out file for factors not measured now")
     args = ap.parse_args(argv)
     factors = [8, 12] if args.quick else args.factors
     import numba
@@ -117,6 +125,12 @@ def main(argv=None) -> int:
                            for p in PARTS)
         print(f"a_H/{f:<3d} {r['n_unknowns']:>8d} unknowns  {r['newton_its']:3d} its  "
               f"{r['total_s_per_it']:.3f} s/it: {shares}", flush=True)
+    if args.merge and Path(args.out).exists():
+        from mfemcontact.output import read_history
+
+        new = {r["factor"] for r in rows}
+        old = [{k: v for k, v in r.items() if not k.endswith("_exponent")} for r in read_history(Path(args.out))]
+        rows = sorted([r for r in old if int(r["factor"]) not in new] + rows, key=lambda r: r["n_unknowns"])
     if len(rows) >= 2:
         n = np.log([r["n_unknowns"] for r in rows])
         for p in PARTS + ("total",):

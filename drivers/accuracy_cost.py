@@ -3,20 +3,33 @@
 Sample runs:
     python drivers/accuracy_cost.py --loads 0.27            # the P = 0.27 N settings
     python drivers/accuracy_cost.py                         # P = 0.27 and 2.12 N (hours on 2 cores)
+    python drivers/accuracy_cost.py --cases band_aH/16      # one setting at both loads
     python drivers/accuracy_cost.py --table-only            # table and Pareto plot from finished runs
 
 The neo-Hookean study scenes (drivers/sphere_shear.py for the boundary conditions)
 are run with one setting changed at a time from the study default (p = 1, rim
-element a_H/8, dt_max = 0.3 s, direct solver): rim element a_H/4, a_H/16; p = 2
-(rim element a_H/4 and a_H/8, same node spacing as p = 1 at a_H/8 and a_H/16);
-dt_max = 0.6 s and 0.15 s; the Krylov solver.  Rim-following refinement is not
-implemented (static refinement only).  Each case runs in a child process (wall
-time and peak memory from the OS; drivers use mfemcontact.costs).  The reference
-is the finest case run (p = 1, a_H/16, or p = 2, a_H/8 when present); the errors
-of A_s/A_0, Q_s, d_s and of the A(Q)/A_0 curve (largest difference over the
-common Q range) are against it, and a Richardson estimate of A_s/A_0 from the
-rim sequence a_H/4, /8, /16 is given when the observed order is positive.
-Writes results/accuracy_cost/{table.csv, pareto.png}.
+element a_H/8 in the refined ball, dt_max = 0.3 s, direct solver):
+
+- rim element a_H/4, a_H/16 (hanging-node refinement of the ball 1.4 a_H);
+- rim band: the ball at a_H/8 and a band 0.35 a_H on either side of the Hertz
+  rim circle at a_H/16 (``discretisation.rim_band``: static refinement along
+  the path the rim sweeps during shear; rim-following adaptive refinement is
+  not implemented);
+- p = 2 (rim element a_H/4 and a_H/8: the node spacing of p = 1 at a_H/8, a_H/16);
+- dt_max = 0.6 s and 0.15 s (the time-step control);
+- the Krylov solver instead of PARDISO;
+- the watchdog line search (``solver.watchdog = 3``, the default since the
+  stability study); every other case keeps the monotone line search it was
+  first run with (``solver.watchdog = 0``), so their costs compare;
+- at 0.27 N, ``make demo``'s coarse scene (scenes/demo_shear.toml) as it is.
+
+Each case runs in a child process (wall time, CPU time and peak memory from the
+OS; mfemcontact.costs).  The reference is the finest case run (p = 2 at a_H/8,
+else p = 1 at a_H/16); the errors of A_s/A_0, Q_s, d_s and of the A(Q)/A_0 curve
+(largest difference over the common Q range) are against it, and a Richardson
+estimate of A_s/A_0 from the rim sequence a_H/4, /8, /16 is printed when the
+observed order is positive.  The cheapest case within 1 % on A_s/A_0 is printed
+per load.  Writes results/accuracy_cost/{table.csv, pareto.png}.
 """
 
 from __future__ import annotations
@@ -25,32 +38,74 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = dict(order=1, factor=8, dt_max=0.3, solver="direct")
-COLUMNS = ["load_N", "case", "order", "rim_factor", "dt_max", "solver", "n_unknowns", "steps", "newton_its",
-           "wall_s", "peak_MB", "As_over_A0", "Qs", "ds", "err_As_over_A0", "err_Qs", "err_ds", "err_AQ_curve",
-           "status"]
+RIM_BAND = 0.35  # half-width / a_H of the rim band (discretisation.rim_band)
+COLUMNS = ["load_N", "case", "order", "rim_factor", "rim_band", "dt_max", "solver", "watchdog", "n_unknowns", "steps",
+           "newton_its", "wall_s", "cpu_s", "peak_MB", "As_over_A0", "Qs", "ds", "err_As_over_A0", "err_Qs",
+           "err_ds", "err_AQ_curve", "status"]
+REFERENCES = ("p2_rim_aH/8", "rim_aH/16")  # the first one present is the reference
 
 
-def settings():
-    """(label, order, a_H/h, dt_max, solver) of every case, the study default first."""
-    d = DEFAULT
-    out = [("default", d["order"], d["factor"], d["dt_max"], d["solver"]),
-           ("rim_aH/4", 1, 4, d["dt_max"], d["solver"]), ("rim_aH/16", 1, 16, d["dt_max"], d["solver"]),
-           ("p2_rim_aH/4", 2, 4, d["dt_max"], d["solver"]), ("p2_rim_aH/8", 2, 8, d["dt_max"], d["solver"]),
-           ("dt_0.6", 1, 8, 0.6, d["solver"]), ("dt_0.15", 1, 8, 0.15, d["solver"]),
-           ("krylov", 1, 8, d["dt_max"], "krylov")]
-    return out
+@dataclass(frozen=True)
+class Setting:
+    """One case: the study default with some settings changed, or another scene as it is."""
+
+    label: str
+    order: int = 1
+    factor: float = 8.0          # a_H / rim element size
+    dt_max: float = 0.3          # s
+    solver: str = "direct"
+    band: float = 0.0            # discretisation.rim_band
+    watchdog: int = 0            # solver.watchdog (0: the monotone line search of the first runs)
+    scene: str | None = None     # another scene as it is (make demo) instead of the study scene
+    loads: tuple = ()            # only at these loads (empty: at every load)
+
+    def overrides(self, aH: float) -> dict:
+        if self.scene:
+            return {"solver.watchdog": self.watchdog}
+        over = {"discretisation.rim_element_size": round(aH / self.factor * 1e7) * 1e-7,
+                "loading.dt_max": self.dt_max, "solver.linear_solver": self.solver,
+                "discretisation.rim_band": self.band, "solver.watchdog": self.watchdog}
+        if self.order == 2:
+            over.update({"discretisation.order": 2, "discretisation.locking": "none"})
+        return over
+
+    def folder(self, runs: Path, load: float) -> Path:
+        tag = f"P{load:g}_p{self.order}_aH{self.factor:g}"
+        if self.scene:
+            return runs / f"P{load:g}_{Path(self.scene).stem}"
+        if self.watchdog:
+            tag += f"_watchdog{self.watchdog}"
+        if self.band > 0:
+            return runs / f"{tag}_band{self.band:g}_dt{self.dt_max:g}_{self.solver}"
+        if self.order == 1 and self.dt_max == 0.3 and self.solver == "direct" and not self.watchdog:  # shared with the mesh study
+            return ROOT / "runs" / "mesh_independence" / f"P{load:g}_aH_over_{self.factor:g}"
+        return runs / f"{tag}_dt{self.dt_max:g}_{self.solver}"
+
+    def columns(self, scene) -> dict:
+        """The table's description of the setting (from the scene for another scene)."""
+        if not self.scene:
+            return dict(order=self.order, rim_factor=self.factor, rim_band=self.band, dt_max=self.dt_max,
+                        solver=self.solver, watchdog=self.watchdog)
+        d = scene.discretisation
+        return dict(order=d.order, rim_factor=round(scene.hertz_radius / d.rim_element_size, 2),
+                    rim_band=d.rim_band, dt_max=scene.loading.dt_max, solver=scene.solver.linear_solver,
+                    watchdog=self.watchdog)
 
 
-def folder_for(runs: Path, load: float, order: int, factor: int, dt_max: float, solver: str) -> Path:
-    if order == 1 and dt_max == DEFAULT["dt_max"] and solver == "direct":  # shared with the mesh study
-        return ROOT / "runs" / "mesh_independence" / f"P{load:g}_aH_over_{factor}"
-    return runs / f"P{load:g}_p{order}_aH{factor}_dt{dt_max:g}_{solver}"
+def settings() -> list[Setting]:
+    """Every case, the study default first."""
+    return [Setting("default"), Setting("rim_aH/4", factor=4), Setting("rim_aH/16", factor=16),
+            Setting("band_aH/16", factor=16, band=RIM_BAND),
+            Setting("p2_rim_aH/4", order=2, factor=4), Setting("p2_rim_aH/8", order=2, factor=8),
+            Setting("dt_0.6", dt_max=0.6), Setting("dt_0.15", dt_max=0.15), Setting("krylov", solver="krylov"),
+            Setting("watchdog", watchdog=3),
+            Setting("make_demo", scene="scenes/demo_shear.toml", loads=(0.27,))]
 
 
 def curve(rows):
@@ -74,6 +129,12 @@ def curve_error(c, ref):
     return float(np.max(np.abs(np.interp(grid, Q1, a1) - np.interp(grid, Q2, a2))))
 
 
+def pareto_front(points):
+    """Indices of the points (cost, error) no other point beats in both."""
+    return [i for i, (c, e) in enumerate(points)
+            if not any((c2 <= c and e2 < e) or (c2 < c and e2 <= e) for c2, e2 in points)]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--loads", type=float, nargs="+", default=[0.27, 2.12])
@@ -91,68 +152,87 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     table = []
     for load in args.loads:
-        path = ROOT / "scenes" / f"sphere_shear_P{load:g}_neohookean.toml"
-        aH = load_scene(path).hertz_radius
+        study = ROOT / "scenes" / f"sphere_shear_P{load:g}_neohookean.toml"
+        aH = load_scene(study).hertz_radius
         done = {}
-        for label, order, f, dt_max, solver in settings():
-            if args.cases and label not in args.cases:
+        for st in settings():
+            if (args.cases and st.label not in args.cases) or (st.loads and load not in st.loads):
                 continue
-            folder = folder_for(runs, load, order, f, dt_max, solver)
-            over = {"discretisation.rim_element_size": round(aH / f * 1e7) * 1e-7, "loading.dt_max": dt_max,
-                    "solver.linear_solver": solver}
-            if order == 2:
-                over.update({"discretisation.order": 2, "discretisation.locking": "none"})
+            path = ROOT / st.scene if st.scene else study
+            folder = st.folder(runs, load)
             if args.table_only:
                 if not (folder / "cost.json").exists():
                     continue
                 cost = json.loads((folder / "cost.json").read_text())
             else:
-                print(f"P = {load} N, {label}:", flush=True)
-                cost = run_case(path, folder, over)
+                print(f"P = {load} N, {st.label}:", flush=True)
+                cost = run_case(path, folder, st.overrides(aH))
             if not (folder / "history.csv").exists():
                 continue
             rows = read_history(folder / "history.csv")
-            done[label] = (cost, rows, summary_row(rows, load, "neo-hookean"), dict(order=order, rim_factor=f,
-                                                                                      dt_max=dt_max, solver=solver))
-        ref_label = next((k for k in ("p2_rim_aH/8", "rim_aH/16") if k in done), None)
+            done[st.label] = (cost, rows, summary_row(rows, load, "neo-hookean"), st.columns(load_scene(path)))
+        ref_label = next((k for k in REFERENCES if k in done), None)
         if ref_label is None:
             continue
         ref = done[ref_label]
+        rows_load = []
         for label, (cost, rows, s, opts) in done.items():
             def rel(key):
                 return abs(s[key] / ref[2][key] - 1) if label != ref_label else 0.0
-            table.append(dict(load_N=load, case=label, **opts, n_unknowns=cost.get("n_unknowns"),
-                              steps=cost.get("n_steps"), newton_its=cost.get("newton_its"), wall_s=cost["wall_s"],
-                              peak_MB=cost["peak_MB"], As_over_A0=s["As_over_A0"], Qs=s["Qs"], ds=s["ds"],
-                              err_As_over_A0=rel("As_over_A0"), err_Qs=rel("Qs"), err_ds=rel("ds"),
-                              err_AQ_curve=curve_error(curve(rows), curve(ref[1])) if label != ref_label else 0.0,
-                              status=cost["status"]))
+            rows_load.append(dict(load_N=load, case=label, **opts, n_unknowns=cost.get("n_unknowns"),
+                                  steps=cost.get("n_steps"), newton_its=cost.get("newton_its"),
+                                  wall_s=cost["wall_s"], cpu_s=cost.get("cpu_s"), peak_MB=cost["peak_MB"],
+                                  As_over_A0=s["As_over_A0"], Qs=s["Qs"], ds=s["ds"],
+                                  err_As_over_A0=rel("As_over_A0"), err_Qs=rel("Qs"), err_ds=rel("ds"),
+                                  err_AQ_curve=curve_error(curve(rows), curve(ref[1])) if label != ref_label
+                                  else 0.0, status=cost["status"]))
+        table += rows_load
         seq = [done[k][2]["As_over_A0"] for k in ("rim_aH/4", "default", "rim_aH/16") if k in done]
         if len(seq) == 3 and (seq[1] - seq[0]) * (seq[2] - seq[1]) > 0:
             p = math.log2(abs((seq[1] - seq[0]) / (seq[2] - seq[1])))
             rich = seq[2] + (seq[2] - seq[1]) / (2 ** p - 1)
             print(f"P = {load} N: rim sequence As/A0 {seq}, order {p:.2f}, Richardson {rich:.4f}")
+        elif len(seq) == 3:
+            print(f"P = {load} N: rim sequence As/A0 {seq} is not monotone: no Richardson estimate")
+        ok = sorted((r for r in rows_load if r["case"] != ref_label and r["err_As_over_A0"] <= 0.01),
+                    key=lambda r: r["wall_s"])
+        print(f"P = {load} N: reference {ref_label}; cheapest within 1 % on As/A0: "
+              + (f"{ok[0]['case']} ({100 * ok[0]['err_As_over_A0']:.2f} %, {ok[0]['wall_s']:.0f} s)" if ok
+                 else "none"))
     write_table(out / "table.csv", table, COLUMNS)
+    plot(table, args.loads, out / "pareto.png")
+    print(f"wrote {out / 'table.csv'}, {out / 'pareto.png'} ({len(table)} rows)")
+    return 0
+
+
+def plot(table, loads, path: Path) -> None:
+    """Error of A_s/A_0 against wall time, the Pareto front of each load as a line."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4.2))
-    for j, load in enumerate(args.loads):
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for j, load in enumerate(loads):
         rr = [r for r in table if r["load_N"] == load and r["err_As_over_A0"] > 0]
-        ax.loglog([r["wall_s"] for r in rr], [100 * r["err_As_over_A0"] for r in rr], "o", color=f"C{j}",
-                  label=f"P = {load} N")
-        for r in rr:
-            ax.annotate(r["case"], (r["wall_s"], 100 * r["err_As_over_A0"]), fontsize=6)
+        if not rr:
+            continue
+        pts = [(r["wall_s"], 100 * r["err_As_over_A0"]) for r in rr]
+        ax.loglog(*zip(*pts), "o", color=f"C{j}", label=f"P = {load} N")
+        front = sorted(pareto_front(pts), key=lambda i: pts[i][0])
+        ax.plot([pts[i][0] for i in front], [pts[i][1] for i in front], "-", color=f"C{j}", lw=0.8)
+        for r, (c, e) in zip(rr, pts):
+            special = r["case"] in ("default", "make_demo")
+            if special:
+                ax.plot(c, e, "s" if r["case"] == "default" else "*", ms=10, mfc="none", color="k")
+            ax.annotate(r["case"], (c, e), fontsize=6, xytext=(3, 3), textcoords="offset points")
     ax.axhline(1.0, color="k", lw=0.7, ls="--")
     ax.set_xlabel("wall time [s] (2 cores)")
     ax.set_ylabel("error of $A_s/A_0$ [%] vs the finest run")
-    ax.legend()
+    ax.set_title("square: study default, star: make demo", fontsize=8)
+    ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "pareto.png", dpi=130)
-    print(f"wrote {out / 'table.csv'}, {out / 'pareto.png'} ({len(table)} rows)")
-    return 0
+    fig.savefig(path, dpi=130)
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ builder's ``refinement``; the geometry stays exact).  With
 ``discretisation.rim_nc_levels`` = L > 0 the disc is meshed at
 rim_element_size 2^L and then refined with hanging nodes towards the disc
 edge, where the traction jumps, to rim_element_size within
-(``rim_refine_factor`` - 1) r of the edge (:func:`refine_edge`).
+(``rim_refine_factor`` - 1) r of the edge (:func:`meshing.refine_towards_circle`, graded).
 
 Accuracy (linear, nu = 0.49, README): the surface u_z is a (1 - 2 nu) = 0.02
 effect, about 1/50 of |u|, so 2 % of u_z needs the whole displacement to
@@ -60,8 +60,7 @@ import numpy as np
 from . import analytic, newton
 from .body import ElasticBody, StaticProblem, direct_solve
 from .materials import MaterialLaw
-from .meshing import (_element_corners, element_sizes, halfspace_cylinder_mesh, mesh_geometry,
-                      snap_to_geometry)
+from .meshing import halfspace_cylinder_mesh, refine_towards_circle
 from .traction import SurfaceTraction
 
 ATTR_SYMMETRY, ATTR_DISC, ATTR_TOP, ATTR_TRUNCATION = 2, 3, 4, 5
@@ -176,54 +175,18 @@ def mesh_parameters(scene) -> dict:
                 half=g.symmetry == "half_y", order=d.order)
 
 
-def refine_edge(mesh, r: float, size: float, band: float, max_passes: int = 8) -> int:
-    """Hanging-node refinement (in place) graded towards the loaded disc's edge circle.
-
-    The edge (rho = r, z = 0) is where the traction jumps and the strain is
-    log-singular.  Each pass refines (isotropically, at most one level between
-    neighbours) every element within ``band`` of the circle whose size
-    (longest corner-to-corner edge) exceeds max(``size``, its distance to the
-    circle); the distance of an element is the smallest distance of its
-    corners minus half its size.  Elements cut from a parent of about
-    ``size`` can stay slightly above it and are cut once more, so the
-    elements touching the edge end at about ``size``/2.  Boundary nodes are
-    snapped back onto the exact geometry after every pass.  Returns the
-    number of passes.
-    """
-    import mfem.ser as mfem
-
-    geom = mesh_geometry(mesh)
-    mesh.EnsureNCMesh()
-    passes = 0
-    for _ in range(max_passes):
-        mesh.NodesUpdated()
-        C = _element_corners(mesh)
-        h = element_sizes(mesh)
-        d = np.hypot(np.hypot(C[..., 0], C[..., 1]) - r, C[..., 2]).min(axis=1)
-        d = np.maximum(0.0, d - 0.5 * h)
-        marked = np.flatnonzero((d <= band) & (h > np.maximum(size, d) * (1.0 + 1e-9)))
-        if marked.size == 0:
-            break
-        mesh.GeneralRefinement(mfem.intArray([int(i) for i in marked]), 1, 1)
-        passes += 1
-        if geom is not None:
-            snap_to_geometry(mesh, geom)
-    mesh.NodesUpdated()
-    return passes
-
-
 def build_mesh(scene, growth: float = 1.25):
     """The scene's graded mesh; with ``rim_nc_levels`` > 0 refined towards the disc edge.
 
-    Edge refinement (:func:`refine_edge`): to ``rim_element_size`` (divided by
+    Edge refinement (:func:`meshing.refine_towards_circle`, graded): to ``rim_element_size`` (divided by
     2^refine_uniform) within (``rim_refine_factor`` - 1) r of the edge circle.
     """
     mesh = halfspace_cylinder_mesh(growth=growth, **mesh_parameters(scene))
     d = scene.discretisation
     if d.rim_nc_levels > 0 and d.rim_element_size > 0:
         r = scene.geometry.load_radius
-        refine_edge(mesh, r, d.rim_element_size / 2 ** d.refine_uniform,
-                    (d.rim_refine_factor - 1.0) * r)
+        refine_towards_circle(mesh, r, d.rim_element_size / 2 ** d.refine_uniform,
+                              (d.rim_refine_factor - 1.0) * r, graded=True)
     return mesh
 
 

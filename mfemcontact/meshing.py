@@ -850,6 +850,45 @@ def refine_near(
     return passes
 
 
+def refine_towards_circle(mesh, radius: float, size: float, band: float, graded: bool = True,
+                          max_passes: int = 8) -> int:
+    """Hanging-node refinement (in place) of the elements near the circle rho = radius, z = 0.
+
+    The distance of an element to the circle is the smallest distance of its
+    corners minus half its size (longest corner-to-corner edge).  Each pass
+    refines (isotropically, at most one level between neighbours) every
+    element within ``band`` of the circle whose size exceeds ``size``
+    (``graded = False``: a band of uniform size, for a rim that moves inside
+    it) or max(``size``, its distance) (``graded = True``: towards a fixed
+    singular edge).  Elements cut from a parent of about ``size`` can stay
+    slightly above it and are cut once more, so the elements touching the
+    circle end at about ``size``/2 or ``size``.  Boundary nodes are snapped
+    back onto the exact geometry after every pass.  Returns the number of
+    passes.  Used for the loaded disc's edge of the half-space and the Hertz
+    rim band of the sphere (``discretisation.rim_band``).
+    """
+    radius, size = _positive("radius", radius), _positive("size", size)
+    geom = mesh_geometry(mesh)
+    mesh.EnsureNCMesh()
+    passes = 0
+    for _ in range(max_passes):
+        mesh.NodesUpdated()
+        C = _element_corners(mesh)
+        h = element_sizes(mesh)
+        d = np.hypot(np.hypot(C[..., 0], C[..., 1]) - radius, C[..., 2]).min(axis=1)
+        d = np.maximum(0.0, d - 0.5 * h)
+        limit = np.maximum(size, d) if graded else size
+        marked = np.flatnonzero((d <= band) & (h > limit * (1.0 + 1e-9)))
+        if marked.size == 0:
+            break
+        mesh.GeneralRefinement(mfem.intArray([int(i) for i in marked]), 1, 1)
+        passes += 1
+        if geom is not None:
+            snap_to_geometry(mesh, geom)
+    mesh.NodesUpdated()
+    return passes
+
+
 # --------------------------------------------------------------------------
 # quality, measures
 # --------------------------------------------------------------------------

@@ -15,6 +15,18 @@ The solver knows nothing about the physics.  A *system* provides
 - optionally ``scale`` (a force scale in the units of r: the reference of the
   relative tolerance, e.g. the applied load).
 
+Watchdog (Chamberlain et al. 1982, on the residual-norm line search only):
+with ``watchdog = m > 0`` a full Newton step that does not reduce ||r|| is
+still taken, up to m times in a row, as long as the residual stays finite
+and below ``watchdog_growth`` times the last verified norm.  As soon as an
+iterate is below that verified norm the watch ends; if m relaxed steps in a
+row do not get there, the iteration returns to the verified iterate and
+backtracks along its Newton direction as the monotone line search would.
+Semi-smooth Newton for contact often needs such steps: a stick/slip or
+contact change makes the first full step raise ||r|| although the next
+steps converge quadratically, and the monotone search then crawls with
+step 1/16 for many iterations (measured at nu = 0.4999, README).
+
 Convergence: ||r|| <= atol + rtol * max(||r_0||, scale), or a full Newton step
 with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  A residual containing
 NaN (an inverted element) makes the line search cut the step; the iteration
@@ -42,6 +54,8 @@ class NewtonOptions:
     max_backtracks: int = 10
     armijo: float = 1e-4
     xtol: float = 1e-11  # increment criterion: a full step with |dx| <= xtol |x| has converged
+    watchdog: int = 0  # relaxed (non-monotone) full steps in a row before backtracking; 0 = monotone
+    watchdog_growth: float = 1e3  # a relaxed step may not raise |r| above this times the verified |r|
 
 
 @dataclass
@@ -80,6 +94,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     if not math.isfinite(rn):
         result.reason = "non-finite residual at the initial guess (inverted element?)"
         return result
+    watch = None  # (x, r, K, |r|, dx) of the last verified iterate while relaxed steps are taken
+    relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
     for it in range(1, options.max_iterations + 1):
         if rn <= tol:
             result.converged = True
@@ -90,6 +106,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
             break
         alpha = 1.0
         x_new = x + dx
+        use_watchdog = (options.watchdog > 0 and options.line_search
+                        and getattr(system, "energy", None) is None)
         if options.line_search and getattr(system, "energy", None) is not None:
             e0 = system.energy(x)
             slope = float(r @ dx)  # directional derivative of the energy (< 0 for a descent step)
@@ -113,6 +131,24 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         else:
             r_new = system.residual(x_new)
             rn_new = _norm(r_new)
+        if use_watchdog:
+            ref = rn if watch is None else watch[3]
+            cool, cooldown = cooldown, False
+            if rn_new <= (1.0 - options.armijo) * ref:  # below the verified norm: the watch ends
+                watch, relaxed = None, 0
+                r_new = None  # accepted
+            elif (not cool and relaxed < options.watchdog and math.isfinite(rn_new)
+                  and rn_new <= options.watchdog_growth * ref):
+                if watch is None:
+                    watch = (x, r, K, rn, dx)
+                relaxed += 1
+                r_new = None  # taken without a decrease
+            elif watch is not None:  # back to the verified iterate, backtrack along its direction
+                x, r, K, rn, dx = watch
+                watch, relaxed, cooldown = None, 0, True
+                x_new = x + dx
+                r_new = system.residual(x_new)
+                rn_new = _norm(r_new)
         if options.line_search and r_new is not None:
             back = 0
             while not (rn_new <= (1.0 - options.armijo * alpha) * rn) and back < options.max_backtracks:
@@ -138,6 +174,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         result.iterations = it
         result.residual_norms.append(rn)
         entry = {"iteration": it, "residual": rn, "step": alpha}
+        if use_watchdog:
+            entry["relaxed"] = relaxed
         if hasattr(system, "block_norms"):
             entry.update(system.block_norms(r))
         if hasattr(system, "describe"):
@@ -160,6 +198,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     if result.converged or rn <= tol:
         result.converged = True
         result.reason = ""
+    elif watch is not None and watch[3] < rn:  # stopped inside a watch: hand back the verified iterate
+        x = watch[0]
     result.x = x
     result.wall_time = time.perf_counter() - t0
     return result

@@ -72,9 +72,15 @@ def build_mesh(scene) -> "mfem.Mesh":
         mesh = meshing.cached_mesh("sphere_cap", **params)
         if nc_levels:
             # nc_levels hanging-node bisections of every element meeting the ball of radius
-            # rim_refine_factor * a_H around the summit: rim_element_size * 2^L -> rim_element_size
+            # rim_refine_factor * a_H around the summit: rim_element_size * 2^L -> rim_element_size;
+            # with a rim band, the ball stops one level earlier and the band gets the last one
+            band = d.rim_band > 0
             meshing.refine_near(mesh, (0.0, 0.0, 0.0), region, 1e-3 * d.rim_element_size,
-                                nonconforming=True, max_passes=nc_levels)
+                                nonconforming=True, max_passes=nc_levels - 1 if band else nc_levels)
+            if band:
+                meshing.refine_towards_circle(mesh, scene.hertz_radius, d.rim_element_size,
+                                              d.rim_band * scene.hertz_radius, graded=False,
+                                              max_passes=1)
     elif g.type == "box":
         n = [max(1, int(round(L / d.element_size))) for L in (g.lx, g.ly, g.lz)]
         mesh = meshing.box_mesh(g.lx, g.ly, g.lz, *n, order=d.order)
@@ -114,7 +120,8 @@ def linear_solver(scene, problem=None):
 def newton_options(scene) -> newton.NewtonOptions:
     s = scene.solver
     return newton.NewtonOptions(max_iterations=s.newton_max_iterations, rtol=s.newton_rtol,
-                                atol=s.newton_atol, line_search=s.line_search)
+                                atol=s.newton_atol, line_search=s.line_search,
+                                watchdog=s.watchdog if scene.needs_contact else 0)
 
 
 def build_contact_problem(scene) -> ContactProblem:

@@ -634,6 +634,15 @@ class Discretisation(_Section):
                                "only", type="int",
                                interval="[0, 4]", used=lambda s: s.rim_radius is not None
                                and s.discretisation.rim_element_size > 0)
+    rim_band: float = _spec(0.0, "sphere: half-width / a_H of a band around the Hertz rim circle "
+                            "(rho = a_H on the summit plane) refined with hanging nodes to "
+                            "rim_element_size, while the rest of the rim_refine_factor * a_H "
+                            "ball stops at 2 rim_element_size (static refinement along the "
+                            "rim's path, a cheaper alternative to rim-following); 0 = the whole "
+                            "ball at rim_element_size", "-", interval="[0, 1]",
+                            used=lambda s: s.geometry.type == "sphere_cap"
+                            and s.discretisation.rim_nc_levels > 0
+                            and s.discretisation.rim_element_size > 0)
     rim_following: bool = _spec(False, "adaptive refinement following the moving contact rim",
                                 type="bool", used=_kind("contact"))
     quadrature_order: int = _spec(0, "order of the volume quadrature; 0 = automatic (exact "
@@ -665,6 +674,11 @@ class Solver(_Section):
                                "tolerances 0", "N", interval="[0, inf)")
     line_search: bool = _spec(True, "backtracking line search on the residual norm",
                               type="bool")
+    watchdog: int = _spec(3, "contact runs: full Newton steps that may raise the residual "
+                          "norm, in a row, before the line search returns to the last verified "
+                          "iterate and backtracks (watchdog line search); 0 = monotone "
+                          "backtracking", type="int", interval="[0, 10]",
+                          used=lambda s: s.needs_contact and s.solver.line_search)
     rho_normal: float = _spec(0.0, "rho_N, normal augmentation parameter; 0 = automatic from "
                               "the material stiffness", "Pa/m", interval="[0, inf)",
                               used=lambda s: s.needs_contact)

@@ -29,3 +29,14 @@ def test_hard_case_on_a_coarse_mesh(name, tmp_path):
 def test_stability_matrix_case(name, tmp_path):
     rec = sm.run_case(name, tmp_path, rim_factor=6.0)
     assert rec["passed"], rec["reason"]
+
+
+@pytest.mark.parametrize("name", list(sm.CASES))
+def test_committed_stability_scene_is_the_matrix_case(name):
+    """scenes/stability/<case>.toml (a scene per case, for `mfemcontact run` and sweeps) has not
+    drifted from the matrix definition (refresh: drivers/stability_matrix.py --write-scenes)."""
+    from mfemcontact.checkpoint import scene_fingerprint
+    from mfemcontact.scene import load_scene
+
+    committed = load_scene(ROOT / "scenes" / "stability" / f"{name}.toml")
+    assert scene_fingerprint(committed) == scene_fingerprint(sm.case_scene(name, 6.0))

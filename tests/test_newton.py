@@ -1,0 +1,77 @@
+"""The Newton solver on small closed-form systems: monotone and watchdog line searches.
+
+Rosenbrock's residual r = (10 (x2 - x1^2), 1 - x1) from (-1.2, 1): the first full
+Newton step lands on x1 = 1 exactly but raises |r| tenfold (4.9 -> 48.4), the second
+is exact.  arctan(x) from x = 2: full Newton steps diverge (|x| grows every step).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from mfemcontact import newton
+
+
+class Rosenbrock:
+    scale = 0.0
+
+    def residual(self, x):
+        return np.array([10.0 * (x[1] - x[0] ** 2), 1.0 - x[0]])
+
+    def linearise(self, x):
+        return self.residual(x), np.array([[-20.0 * x[0], 10.0], [-1.0, 0.0]])
+
+
+class Arctan:
+    scale = 0.0
+
+    def residual(self, x):
+        return np.arctan(x)
+
+    def linearise(self, x):
+        return self.residual(x), np.array([[1.0 / (1.0 + x[0] ** 2)]])
+
+
+def solve(system, x0, **kw):
+    opts = newton.NewtonOptions(rtol=0.0, atol=1e-12, **kw)
+    return newton.solve(system, np.array(x0, float), lambda K, r: np.linalg.solve(K, r), opts)
+
+
+def test_watchdog_takes_the_non_monotone_full_step():
+    res = solve(Rosenbrock(), [-1.2, 1.0], watchdog=3)
+    assert res.converged
+    np.testing.assert_allclose(res.x, [1.0, 1.0], atol=1e-12)
+    assert res.iterations == 2
+    assert res.residual_norms[1] > 5 * res.residual_norms[0]  # the relaxed step raised |r|
+    assert res.log[0]["relaxed"] == 1 and res.log[1]["relaxed"] == 0
+
+
+def test_monotone_line_search_backtracks_on_the_same_system():
+    res = solve(Rosenbrock(), [-1.2, 1.0], watchdog=0)
+    assert res.converged
+    np.testing.assert_allclose(res.x, [1.0, 1.0], atol=1e-10)
+    assert res.iterations > 2
+    assert all(b <= a for a, b in zip(res.residual_norms, res.residual_norms[1:]))
+
+
+@pytest.mark.parametrize("watchdog", [0, 3])
+def test_diverging_full_steps_fall_back_to_backtracking(watchdog):
+    pure = solve(Arctan(), [2.0], line_search=False, max_iterations=4)
+    assert not pure.converged and abs(pure.x[0]) > 10  # plain Newton runs away
+    res = solve(Arctan(), [2.0], watchdog=watchdog, max_iterations=40)
+    assert res.converged
+    assert abs(res.x[0]) < 1e-12
+    if watchdog:
+        # three relaxed steps raise |r|, then the iteration returns to x = 2 and halves the step
+        assert [e["relaxed"] for e in res.log[:4]] == [1, 2, 3, 0]
+        assert res.log[3]["step"] == 0.5 and res.log[3]["residual"] < math.atan(2.0)
+    else:
+        assert all(b < a for a, b in zip(res.residual_norms, res.residual_norms[1:]))
+
+
+def test_a_run_stopped_inside_a_watch_hands_back_the_verified_iterate():
+    res = solve(Arctan(), [2.0], watchdog=3, max_iterations=2)
+    assert not res.converged
+    assert res.residual_norms[-1] > math.atan(2.0)  # the relaxed iterates were worse
+    assert res.x[0] == 2.0
