@@ -1,6 +1,7 @@
-"""Shared fixtures: small MFEM meshes and random smooth displacement fields."""
+"""Shared fixtures: small MFEM meshes, random smooth displacement fields, tiny shear scenes."""
 
 import os
+from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -26,3 +27,26 @@ def distorted_box(nx=3, ny=2, nz=2, curvature=2):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def demo_scene_toml(name: str, overrides: dict) -> str:
+    """scenes/demo_shear.toml renamed and with ``overrides`` (dotted keys) as TOML text: the
+    tiny sphere/plane shear runs of the resume and sweep tests.  Only the file's own keys and
+    the overrides are written, so model-dependent defaults stay derived (a sweep may change
+    the material model)."""
+    import tomllib
+
+    from mfemcontact.scene import dict_to_toml
+
+    root = Path(__file__).resolve().parents[1]
+    d = tomllib.loads((root / "scenes" / "demo_shear.toml").read_text())
+    for key, value in {"scene.name": name, **overrides}.items():
+        sec, k = key.split(".")
+        d.setdefault(sec, {})[k] = value
+    return dict_to_toml(d)
+
+
+@pytest.fixture
+def demo_scene():
+    """:func:`demo_scene_toml` as a fixture."""
+    return demo_scene_toml

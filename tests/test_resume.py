@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import demo_scene_toml
 from mfemcontact import checkpoint
 from mfemcontact.errors import InputError
 from mfemcontact.output import read_history
@@ -31,44 +32,8 @@ ENV = dict(os.environ, NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1", OMP_NUM_THREA
            MPLBACKEND="Agg")
 
 # scenes/demo_shear.toml with a coarser rim and a shorter travel
-TINY = """\
-[scene]
-name = "resume_tiny"
-kind = "contact"
-description = "demo_shear on a tiny mesh: checkpoint / resume tests"
-
-[geometry]
-type = "sphere_cap"
-symmetry = "half_y"
-
-[material]
-model = "neo-hookean"
-E = 1.8e6
-nu = 0.49
-
-[effects]
-friction = "tresca"
-shear_strength = 0.41e6
-regularisation = true
-regularisation_time = 0.2
-
-[loading]
-normal_load = 0.27
-normal_steps = 4
-shear_velocity = 1e-4
-shear_distance = 0.8e-3
-stop_after_gross_sliding = 0.1e-3
-dt_initial = 0.5
-dt_min = 1e-3
-dt_max = 1.0
-
-[discretisation]
-order = 1
-locking = "fbar"
-element_size = 3e-3
-rim_element_size = 0.4e-3
-rim_refine_factor = 1.3
-"""
+TINY = {"scene.description": "demo_shear on a tiny mesh: checkpoint / resume tests",
+        "loading.shear_distance": 0.8e-3, "discretisation.rim_element_size": 0.4e-3}
 
 
 def _run_cmd(scene: Path, out: Path, *extra) -> list[str]:
@@ -98,7 +63,7 @@ def assert_same_history(a_path: Path, b_path: Path, rtol: float = 1e-10) -> None
 def tiny(tmp_path_factory):
     folder = tmp_path_factory.mktemp("resume")
     scene = folder / "tiny.toml"
-    scene.write_text(TINY)
+    scene.write_text(demo_scene_toml("resume_tiny", TINY))
     ref = folder / "reference"
     proc = subprocess.run(_run_cmd(scene, ref), capture_output=True, text=True, env=ENV,
                           timeout=300)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import demo_scene_toml
 from mfemcontact import sweep
 from mfemcontact.errors import InputError
 from mfemcontact.output import read_history
@@ -26,38 +27,10 @@ ONE_THREAD = {"NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS
 ENV = dict(os.environ, MPLBACKEND="Agg", **ONE_THREAD)
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 
-BASE = """\
-[scene]
-name = "sweep_tiny"
-kind = "contact"
-
-[material]
-model = "neo-hookean"
-E = 1.8e6
-nu = 0.49
-
-[effects]
-friction = "tresca"
-shear_strength = 0.41e6
-regularisation = true
-regularisation_time = 0.2
-
-[loading]
-normal_load = 0.27
-normal_steps = 2
-shear_velocity = 1e-4
-shear_distance = 0.15e-3
-stop_after_gross_sliding = 0.1e-3
-dt_initial = 0.5
-dt_min = 1e-3
-dt_max = 1.0
-
-[discretisation]
-order = 1
-element_size = 4e-3
-rim_element_size = 0.5e-3
-rim_refine_factor = 1.3
-"""
+# scenes/demo_shear.toml on a coarser mesh, two normal steps and 0.15 mm of shear
+BASE = demo_scene_toml("sweep_tiny", {"loading.normal_steps": 2, "loading.shear_distance": 0.15e-3,
+                                      "discretisation.element_size": 4e-3,
+                                      "discretisation.rim_element_size": 0.5e-3})
 
 SWEEP = """\
 [sweep]
