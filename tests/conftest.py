@@ -9,6 +9,8 @@ import mfem.ser as mfem  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from mfemcontact.output import read_history  # noqa: E402
+
 
 class _Distortion(mfem.VectorPyCoefficient):
     """A smooth non-affine map of the unit box (curved elements at p >= 2)."""
@@ -50,3 +52,26 @@ def demo_scene_toml(name: str, overrides: dict) -> str:
 def demo_scene():
     """:func:`demo_scene_toml` as a fixture."""
     return demo_scene_toml
+
+
+def assert_same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
+    """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
+    (Q_y, round-off around zero, to rtol of Q's; area fractions also to 1e-12 absolute)."""
+    ra, rb = read_history(a), read_history(b)
+    assert len(ra) == len(rb) > 0
+    for k in ra[0]:
+        if k == "wall_time":
+            continue
+        x, y = [r[k] for r in ra], [r[k] for r in rb]
+        if isinstance(x[0], str):
+            assert x == y, k
+            continue
+        x, y = np.array(x, float), np.array(y, float)
+        assert np.array_equal(np.isnan(x), np.isnan(y)), k
+        ok = ~np.isnan(x)
+        scale = np.max(np.abs(x[ok]), initial=0.0)
+        if k == "Q_y":  # zero by symmetry up to round-off (thread counts differ): against Q
+            scale = max(scale, np.max(np.abs([r["Q"] for r in ra]), initial=0.0))
+        # area fractions (order 0.1) that may stay at round-off level in a tiny case
+        atol = 1e-12 if k in ("lift", "lay", "dil", "comp", "total", "global_lift") else 0.0
+        assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= rtol * scale + atol, k

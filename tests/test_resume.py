@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import demo_scene_toml
+from conftest import assert_same_history, demo_scene_toml
 from mfemcontact import checkpoint
 from mfemcontact.errors import InputError
 from mfemcontact.output import read_history
@@ -38,25 +38,6 @@ TINY = {"scene.description": "demo_shear on a tiny mesh: checkpoint / resume tes
 
 def _run_cmd(scene: Path, out: Path, *extra) -> list[str]:
     return [sys.executable, "-m", "mfemcontact", "run", str(scene), "--out", str(out), *extra]
-
-
-def assert_same_history(a_path: Path, b_path: Path, rtol: float = 1e-10) -> None:
-    """Every column but wall_time equal: numbers to rtol of the column's largest magnitude."""
-    a, b = read_history(a_path), read_history(b_path)
-    assert len(a) == len(b), f"{len(a)} rows against {len(b)}"
-    for k in a[0]:
-        if k == "wall_time":
-            continue
-        x, y = [r[k] for r in a], [r[k] for r in b]
-        if isinstance(x[0], str):
-            assert x == y, k
-            continue
-        x, y = np.array(x, float), np.array(y, float)
-        assert np.array_equal(np.isnan(x), np.isnan(y)), k
-        ok = ~np.isnan(x)
-        scale = np.max(np.abs(x[ok]), initial=0.0)
-        err = np.max(np.abs(x[ok] - y[ok]), initial=0.0)
-        assert err <= rtol * scale, f"{k}: max difference {err:.3g}, column scale {scale:.3g}"
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import demo_scene_toml
+from conftest import assert_same_history, demo_scene_toml
 from mfemcontact import sweep
 from mfemcontact.errors import InputError
 from mfemcontact.output import read_history
@@ -53,29 +53,6 @@ GOOD = ["P0.1_neo-hookean", "P0.1_linear", "P0.27_neo-hookean", "P0.27_linear"]
 def table(out: Path) -> dict:
     with open(out / "sweep.csv", newline="") as fh:
         return {r["case"]: r for r in csv.DictReader(fh)}
-
-
-def same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
-    """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
-    (Q_y, round-off around zero, to rtol of Q's; area fractions also to 1e-12 absolute)."""
-    ra, rb = read_history(a), read_history(b)
-    assert len(ra) == len(rb) > 0
-    for k in ra[0]:
-        if k == "wall_time":
-            continue
-        x, y = [r[k] for r in ra], [r[k] for r in rb]
-        if isinstance(x[0], str):
-            assert x == y, k
-            continue
-        x, y = np.array(x, float), np.array(y, float)
-        assert np.array_equal(np.isnan(x), np.isnan(y)), k
-        ok = ~np.isnan(x)
-        scale = np.max(np.abs(x[ok]), initial=0.0)
-        if k == "Q_y":  # zero by symmetry up to round-off (thread counts differ): against Q
-            scale = max(scale, np.max(np.abs([r["Q"] for r in ra]), initial=0.0))
-        # area fractions (order 0.1) that may stay at round-off level in a tiny case
-        atol = 1e-12 if k in ("lift", "lay", "dil", "comp", "total", "global_lift") else 0.0
-        assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= rtol * scale + atol, k
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +116,7 @@ def test_mpiexec_sweep_equals_serial_and_reruns_skip_or_resume(sweep_file, tmp_p
         assert tp[c]["status"] == ts[c]["status"] == "ok" and tp[c]["action"] == "ran"
         assert tp[c]["steps"] == ts[c]["steps"] and int(tp[c]["steps"]) >= 4
         assert int(tp[c]["n_unknowns"]) > 0
-        same_history(ser / c / "history.csv", par / c / "history.csv")
+        assert_same_history(ser / c / "history.csv", par / c / "history.csv")
         assert not (par / c / "error.txt").exists()
     for t, out in ((tp, par), (ts, ser)):
         assert t["bad_nu"]["status"] == "error" and "material.nu" in t["bad_nu"]["message"]

@@ -129,23 +129,13 @@ def render_frame(shape: tuple[int, int], contact, tracer_xy: np.ndarray, *, trac
     drawn through the contact only. ``impulse_fraction`` of the pixels are set
     to 0 or 1 (salt and pepper) after the Gaussian noise of ``noise_sigma``.
     """
-    rng = np.random.default_rng() if rng is None else rng
     tracer_xy = np.asarray(tracer_xy, dtype=float).reshape(-1, 2)
     in_contact = contact_coverage(contact, shape)
     if visible is None:
         visible = tracer_visibility(contact, tracer_xy, tracer_radius_px, visibility_margin_px)
-    image = levels.background * (1 - in_contact) + levels.contact * in_contact
-    tracers = disc_coverage(shape, tracer_xy[np.asarray(visible, dtype=bool)], tracer_radius_px) * in_contact
-    image = image * (1 - tracers) + levels.tracer * tracers
-    if marker_xy is not None:
-        marker = disc_coverage(shape, np.asarray(marker_xy, dtype=float), marker_radius_px)
-        image = image * (1 - marker) + levels.marker * marker
-    if noise_sigma > 0:
-        image = image + rng.normal(0.0, noise_sigma, shape)
-    if impulse_fraction > 0:
-        hit = rng.random(shape) < impulse_fraction
-        image[hit] = rng.integers(0, 2, np.count_nonzero(hit)).astype(float)
-    return np.clip(image, 0.0, 1.0)
+    return camera_frame(in_contact, tracer_xy, visible, tracer_radius_px=tracer_radius_px, marker_xy=marker_xy,
+                        marker_radius_px=marker_radius_px, levels=levels, noise_sigma=noise_sigma,
+                        impulse_fraction=impulse_fraction, rng=rng)
 
 
 def sequence_visibility(contacts, tracer_xy: np.ndarray, radius_px: float, margin_px: float = 1.5) -> np.ndarray:
