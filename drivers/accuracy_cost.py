@@ -15,7 +15,8 @@ element a_H/8 in the refined ball, dt_max = 0.3 s, direct solver):
   rim circle at a_H/16 (``discretisation.rim_band``: static refinement along
   the path the rim sweeps during shear; rim-following adaptive refinement is
   not implemented);
-- p = 2 (rim element a_H/4 and a_H/8: the node spacing of p = 1 at a_H/8, a_H/16);
+- p = 2 (rim element a_H/4 and a_H/8: the node spacing of p = 1 at a_H/8, a_H/16)
+  and, at 0.27 N, p = 3 at a_H/2 (node spacing a_H/6, 84k unknowns);
 - dt_max = 0.6 s and 0.15 s (the time-step control);
 - the Krylov solver instead of PARDISO;
 - the watchdog line search (``solver.watchdog = 3``, the default since the
@@ -71,8 +72,8 @@ class Setting:
         over = {"discretisation.rim_element_size": round(aH / self.factor * 1e7) * 1e-7,
                 "loading.dt_max": self.dt_max, "solver.linear_solver": self.solver,
                 "discretisation.rim_band": self.band, "solver.watchdog": self.watchdog}
-        if self.order == 2:
-            over.update({"discretisation.order": 2, "discretisation.locking": "none"})
+        if self.order > 1:
+            over.update({"discretisation.order": self.order, "discretisation.locking": "none"})
         return over
 
     def folder(self, runs: Path, load: float) -> Path:
@@ -103,6 +104,7 @@ def settings() -> list[Setting]:
     return [Setting("default"), Setting("rim_aH/4", factor=4), Setting("rim_aH/16", factor=16),
             Setting("band_aH/16", factor=16, band=RIM_BAND),
             Setting("p2_rim_aH/4", order=2, factor=4), Setting("p2_rim_aH/8", order=2, factor=8),
+            Setting("p3_rim_aH/2", order=3, factor=2, loads=(0.27,)),
             Setting("dt_0.6", dt_max=0.6), Setting("dt_0.15", dt_max=0.15), Setting("krylov", solver="krylov"),
             Setting("watchdog", watchdog=3),
             Setting("make_demo", scene="scenes/demo_shear.toml", loads=(0.27,))]
