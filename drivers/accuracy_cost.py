@@ -16,7 +16,8 @@ element a_H/8 in the refined ball, dt_max = 0.3 s, direct solver):
   the path the rim sweeps during shear; rim-following adaptive refinement is
   not implemented);
 - p = 2 (rim element a_H/4 and a_H/8: the node spacing of p = 1 at a_H/8, a_H/16)
-  and, at 0.27 N, p = 3 at a_H/2 (node spacing a_H/6, 84k unknowns);
+  and, at 0.27 N, p = 2 with the ball at a_H/4 and the rim band at a_H/8, and
+  p = 3 at a_H/2 (node spacing a_H/6, 84k unknowns);
 - dt_max = 0.6 s and 0.15 s (the time-step control);
 - the Krylov solver instead of PARDISO;
 - the watchdog line search (``solver.watchdog = 3``, the default since the
@@ -104,6 +105,7 @@ def settings() -> list[Setting]:
     return [Setting("default"), Setting("rim_aH/4", factor=4), Setting("rim_aH/16", factor=16),
             Setting("band_aH/16", factor=16, band=RIM_BAND),
             Setting("p2_rim_aH/4", order=2, factor=4), Setting("p2_rim_aH/8", order=2, factor=8),
+            Setting("p2_band_aH/8", order=2, factor=8, band=RIM_BAND, loads=(0.27,)),
             Setting("p3_rim_aH/2", order=3, factor=2, loads=(0.27,)),
             Setting("dt_0.6", dt_max=0.6), Setting("dt_0.15", dt_max=0.15), Setting("krylov", solver="krylov"),
             Setting("watchdog", watchdog=3),
