@@ -192,12 +192,18 @@ def main(argv=None) -> int:
                                   else 0.0, status=cost["status"]))
         table += rows_load
         seq = [done[k][2]["As_over_A0"] for k in ("rim_aH/4", "default", "rim_aH/16") if k in done]
-        if len(seq) == 3 and (seq[1] - seq[0]) * (seq[2] - seq[1]) > 0:
+        if len(seq) == 3 and (seq[1] - seq[0]) * (seq[2] - seq[1]) > 0 and abs(seq[2] - seq[1]) < abs(seq[1] - seq[0]):
             p = math.log2(abs((seq[1] - seq[0]) / (seq[2] - seq[1])))
             rich = seq[2] + (seq[2] - seq[1]) / (2 ** p - 1)
             print(f"P = {load} N: rim sequence As/A0 {seq}, order {p:.2f}, Richardson {rich:.4f}")
         elif len(seq) == 3:
-            print(f"P = {load} N: rim sequence As/A0 {seq} is not monotone: no Richardson estimate")
+            print(f"P = {load} N: rim sequence As/A0 {[round(v, 4) for v in seq]} does not converge monotonically "
+                  "at an observable rate: no Richardson estimate")
+        pair = [done[k][2]["As_over_A0"] for k in ("p2_rim_aH/4", "p2_rim_aH/8") if k in done]
+        if len(pair) == 2:  # two levels: the rate is not observed, bracket it between 1 and 2
+            ext = [pair[1] + (pair[1] - pair[0]) / (2 ** q - 1) for q in (1, 2)]
+            print(f"P = {load} N: p = 2 at a_H/4, a_H/8: As/A0 {pair[0]:.4f}, {pair[1]:.4f}; extrapolated "
+                  f"{ext[0]:.4f} (rate 1) to {ext[1]:.4f} (rate 2)")
         ok = sorted((r for r in rows_load if r["case"] != ref_label and r["err_As_over_A0"] <= 0.01),
                     key=lambda r: r["wall_s"])
         print(f"P = {load} N: reference {ref_label}; cheapest within 1 % on As/A0: "
@@ -231,9 +237,13 @@ def plot(table, loads, path: Path) -> None:
                 ax.plot(c, e, "s" if r["case"] == "default" else "*", ms=10, mfc="none", color="k")
             ax.annotate(r["case"], (c, e), fontsize=6, xytext=(3, 3), textcoords="offset points")
     ax.axhline(1.0, color="k", lw=0.7, ls="--")
+    plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(plain)
+        axis.set_minor_formatter(plain if axis is ax.yaxis else matplotlib.ticker.NullFormatter())
     ax.set_xlabel("wall time [s] (2 cores)")
     ax.set_ylabel("error of $A_s/A_0$ [%] vs the finest run")
-    ax.set_title("square: study default, star: make demo", fontsize=8)
+    ax.set_title("square: study default, star: make demo; line: Pareto front", fontsize=8)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
