@@ -14,9 +14,10 @@ element a_H/8 in the refined ball, dt_max = 0.3 s, direct solver):
 - rim band: the ball at a_H/8 and a band 0.35 a_H on either side of the Hertz
   rim circle at a_H/16 (``discretisation.rim_band``: static refinement along
   the path the rim sweeps during shear; rim-following adaptive refinement is
-  not implemented);
+  not implemented); at 0.27 N, where the trailing edge lifts nodes down to
+  0.63 a_H, also a band of 0.45 a_H;
 - p = 2 (rim element a_H/4 and a_H/8: the node spacing of p = 1 at a_H/8, a_H/16)
-  and, at 0.27 N, p = 2 with the ball at a_H/4 and the rim band at a_H/8, and
+  and, at 0.27 N, p = 2 with the ball at a_H/4 and a 0.45 a_H rim band at a_H/8, and
   p = 3 at a_H/2 (node spacing a_H/6, 84k unknowns);
 - dt_max = 0.6 s and 0.15 s (the time-step control);
 - the Krylov solver instead of PARDISO;
@@ -104,8 +105,9 @@ def settings() -> list[Setting]:
     """Every case, the study default first."""
     return [Setting("default"), Setting("rim_aH/4", factor=4), Setting("rim_aH/16", factor=16),
             Setting("band_aH/16", factor=16, band=RIM_BAND),
+            Setting("band0.45_aH/16", factor=16, band=0.45, loads=(0.27,)),
             Setting("p2_rim_aH/4", order=2, factor=4), Setting("p2_rim_aH/8", order=2, factor=8),
-            Setting("p2_band_aH/8", order=2, factor=8, band=RIM_BAND, loads=(0.27,)),
+            Setting("p2_band_aH/8", order=2, factor=8, band=0.45, loads=(0.27,)),
             Setting("p3_rim_aH/2", order=3, factor=2, loads=(0.27,)),
             Setting("dt_0.6", dt_max=0.6), Setting("dt_0.15", dt_max=0.15), Setting("krylov", solver="krylov"),
             Setting("watchdog", watchdog=3),
