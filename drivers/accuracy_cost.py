@@ -31,7 +31,8 @@ OS; mfemcontact.costs).  The reference is the finest case run (p = 2 at a_H/8,
 else p = 1 at a_H/16); the errors of A_s/A_0, Q_s, d_s and of the A(Q)/A_0 curve
 (largest difference over the common Q range) are against it, and a Richardson
 estimate of A_s/A_0 from the rim sequence a_H/4, /8, /16 is printed when the
-observed order is positive.  The cheapest case within 1 % on A_s/A_0 is printed
+observed order is positive.  The cheapest case (CPU time: wall times of runs that
+shared the cores are inflated, see :func:`plot`) within 1 % on A_s/A_0 is printed
 per load.  Writes results/accuracy_cost/{table.csv, pareto.png}.
 """
 
@@ -207,9 +208,9 @@ def main(argv=None) -> int:
             print(f"P = {load} N: p = 2 at a_H/4, a_H/8: As/A0 {pair[0]:.4f}, {pair[1]:.4f}; extrapolated "
                   f"{ext[0]:.4f} (rate 1) to {ext[1]:.4f} (rate 2)")
         ok = sorted((r for r in rows_load if r["case"] != ref_label and r["err_As_over_A0"] <= 0.01),
-                    key=lambda r: r["wall_s"])
+                    key=lambda r: r["cpu_s"])
         print(f"P = {load} N: reference {ref_label}; cheapest within 1 % on As/A0: "
-              + (f"{ok[0]['case']} ({100 * ok[0]['err_As_over_A0']:.2f} %, {ok[0]['wall_s']:.0f} s)" if ok
+              + (f"{ok[0]['case']} ({100 * ok[0]['err_As_over_A0']:.2f} %, {ok[0]['cpu_s']:.0f} CPU s)" if ok
                  else "none"))
     write_table(out / "table.csv", table, COLUMNS)
     plot(table, args.loads, out / "pareto.png")
@@ -218,7 +219,12 @@ def main(argv=None) -> int:
 
 
 def plot(table, loads, path: Path) -> None:
-    """Error of A_s/A_0 against wall time, the Pareto front of each load as a line."""
+    """Error of A_s/A_0 against CPU time, the Pareto front of each load as a line.
+
+    CPU time (user + system of the run's process, all threads), not wall time: part of
+    the runs shared the 2 cores with other work, which inflates their wall time by up
+    to 3x but hardly their CPU time; on 2 free cores wall time is about CPU time / 1.7.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -229,7 +235,7 @@ def plot(table, loads, path: Path) -> None:
         rr = [r for r in table if r["load_N"] == load and r["err_As_over_A0"] > 0]
         if not rr:
             continue
-        pts = [(r["wall_s"], 100 * r["err_As_over_A0"]) for r in rr]
+        pts = [(r["cpu_s"], 100 * r["err_As_over_A0"]) for r in rr]
         ax.loglog(*zip(*pts), "o", color=f"C{j}", label=f"P = {load} N")
         front = sorted(pareto_front(pts), key=lambda i: pts[i][0])
         ax.plot([pts[i][0] for i in front], [pts[i][1] for i in front], "-", color=f"C{j}", lw=0.8)
@@ -243,7 +249,7 @@ def plot(table, loads, path: Path) -> None:
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(plain)
         axis.set_minor_formatter(plain if axis is ax.yaxis else matplotlib.ticker.NullFormatter())
-    ax.set_xlabel("wall time [s] (2 cores)")
+    ax.set_xlabel("CPU time [s] (2 threads; wall time on 2 free cores ~ CPU / 1.7)")
     ax.set_ylabel("error of $A_s/A_0$ [%] vs the finest run")
     ax.set_title("square: study default, star: make demo; line: Pareto front", fontsize=8)
     ax.legend(fontsize=8)
