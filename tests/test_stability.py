@@ -40,3 +40,18 @@ def test_committed_stability_scene_is_the_matrix_case(name):
 
     committed = load_scene(ROOT / "scenes" / "stability" / f"{name}.toml")
     assert scene_fingerprint(committed) == scene_fingerprint(sm.case_scene(name, 6.0))
+
+
+def test_nearly_incompressible_shear_does_not_crawl(tmp_path):
+    """nu = 0.4999 (kappa/mu = 5000) on the coarse mesh: with the watchdog line search no shear
+    step needs more than 15 Newton iterations.  Measured (rim a_H/4): 263 iterations in all,
+    at most 11 per shear step; the monotone line search (solver.watchdog = 0) needs 389, and
+    up to 23 per shear step because it crawls with step 1/16 after stick/slip changes."""
+    rec = sm.run_case("nu_0.4999", tmp_path, rim_factor=4.0)
+    assert rec["passed"], rec["reason"]
+    from mfemcontact.output import read_history
+
+    rows = read_history(tmp_path / "nu_0.4999" / "history.csv")
+    shear = [int(r["newton_its"]) for r in rows if r["phase"] == "shear"]
+    assert max(shear) <= 15, shear
+    assert rec["cutbacks"] == 0
