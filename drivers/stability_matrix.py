@@ -40,6 +40,9 @@ CASES = {
                 "p = 2 hexahedra"),
     "large_steps": (BASE, {"loading.dt_initial": 3.0, "loading.dt_max": 3.0, "loading.normal_steps": 1},
                     "deliberately large initial steps: one normal step, 0.3 mm shear steps"),
+    "forced_cutbacks": (BASE, {"loading.dt_initial": 3.0, "loading.dt_max": 3.0, "loading.normal_steps": 1,
+                               "solver.newton_max_iterations": 6},
+                        "large steps with a Newton cap of 6: steps fail, the stepper cuts back and recovers"),
 }
 COLUMNS = ["case", "passed", "steps", "cutbacks", "newton_its", "max_its_per_step", "wall_s", "Q_over_sigmaA",
            "min_J", "d_gross_mm", "reason", "stresses"]

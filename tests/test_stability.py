@@ -15,13 +15,15 @@ sys.path.insert(0, str(ROOT / "drivers"))
 import stability_matrix as sm  # noqa: E402
 
 
-@pytest.mark.parametrize("name", ["hard_experiment", "large_steps"])
+@pytest.mark.parametrize("name", ["hard_experiment", "large_steps", "forced_cutbacks"])
 def test_hard_case_on_a_coarse_mesh(name, tmp_path):
     rec = sm.run_case(name, tmp_path, rim_factor=4.0)
     print(rec)
     assert rec["passed"], rec["reason"]
     if name == "large_steps":
         assert rec["steps"] < 30  # it really took large steps (and recovered where it cut back)
+    if name == "forced_cutbacks":
+        assert rec["cutbacks"] >= 1  # a step failed, was cut back, and the run still got there
 
 
 @pytest.mark.slow
