@@ -68,7 +68,8 @@ def check(scene, res) -> dict:
 
     rows = res.history
     sigma = scene.effects.shear_strength
-    out = dict(steps=len(rows), cutbacks=int(max([r["cutbacks"] for r in rows] + [0])),
+    # the history's cutbacks column counts the cut-backs just before each converged step
+    out = dict(steps=len(rows), cutbacks=int(sum(r["cutbacks"] for r in rows)),
                newton_its=int(sum(r["newton_its"] for r in rows)),
                max_its_per_step=int(max([r["newton_its"] for r in rows] + [0])))
     reasons = []

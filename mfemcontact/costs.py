@@ -53,7 +53,7 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
 
         rows = read_history(hist)
         rec["newton_its"] = int(sum(r["newton_its"] for r in rows))
-        rec["cutbacks"] = int(max([r["cutbacks"] for r in rows] + [0]))
+        rec["cutbacks"] = int(sum(r["cutbacks"] for r in rows))  # per row: cut-backs before that step
     cost_file.write_text(json.dumps(rec, indent=1))
     if log:
         print(f"  {out.name}: {rec['status']}, {rec.get('n_unknowns')} unknowns, {rec.get('n_steps')} steps, "
