@@ -31,7 +31,9 @@ OS; mfemcontact.costs).  The reference is the finest case run (p = 2 at a_H/8,
 else p = 1 at a_H/16); the errors of A_s/A_0, Q_s, d_s and of the A(Q)/A_0 curve
 (largest difference over the common Q range) are against it, and a Richardson
 estimate of A_s/A_0 from the rim sequence a_H/4, /8, /16 is printed when the
-observed order is positive.  The cheapest case (CPU time: wall times of runs that
+observed order is positive.  A rim-band case whose rim (the nodes that changed
+contact state up to the static point) left the band gets the status "rim leaves
+the band" and is not a candidate.  The cheapest case (CPU time: wall times of runs that
 shared the cores are inflated, see :func:`plot`) within 1 % on A_s/A_0 is printed
 per load.  Writes results/accuracy_cost/{table.csv, pareto.png}.
 """
@@ -48,6 +50,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from mfemcontact.summary import static_point  # noqa: E402
+
 RIM_BAND = 0.35  # half-width / a_H of the rim band (discretisation.rim_band)
 COLUMNS = ["load_N", "case", "order", "rim_factor", "rim_band", "dt_max", "solver", "watchdog", "n_unknowns", "steps",
            "newton_its", "wall_s", "cpu_s", "peak_MB", "As_over_A0", "Qs", "ds", "err_As_over_A0", "err_Qs",
@@ -136,6 +141,23 @@ def curve_error(c, ref):
     return float(np.max(np.abs(np.interp(grid, Q1, a1) - np.interp(grid, Q2, a2))))
 
 
+def rim_path(folder: Path, rows: list[dict]) -> tuple[float, float]:
+    """Smallest and largest reference radius (m) of the nodes whose contact state changed
+    between d = 0 and the static point: where the rim went (out/surface snapshots, one per
+    history row)."""
+    ref = np.load(folder / "surface" / "reference.npz")
+    X = ref["X_all"][ref["primary"]]
+    r = np.hypot(X[:, 0], X[:, 1])
+    changed = np.zeros(len(r), bool)
+    files = sorted((folder / "surface").glob("step_*.npz"))
+    for k in range(static_point(rows) + 1):
+        if rows[k]["phase"] != "shear":
+            continue
+        z = np.load(files[k])
+        changed |= z["active"].astype(bool) != z["in0"].astype(bool)
+    return (float(r[changed].min()), float(r[changed].max())) if changed.any() else (math.nan, math.nan)
+
+
 def pareto_front(points):
     """Indices of the points (cost, error) no other point beats in both."""
     return [i for i, (c, e) in enumerate(points)
@@ -177,7 +199,16 @@ def main(argv=None) -> int:
             if not (folder / "history.csv").exists():
                 continue
             rows = read_history(folder / "history.csv")
-            done[st.label] = (cost, rows, summary_row(rows, load, "neo-hookean"), st.columns(load_scene(path)))
+            cols = st.columns(load_scene(path))
+            status = cost["status"]
+            if cols["rim_band"] > 0 and status == "ok":  # the band must hold the rim's path
+                lo, hi = rim_path(folder, rows)
+                b = cols["rim_band"]
+                print(f"P = {load} N, {st.label}: the rim went from {lo / aH:.3f} to {hi / aH:.3f} a_H, "
+                      f"the band is [{1 - b:.2f}, {1 + b:.2f}] a_H")
+                if lo < (1 - b) * aH or hi > (1 + b) * aH:
+                    status = "rim leaves the band"
+            done[st.label] = (dict(cost, status=status), rows, summary_row(rows, load, "neo-hookean"), cols)
         ref_label = next((k for k in REFERENCES if k in done), None)
         if ref_label is None:
             continue
@@ -207,7 +238,8 @@ def main(argv=None) -> int:
             ext = [pair[1] + (pair[1] - pair[0]) / (2 ** q - 1) for q in (1, 2)]
             print(f"P = {load} N: p = 2 at a_H/4, a_H/8: As/A0 {pair[0]:.4f}, {pair[1]:.4f}; extrapolated "
                   f"{ext[0]:.4f} (rate 1) to {ext[1]:.4f} (rate 2)")
-        ok = sorted((r for r in rows_load if r["case"] != ref_label and r["err_As_over_A0"] <= 0.01),
+        ok = sorted((r for r in rows_load if r["case"] != ref_label and r["err_As_over_A0"] <= 0.01
+                     and r["status"] == "ok"),
                     key=lambda r: r["cpu_s"])
         print(f"P = {load} N: reference {ref_label}; cheapest within 1 % on As/A0: "
               + (f"{ok[0]['case']} ({100 * ok[0]['err_As_over_A0']:.2f} %, {ok[0]['cpu_s']:.0f} CPU s)" if ok
