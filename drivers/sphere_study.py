@@ -31,9 +31,15 @@ def case_dir(out: Path, load: float, model: str) -> Path:
     return out / f"P{load:g}_{MODELS[model]}"
 
 
-def finished(folder: Path) -> bool:
+def finished(folder: Path, scene) -> bool:
+    """run.json says ok, for the same scene (a changed scene file runs the case again)."""
+    from mfemcontact.checkpoint import same_scene
+
     p = folder / "run.json"
-    return p.exists() and json.loads(p.read_text()).get("status") == "ok"
+    if not p.exists():
+        return False
+    info = json.loads(p.read_text())
+    return info.get("status") == "ok" and same_scene(info.get("scene", {}), scene)
 
 
 def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False) -> None:
@@ -45,12 +51,13 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
         if k % size != rank:
             continue
         folder = case_dir(out, load, model)
-        if finished(folder) and not force:
+        scene = load_scene(scene_path(load, model))
+        if finished(folder, scene) and not force:
             print(f"[rank {rank}] P = {load} N {model}: done already ({folder})")
             continue
         t0 = time.perf_counter()
         try:
-            res, row = sphere_shear.run(load_scene(scene_path(load, model)), folder, progress=False)
+            res, row = sphere_shear.run(scene, folder, progress=False)
             print(f"[rank {rank}] P = {load} N {model}: {res.status}, {len(res.history)} steps, "
                   f"{res.info['n_unknowns']} unknowns, {time.perf_counter() - t0:.0f} s, "
                   f"As/A0 = {row['As_over_A0']:.4f}, ds = {row['ds'] * 1e3:.3f} mm", flush=True)

@@ -72,6 +72,18 @@ def fingerprint_of_dict(scene_dict: dict) -> dict:
     return d
 
 
+def same_scene(scene_dict: dict, scene) -> bool:
+    """Whether a finished run's scene (``run.json``'s ``scene``) is ``scene``, for skipping
+    finished cases: read with today's defaults for the keys it lacks (a field added since
+    the run keeps its default), compared by :func:`scene_fingerprint`."""
+    from .scene import scene_from_dict
+
+    try:
+        return scene_fingerprint(scene_from_dict(scene_dict)) == scene_fingerprint(scene)
+    except (InputError, TypeError, ValueError):
+        return False
+
+
 def scene_hash(scene) -> str:
     """sha256 of :func:`scene_fingerprint` (canonical JSON, floats by repr: exact)."""
     text = json.dumps(scene_fingerprint(scene), sort_keys=True)

@@ -212,13 +212,13 @@ def _run_info(folder: Path) -> dict | None:
 
 def finished(case: Case, folder: Path) -> bool:
     """run.json says ok, for the same scene as the case's."""
-    from .checkpoint import fingerprint_of_dict, scene_fingerprint
+    from .checkpoint import same_scene
 
     info = _run_info(folder)
     if not info or info.get("status") != "ok" or "scene" not in info:
         return False
     try:
-        return fingerprint_of_dict(info["scene"]) == scene_fingerprint(case.load())
+        return same_scene(info["scene"], case.load())
     except InputError:
         return False
 

@@ -166,3 +166,15 @@ def test_resume_of_a_finished_run_keeps_its_history(tiny, tmp_path):
     # (the rows of a resumed run are read back from history.csv: 12 digits)
     assert json.loads((out / "run.json").read_text())["static_point"] == pytest.approx(
         json.loads((ref / "run.json").read_text())["static_point"], rel=1e-10, nan_ok=True)
+
+
+def test_same_scene_fills_keys_added_since_the_run_with_their_defaults():
+    """A finished run's run.json scene lacks keys added later: they take today's defaults;
+    a changed value is a different scene."""
+    scene = load_scene(ROOT / "scenes" / "demo_shear.toml")
+    d = scene.to_dict()
+    del d["discretisation"]["rim_band"], d["solver"]["watchdog"]  # as written before they existed
+    assert checkpoint.same_scene(d, scene)
+    d["material"]["nu"] = 0.499
+    assert not checkpoint.same_scene(d, scene)
+    assert not checkpoint.same_scene({"material": {"nu": 0.7}}, scene)  # invalid: not the same
