@@ -133,7 +133,14 @@ class ContactSurface:
         lump = None
         if P is not None:
             rows = P[3 * all_nodes]
-            hanging = (np.diff(rows.indptr) != 1) | (np.add.reduceat(np.abs(rows.data - 1.0), rows.indptr[:-1]) > 1e-12)
+            # a node is its own master when its row of P is one 1 in the column of the true dof
+            # whose representative vdof (R) is the node itself; a row with one 1 elsewhere is a
+            # copy (at p >= 2 a fine vertex in the middle of a coarse edge equals the coarse
+            # edge's midpoint dof): two such nodes would give two identical contact rows
+            single = np.diff(rows.indptr) == 1
+            first = rows.indptr[:-1].clip(max=max(rows.nnz - 1, 0))
+            own = single & (np.abs(rows.data[first] - 1.0) <= 1e-12) & (R[rows.indices[first]] // 3 == all_nodes)
+            hanging = ~own
             primary = all_nodes[~hanging]
             index = -np.ones(int(all_nodes.max()) + 1, dtype=np.int64)
             index[primary] = np.arange(primary.size)

@@ -12,3 +12,8 @@ class InputError(ValueError):
         self.value = value
         self.allowed = allowed
         super().__init__(f"{field} = {value!r}: {allowed}")
+
+
+class LinearSolverError(RuntimeError):
+    """A linear solve failed (singular matrix, no convergence, ...); Newton treats it as a
+    failed iteration, so the load step is cut back."""

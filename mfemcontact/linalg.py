@@ -68,8 +68,7 @@ __all__ = [
 ]
 
 
-class LinearSolverError(RuntimeError):
-    """A linear solve failed (singular matrix, no convergence, ...)."""
+from .errors import LinearSolverError  # noqa: E402  (re-exported: raised by every solver here)
 
 
 # --------------------------------------------------------------------------------------

@@ -31,7 +31,7 @@ Convergence: ||r|| <= atol + rtol * max(||r_0||, scale), or a full Newton step
 with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  A residual containing
 NaN (an inverted element) makes the line search cut the step; the iteration
 fails cleanly (``converged = False`` with a reason) and the caller cuts the
-load step.
+load step; so does a linear solve that raises ``LinearSolverError``.
 """
 
 from __future__ import annotations
@@ -41,6 +41,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .errors import LinearSolverError
 
 
 @dataclass(frozen=True)
@@ -100,7 +102,11 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         if rn <= tol:
             result.converged = True
             break
-        dx = -linear_solve(K, r)
+        try:
+            dx = -linear_solve(K, r)
+        except LinearSolverError as exc:  # a failed iteration: the caller cuts the step back
+            result.reason = f"linear solve failed at iteration {it}: {exc}"
+            break
         if not np.all(np.isfinite(dx)):
             result.reason = f"linear solve returned non-finite values at iteration {it}"
             break

@@ -120,9 +120,9 @@ def test_full_contact_jacobian_matches_finite_differences(law, rng):
             assert np.abs(fd[blk] - Jd[blk]).max() <= 1e-6 * scale, prob.block_names[k]
 
 
-def block_problem(mesh, law):
+def block_problem(mesh, law, order=1):
     """The quarter-model block of the patch tests: roller bottom, symmetry planes x = 0, y = 0."""
-    body = ElasticBody(mesh, 1, LAW, "fbar")
+    body = ElasticBody(mesh, order, LAW, "fbar" if order == 1 else "none")
     prob = ContactProblem(body, RigidPlane(z0=1e-3), law, shear_strength=SIGMA, regularisation_time=0.2,
                           bottom="roller", zero_components=((5, 0),), body_fraction=0.25)
     return body, prob
@@ -199,9 +199,13 @@ def test_results_do_not_depend_on_the_augmentation_parameters():
         assert (s == s0).all()
 
 
-def test_patch_test_with_hanging_nodes_on_the_contact_surface():
+@pytest.mark.parametrize("order", [1, 2])
+def test_patch_test_with_hanging_nodes_on_the_contact_surface(order):
     """Nonconforming (hanging-node) refinement of part of the contact face: hanging nodes carry no
-    multiplier, their areas are lumped to their masters, and the patch test still holds exactly."""
+    multiplier, their areas are lumped to their masters, and the patch test still holds exactly.
+    At p = 2 a fine vertex in the middle of a coarse edge is an exact copy of the coarse edge's
+    midpoint dof (one 1 in its row of P): it must not become a second contact node, whose rows
+    would duplicate its master's and make the Newton matrix singular."""
     mesh = box(3)
     mesh.EnsureNCMesh()
     centres = []
@@ -211,8 +215,12 @@ def test_patch_test_with_hanging_nodes_on_the_contact_surface():
         centres.append(c.GetDataArray().copy())
     top = [e for e, c in enumerate(centres) if c[2] > 2e-3 / 3 * 1.01 and c[0] < 0.5e-3]
     mesh.GeneralRefinement(mfem.intArray(top), 1, 0)
-    body, prob = block_problem(mesh, FrictionLaw.TRESCA)
+    body, prob = block_problem(mesh, FrictionLaw.TRESCA, order=order)
     assert body.P is not None
     assert prob.surface.n < prob.surface.n_all  # hanging nodes dropped from the contact unknowns
+    # every contact node is a distinct true dof: no two identical rows of P
+    masters = body.P[3 * prob.surface.nodes].tocsr()
+    assert (np.diff(masters.indptr) == 1).all()
+    assert np.unique(masters.indices).size == prob.surface.n
     assert prob.surface.areas(body.X).sum() == pytest.approx(1e-6, rel=1e-13)
     press_and_check_uniform_pressure(prob)

@@ -75,3 +75,13 @@ def test_a_run_stopped_inside_a_watch_hands_back_the_verified_iterate():
     assert not res.converged
     assert res.residual_norms[-1] > math.atan(2.0)  # the relaxed iterates were worse
     assert res.x[0] == 2.0
+
+
+def test_a_failing_linear_solve_ends_the_iteration_cleanly():
+    from mfemcontact.errors import LinearSolverError
+
+    def singular(K, r):
+        raise LinearSolverError("singular matrix")
+
+    res = newton.solve(Rosenbrock(), np.array([-1.2, 1.0]), singular, newton.NewtonOptions())
+    assert not res.converged and "linear solve failed at iteration 1" in res.reason
