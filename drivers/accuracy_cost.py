@@ -31,7 +31,9 @@ OS; mfemcontact.costs).  The reference is the finest case run (p = 2 at a_H/8,
 else p = 1 at a_H/16); the errors of A_s/A_0, Q_s, d_s and of the A(Q)/A_0 curve
 (largest difference over the common Q range) are against it, and a Richardson
 estimate of A_s/A_0 from the rim sequence a_H/4, /8, /16 is printed when the
-observed order is positive.  A rim-band case whose rim (the nodes that changed
+observed order is positive.  A second, check reference is the finest run of the
+other polynomial order (column err_As_vs_other_order); the 1 % choice asks for
+both.  A rim-band case whose rim (the nodes that changed
 contact state up to the static point) left the band gets the status "rim leaves
 the band" and is not a candidate.  The cheapest case (CPU time: wall times of runs that
 shared the cores are inflated, see :func:`plot`) within 1 % on A_s/A_0 is printed
@@ -56,8 +58,10 @@ from mfemcontact.summary import static_point  # noqa: E402
 RIM_BAND = 0.35  # half-width / a_H of the rim band (discretisation.rim_band)
 COLUMNS = ["load_N", "case", "order", "rim_factor", "rim_band", "dt_max", "solver", "watchdog", "n_unknowns", "steps",
            "newton_its", "wall_s", "cpu_s", "peak_MB", "As_over_A0", "Qs", "ds", "err_As_over_A0", "err_Qs",
-           "err_ds", "err_AQ_curve", "status"]
+           "err_ds", "err_AQ_curve", "err_As_vs_other_order", "status"]
 REFERENCES = ("p2_rim_aH/8", "rim_aH/16")  # the first one present is the reference
+#: the check reference: the finest run of the other polynomial order (first present)
+SECOND = {"p2_rim_aH/8": ("rim_aH/16",), "rim_aH/16": ("p2_rim_aH/8", "p2_rim_aH/4")}
 
 
 @dataclass(frozen=True)
@@ -213,6 +217,7 @@ def main(argv=None) -> int:
         if ref_label is None:
             continue
         ref = done[ref_label]
+        second = next((k for k in SECOND[ref_label] if k in done), None)
         rows_load = []
         for label, (cost, rows, s, opts) in done.items():
             def rel(key):
@@ -223,7 +228,9 @@ def main(argv=None) -> int:
                                   As_over_A0=s["As_over_A0"], Qs=s["Qs"], ds=s["ds"],
                                   err_As_over_A0=rel("As_over_A0"), err_Qs=rel("Qs"), err_ds=rel("ds"),
                                   err_AQ_curve=curve_error(curve(rows), curve(ref[1])) if label != ref_label
-                                  else 0.0, status=cost["status"]))
+                                  else 0.0,
+                                  err_As_vs_other_order=abs(s["As_over_A0"] / done[second][2]["As_over_A0"] - 1)
+                                  if second else math.nan, status=cost["status"]))
         table += rows_load
         seq = [done[k][2]["As_over_A0"] for k in ("rim_aH/4", "default", "rim_aH/16") if k in done]
         if len(seq) == 3 and (seq[1] - seq[0]) * (seq[2] - seq[1]) > 0 and abs(seq[2] - seq[1]) < abs(seq[1] - seq[0]):
@@ -244,6 +251,13 @@ def main(argv=None) -> int:
         print(f"P = {load} N: reference {ref_label}; cheapest within 1 % on As/A0: "
               + (f"{ok[0]['case']} ({100 * ok[0]['err_As_over_A0']:.2f} %, {ok[0]['cpu_s']:.0f} CPU s)" if ok
                  else "none"))
+        if second:
+            both = [r for r in ok if r["case"] != second and r["err_As_vs_other_order"] <= 0.01]
+            print(f"P = {load} N: the references {ref_label} and {second} differ by "
+                  f"{100 * abs(done[second][2]['As_over_A0'] / ref[2]['As_over_A0'] - 1):.2f} %; cheapest within 1 % "
+                  "of both: " + (f"{both[0]['case']} ({100 * both[0]['err_As_over_A0']:.2f} / "
+                                 f"{100 * both[0]['err_As_vs_other_order']:.2f} %, {both[0]['cpu_s']:.0f} CPU s)"
+                                 if both else "none"))
     write_table(out / "table.csv", table, COLUMNS)
     plot(table, args.loads, out / "pareto.png")
     print(f"wrote {out / 'table.csv'}, {out / 'pareto.png'} ({len(table)} rows)")
