@@ -282,8 +282,12 @@ def plot(table, loads, path: Path) -> None:
         if not rr:
             continue
         pts = [(r["cpu_s"], 100 * r["err_As_over_A0"]) for r in rr]
-        ax.loglog(*zip(*pts), "o", color=f"C{j}", label=f"P = {load} N")
-        front = sorted(pareto_front(pts), key=lambda i: pts[i][0])
+        valid = [k for k, r in enumerate(rr) if r["status"] == "ok"]
+        ax.loglog(*zip(*[pts[k] for k in valid]), "o", color=f"C{j}", label=f"P = {load} N")
+        for k, r in enumerate(rr):
+            if r["status"] != "ok":  # e.g. a rim band the rim left: shown, not on the front
+                ax.loglog(*pts[k], "x", color=f"C{j}")
+        front = sorted((valid[i] for i in pareto_front([pts[k] for k in valid])), key=lambda i: pts[i][0])
         ax.plot([pts[i][0] for i in front], [pts[i][1] for i in front], "-", color=f"C{j}", lw=0.8)
         for r, (c, e) in zip(rr, pts):
             special = r["case"] in ("default", "make_demo")
@@ -294,10 +298,10 @@ def plot(table, loads, path: Path) -> None:
     plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(plain)
-        axis.set_minor_formatter(plain if axis is ax.yaxis else matplotlib.ticker.NullFormatter())
+        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("CPU time [s] (2 threads; wall time on 2 free cores ~ CPU / 1.7)")
     ax.set_ylabel("error of $A_s/A_0$ [%] vs the finest run")
-    ax.set_title("square: study default, star: make demo; line: Pareto front", fontsize=8)
+    ax.set_title("square: study default, star: make demo, x: rim left the band; line: Pareto front", fontsize=8)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
