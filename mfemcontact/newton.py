@@ -96,6 +96,7 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     if not math.isfinite(rn):
         result.reason = "non-finite residual at the initial guess (inverted element?)"
         return result
+    use_watchdog = options.watchdog > 0 and options.line_search and getattr(system, "energy", None) is None
     watch = None  # (x, r, K, |r|, dx) of the last verified iterate while relaxed steps are taken
     relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
     for it in range(1, options.max_iterations + 1):
@@ -112,8 +113,6 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
             break
         alpha = 1.0
         x_new = x + dx
-        use_watchdog = (options.watchdog > 0 and options.line_search
-                        and getattr(system, "energy", None) is None)
         if options.line_search and getattr(system, "energy", None) is not None:
             e0 = system.energy(x)
             slope = float(r @ dx)  # directional derivative of the energy (< 0 for a descent step)

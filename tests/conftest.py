@@ -48,12 +48,6 @@ def demo_scene_toml(name: str, overrides: dict) -> str:
     return dict_to_toml(d)
 
 
-@pytest.fixture
-def demo_scene():
-    """:func:`demo_scene_toml` as a fixture."""
-    return demo_scene_toml
-
-
 def assert_same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
     """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
     (Q_y, round-off around zero, to rtol of Q's; area fractions also to 1e-12 absolute)."""

@@ -117,6 +117,15 @@ def tracer_visibility(contact, tracer_xy: np.ndarray, radius_px: float, margin_p
     return visible
 
 
+def _as_image_dtype(frames: np.ndarray, dtype) -> np.ndarray:
+    """Frames in [0, 1] as ``dtype``: 8/16-bit integer images (skimage scaling) or floats."""
+    if dtype == np.uint8:
+        return img_as_ubyte(frames)
+    if dtype == np.uint16:
+        return img_as_uint(frames)
+    return frames.astype(dtype)
+
+
 def render_frame(shape: tuple[int, int], contact, tracer_xy: np.ndarray, *, tracer_radius_px: float = 2.0,
                  visible: np.ndarray | None = None, marker_xy=None, marker_radius_px: float = 5.0,
                  levels: ImageLevels = ImageLevels(), noise_sigma: float = 0.0, impulse_fraction: float = 0.0,
@@ -164,11 +173,7 @@ def render_sequence(shape: tuple[int, int], contacts, tracer_xy: np.ndarray, *, 
                      levels=levels, noise_sigma=noise_sigma, impulse_fraction=impulse_fraction, rng=rng,
                      visibility_margin_px=visibility_margin_px)
         for k in range(n_frames)])
-    if dtype == np.uint8:
-        return img_as_ubyte(frames)
-    if dtype == np.uint16:
-        return img_as_uint(frames)
-    return frames.astype(dtype)
+    return _as_image_dtype(frames, dtype)
 
 
 def ellipse_polygon(centre_xy, semi_axes_px, n_vertices: int = 720) -> Polygon:
@@ -334,11 +339,7 @@ def camera_sequence(coverages: np.ndarray, tracer_xy: np.ndarray, visible: np.nd
                      levels=levels, blur_sigma_px=blur_sigma_px, noise_sigma=noise_sigma,
                      impulse_fraction=impulse_fraction, rng=rng)
         for k in range(n_frames)])
-    if dtype == np.uint8:
-        return img_as_ubyte(frames)
-    if dtype == np.uint16:
-        return img_as_uint(frames)
-    return frames.astype(dtype)
+    return _as_image_dtype(frames, dtype)
 
 
 def sampled_coverage(contact, shape: tuple[int, int], samples: int = 8) -> np.ndarray:
