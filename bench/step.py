@@ -51,7 +51,7 @@ class Timers(dict):
         return timed
 
 
-def measure(factor: int, shear_steps: int = 2) -> dict:
+def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: int = 2) -> dict:
     from mfemcontact import newton
     from mfemcontact.problem import Step
     from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
@@ -59,14 +59,26 @@ def measure(factor: int, shear_steps: int = 2) -> dict:
 
     scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
     h = scene.hertz_radius / factor
-    scene = scene.replace(discretisation__rim_element_size=h)
+    scene = scene.replace(discretisation__rim_element_size=h, discretisation__order=order,
+                          solver__linear_solver=kind)
     t0 = time.perf_counter()
     prob = build_contact_problem(scene)
     setup = time.perf_counter() - t0
     T = Timers()
-    prob.body.internal = T.wrap("assembly", prob.body.internal)
+    prob.body.hyper._run = T.wrap("assembly", prob.body.hyper._run)  # the element kernel
     prob._contact = T.wrap("contact", prob._contact)
-    solve = T.wrap("linear_solve", linear_solver(scene, prob))
+    t0 = time.perf_counter()
+    solve_inner = linear_solver(scene, prob)  # condensed: builds its maps
+    lin_its = 0
+
+    def counted(K, r):
+        nonlocal lin_its
+        x = solve_inner(K, r)
+        lin_its += solve_inner.solver.stats.iterations
+        return x
+
+    solve = T.wrap("linear_solve", counted)
+    setup += time.perf_counter() - t0
 
     class Timed:  # the system seen by Newton, timing linearise and residual as a whole
         linearise = staticmethod(T.wrap("linearise", prob.linearise))
@@ -100,47 +112,95 @@ def measure(factor: int, shear_steps: int = 2) -> dict:
     import resource
 
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB (Linux)
-    return dict(factor=factor, h_rim=h, n_unknowns=prob.size, n_contact=prob.n_c, setup_s=setup,
-                newton_its=its, peak_MB_so_far=peak, **{f"{k}_s_per_it": v / its for k, v in parts.items()},
-                total_s_per_it=t_newton / its)
+    lin = getattr(solve_inner, "solver", None)
+    return dict(factor=factor, solver=kind, order=order, status="ok", h_rim=h, n_unknowns=prob.size,
+                n_contact=prob.n_c, setup_s=setup, newton_its=its, peak_MB=peak,
+                factorisations=getattr(lin, "factorisations", its), linear_its=lin_its,
+                **{f"{k}_s_per_it": v / its for k, v in parts.items()}, total_s_per_it=t_newton / its)
+
+
+def _child(factor: int, kind: str, order: int) -> dict:
+    """One measurement in a fresh process, so that its peak memory is its own."""
+    import json
+    import subprocess
+
+    cmd = [sys.executable, __file__, "--one", str(factor), kind, str(order)]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode != 0:
+        return dict(factor=factor, solver=kind, order=order, status="failed: " + out.stderr.strip().splitlines()[-1])
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--factors", type=int, nargs="+", default=[12, 16, 24], help="a_H / rim element size")
+    ap.add_argument("--factors", type=int, nargs="+", default=[8, 12, 16, 24, 32], help="a_H / rim element size")
+    ap.add_argument("--orders", type=int, nargs="+", default=[1])
+    ap.add_argument("--solvers", nargs="+", default=["condensed", "direct"])
+    ap.add_argument("--direct-max", type=int, default=32,
+                    help="largest factor run with the old direct path (it needs ~32 kB per unknown)")
     ap.add_argument("--quick", action="store_true", help="a_H/8 and a_H/12 only")
+    ap.add_argument("--one", nargs=3, metavar=("FACTOR", "SOLVER", "ORDER"), help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "step.csv"))
     ap.add_argument("--merge", action="store_true",
-                    help="keep the rows of the existing --out file for factors not measured now")
+                    help="keep the rows of the existing --out file for cases not measured now")
     args = ap.parse_args(argv)
+    if args.one:
+        import json
+
+        r = measure(int(args.one[0]), args.one[1], int(args.one[2]))
+        print(json.dumps(r))
+        return 0
     factors = [8, 12] if args.quick else args.factors
     import numba
 
-    print(f"bench/step.py: factors {factors}; numba threads {numba.get_num_threads()}")
+    print(f"bench/step.py: factors {factors}, orders {args.orders}, solvers {args.solvers}; "
+          f"numba threads {numba.get_num_threads()}", flush=True)
     rows = []
-    for f in factors:
-        r = measure(f)
-        rows.append(r)
-        shares = "  ".join(f"{p} {r[p + '_s_per_it']:.3f} s ({100 * r[p + '_s_per_it'] / r['total_s_per_it']:.0f} %)"
-                           for p in PARTS)
-        print(f"a_H/{f:<3d} {r['n_unknowns']:>8d} unknowns  {r['newton_its']:3d} its  "
-              f"{r['total_s_per_it']:.3f} s/it: {shares}", flush=True)
+    for order in args.orders:
+        for f in factors:
+            base = None
+            for kind in args.solvers:
+                if kind == "direct" and f > args.direct_max:
+                    continue
+                r = _child(f, kind, order)
+                rows.append(r)
+                if "status" in r and r["status"] != "ok":
+                    print(f"p = {order} a_H/{f} {kind}: {r['status']}", flush=True)
+                    continue
+                shares = "  ".join(f"{p} {r[p + '_s_per_it']:.3f}" for p in PARTS)
+                print(f"p = {order} a_H/{f:<3d} {kind:<9s} {r['n_unknowns']:>8d} unknowns {r['newton_its']:3d} its "
+                      f"{r['total_s_per_it']:7.3f} s/it ({shares}); peak {r['peak_MB']:.0f} MB "
+                      f"({1e3 * r['peak_MB'] / r['n_unknowns']:.1f} kB/unknown)", flush=True)
+                if kind == args.solvers[0]:
+                    base = r
+                elif base is not None:
+                    print(f"speedup vs {kind}: {r['total_s_per_it'] / base['total_s_per_it']:.2f}", flush=True)
     if args.merge and Path(args.out).exists():
         from mfemcontact.output import read_history
 
-        new = {r["factor"] for r in rows}
+        key = lambda r: (int(r["factor"]), str(r["solver"]), int(r["order"]))  # noqa: E731
+        new = {key(r) for r in rows}
         old = [{k: v for k, v in r.items() if not k.endswith("_exponent")} for r in read_history(Path(args.out))]
-        rows = sorted([r for r in old if int(r["factor"]) not in new] + rows, key=lambda r: r["n_unknowns"])
-    if len(rows) >= 2:
-        n = np.log([r["n_unknowns"] for r in rows])
-        for p in PARTS + ("total",):
-            b = np.polyfit(n, np.log([max(r[p + "_s_per_it"], 1e-9) for r in rows]), 1)[0]
-            for r in rows:
-                r[f"{p}_exponent"] = b
-            print(f"growth exponent {p:<13s} b = {b:.2f}")
+        rows = [r for r in old if key(r) not in new] + rows
+    rows = [r for r in rows if r.get("status", "ok") == "ok"]
+    rows.sort(key=lambda r: (str(r["solver"]), int(r["order"]), int(r["n_unknowns"])))
+    for kind in sorted({r["solver"] for r in rows}):
+        for order in sorted({int(r["order"]) for r in rows}):
+            sel = [r for r in rows if r["solver"] == kind and int(r["order"]) == order]
+            if len(sel) < 2:
+                continue
+            n = np.log([r["n_unknowns"] for r in sel])
+            line = []
+            for p in PARTS + ("total",):
+                b = np.polyfit(n, np.log([max(r[p + "_s_per_it"], 1e-9) for r in sel]), 1)[0]
+                for r in sel:
+                    r[f"{p}_exponent"] = b
+                line.append(f"{p} {b:.2f}")
+            print(f"growth exponents, {kind} p = {order}: " + ", ".join(line))
     from mfemcontact.output import write_table
 
-    out = write_table(Path(args.out), rows, list(rows[-1]))
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    out = write_table(Path(args.out), rows, cols)
     print(f"wrote {out}")
     return 0
 

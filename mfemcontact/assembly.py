@@ -492,6 +492,11 @@ class BatchedHyperelasticity:
         e, r, data = self._run(u, 2)
         return float(e.sum()), r, self._matrix(data)
 
+    def residual_and_tangent_data(self, u):
+        """(energy J, residual N, tangent values N/m on the fixed pattern ``indptr``/``indices``)."""
+        e, r, data = self._run(u, 2)
+        return float(e.sum()), r, data
+
     def _matrix(self, data) -> sp.csr_matrix:
         """CSR matrix on the fixed pattern (no O(nnz) format check on every assembly)."""
         if not hasattr(self, "_pattern"):

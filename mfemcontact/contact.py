@@ -174,6 +174,19 @@ class ContactSurface:
         self._cols = (3 * dofs[:, None, :, None] + np.arange(3)[None, None, None, :])
         self._cols = np.broadcast_to(self._cols, (nf, m, m, 3)).ravel()
 
+    def areas_and_face_derivatives(self, x_nodes_full: np.ndarray):
+        """(A (n,) m^2, dA_f^i/dx_b of every face (nf, m, m, 3)): the raw face-local derivative,
+        before the sum over faces and the lumping of hanging nodes (no sparse matrix)."""
+        xf = np.ascontiguousarray(x_nodes_full[self.face_dofs])
+        nf, m = self.face_dofs.shape
+        Af = np.empty((nf, m))
+        dAf = np.empty((nf, m, m, 3))
+        face_areas(xf, self.dN, self.weights, True, Af, dAf)
+        A = np.bincount(self.face_nodes.ravel(), weights=Af.ravel(), minlength=self.n_all)
+        if self.lump is not None:
+            A = self.lump @ A
+        return A, dAf
+
     def areas(self, x_nodes_full: np.ndarray, derivative: bool = False):
         """Tributary areas A^i (m^2) of the contact nodes at current coordinates.
 

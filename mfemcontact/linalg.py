@@ -59,6 +59,8 @@ __all__ = [
     "ScipySolver",
     "KrylovSolver",
     "AutoSolver",
+    "ReusedFactorSolver",
+    "PardisoFactor",
     "ALBlockPreconditioner",
     "LinearSolverError",
     "model_elasticity",
@@ -1066,8 +1068,199 @@ class AutoSolver:
         return x
 
 
+# --------------------------------------------------------------------------------------
+# A factorisation kept over Newton iterations and load steps (the condensed system)
+# --------------------------------------------------------------------------------------
+
+
+class PardisoFactor:
+    """One MKL PARDISO factorisation, called through ctypes on pypardiso's MKL handle.
+
+    Unlike ``pypardiso.spsolve`` it keeps the 1-based index arrays of the pattern
+    (no O(nnz) copies per call) and takes float32 values for a single-precision
+    factorisation (iparm(28) = 1): half the memory and time of the triangular
+    solves; used as a preconditioner, its 1e-7 accuracy costs a few more Krylov
+    iterations.  ``mtype`` 11 (real unsymmetric) by default.
+    """
+
+    def __init__(self, indptr, indices, n: int, precision: str = "double", mtype: int = 11,
+                 iparm: dict | None = None):
+        import ctypes  # noqa: PLC0415
+
+        if _pypardiso is None:
+            raise ImportError(f"pypardiso is not available: {_PARDISO_IMPORT_ERROR}")
+        if precision not in ("double", "single"):
+            raise ValueError(f"precision = {precision!r}: 'double' or 'single'")
+        self._ct = ctypes
+        self._ps = _new_pardiso_handle(11 if mtype == 11 else 2, {28: 1 if precision == "single" else 0,
+                                                                  8: 0, **(iparm or {})})
+        self._ps.mtype = mtype
+        self.n = int(n)
+        self.dtype = np.float32 if precision == "single" else np.float64
+        self.ia = np.ascontiguousarray(indptr, dtype=np.int32) + 1
+        self.ja = np.ascontiguousarray(indices, dtype=np.int32) + 1
+        self.a = None
+        self.analysed = False
+
+    def _call(self, phase: int, b=None):
+        ct, ps = self._ct, self._ps
+        i32 = ct.POINTER(ct.c_int32)
+        err = ct.c_int32(0)
+        if b is None:
+            b = np.zeros(self.n, dtype=self.dtype)
+        x = np.zeros_like(b)
+        ps._mkl_pardiso(ps.pt.ctypes.data_as(ct.POINTER(ps._pt_type[0])), ct.byref(ct.c_int32(1)),
+                        ct.byref(ct.c_int32(1)), ct.byref(ct.c_int32(ps.mtype)), ct.byref(ct.c_int32(phase)),
+                        ct.byref(ct.c_int32(self.n)), self.a.ctypes.data_as(ct.c_void_p),
+                        self.ia.ctypes.data_as(i32), self.ja.ctypes.data_as(i32), ps.perm.ctypes.data_as(i32),
+                        ct.byref(ct.c_int32(1)), ps.iparm.ctypes.data_as(i32), ct.byref(ct.c_int32(0)),
+                        b.ctypes.data_as(ct.c_void_p), x.ctypes.data_as(ct.c_void_p), ct.byref(err))
+        if err.value != 0:
+            raise LinearSolverError(f"PARDISO phase {phase} failed with error {err.value}")
+        return x
+
+    def factorise(self, data) -> None:
+        """Numerical factorisation of the matrix with these values (analysis the first time)."""
+        self.a = np.ascontiguousarray(data, dtype=self.dtype)
+        self._call(22 if self.analysed else 12)
+        self.analysed = True
+
+    def solve(self, b) -> np.ndarray:
+        """Solve with the kept factors (phase 33)."""
+        return self._call(33, np.ascontiguousarray(b, dtype=self.dtype)).astype(np.float64, copy=False)
+
+    @property
+    def memory_mb(self) -> float:
+        ip = self._ps.iparm
+        return max(int(ip[14]), int(ip[15]) + int(ip[16])) / 1024.0
+
+    @property
+    def perturbed_pivots(self) -> int:
+        return int(self._ps.iparm[13])
+
+    def release(self) -> None:
+        if self.a is not None:
+            try:
+                self._ps.set_phase(-1)
+                self._call(-1)
+            except Exception:  # pragma: no cover
+                pass
+        self.a = None
+        self.analysed = False
+
+
+class ReusedFactorSolver:
+    """``"reuse"``: FGMRES preconditioned by a PARDISO LU kept over Newton iterations and steps.
+
+    For a matrix whose pattern does not change (the condensed Newton matrix of
+    :mod:`mfemcontact.condensed`): the first solve factorises; every later solve runs
+    MFEM's FGMRES (right preconditioned: it stops on the true residual) with the
+    kept factors as preconditioner, and the matrix is refactorised only
+
+    - when FGMRES needed more than ``refresh_iterations`` iterations (the factors are
+      refreshed for the next solve; this one has converged), or
+    - when it did not converge in ``max_iterations`` (refactorise and solve again).
+
+    A new pattern starts afresh (new analysis).  ``precision="single"`` factorises in
+    float32.  ``rtol``: relative tolerance of the true residual.
+    """
+
+    kind = "reuse"
+
+    def __init__(self, rtol: float = 1e-10, refresh_iterations: int = 12, max_iterations: int = 40,
+                 precision: str = "double", kdim: int = 50, threads: int | None = None, **_ignored):
+        self.rtol = float(rtol)
+        self.refresh_iterations = int(refresh_iterations)
+        self.max_iterations = int(max_iterations)
+        self.precision = precision
+        self.kdim = int(kdim)
+        self.threads = threads
+        self._factor = None
+        self._pattern = None
+        self._refresh = False
+        self.factorisations = 0
+        self.stats = SolveStats(kind=self.kind, backend="pardiso+fgmres")
+
+    def release(self):
+        if self._factor is not None:
+            self._factor.release()
+        self._factor = None
+        self._pattern = None
+
+    def _fgmres(self, A, b, maxiter):
+        mfem = _get_mfem()
+        n = A.shape[0]
+        M = _mfem_sparse(A)
+        f = self._factor
+        prec = _make_py_solver(n, f.solve, "KeptLU")
+        solver = mfem.FGMRESSolver()
+        solver.SetOperator(M)
+        solver.SetPreconditioner(prec)
+        solver.SetRelTol(self.rtol)
+        solver.SetAbsTol(0.0)
+        solver.SetMaxIter(int(maxiter))
+        solver.SetKDim(self.kdim)
+        solver.SetPrintLevel(-1)
+        bv = mfem.Vector(np.ascontiguousarray(b))
+        xv = mfem.Vector(n)
+        xv.Assign(0.0)
+        solver.Mult(bv, xv)
+        x = _vec_view(xv).copy()
+        return x, int(solver.GetNumIterations()), bool(solver.GetConverged())
+
+    def solve(self, A, b, block_offsets=None, near_nullspace=None):
+        t0 = time.perf_counter()
+        A = _as_csr(A)
+        b = _check_b(A, b)
+        same = (self._factor is not None and self._pattern is not None
+                and self._pattern[0].shape == A.indptr.shape and self._pattern[1].shape == A.indices.shape
+                and np.array_equal(self._pattern[0], A.indptr) and np.array_equal(self._pattern[1], A.indices))
+        if not same:
+            self.release()
+            if self.threads is not None:
+                _new_pardiso_handle(11).libmkl.MKL_Set_Num_Threads(int(self.threads))
+            self._factor = PardisoFactor(A.indptr, A.indices, A.shape[0], self.precision)
+            self._pattern = (A.indptr.copy(), A.indices.copy())
+        t_setup = 0.0
+        refactored = False
+        if not self._factor.analysed or self._refresh:
+            ts = time.perf_counter()
+            self._factor.factorise(A.data)
+            t_setup = time.perf_counter() - ts
+            refactored = True
+            self.factorisations += 1
+            self._refresh = False
+        ts = time.perf_counter()
+        x, its, conv = self._fgmres(A, b, self.max_iterations)
+        total_its = its
+        if not conv and not refactored:
+            ts2 = time.perf_counter()
+            self._factor.factorise(A.data)
+            t_setup += time.perf_counter() - ts2
+            refactored = True
+            self.factorisations += 1
+            x, its, conv = self._fgmres(A, b, self.max_iterations)
+            total_its += its
+        elif its > self.refresh_iterations:
+            self._refresh = True
+        t_solve = time.perf_counter() - ts - (t_setup if refactored and total_its != its else 0.0)
+        res = _relres(A, x, b)
+        self.stats = SolveStats(
+            kind=self.kind, backend="pardiso+fgmres", n=A.shape[0], nnz=A.nnz,
+            wall_time=time.perf_counter() - t0, setup_time=t_setup, solve_time=t_solve,
+            iterations=total_its, converged=conv, residual=res,
+            reuse="factorization" if not refactored else ("symbolic" if same else "none"),
+            memory_mb=self._factor.memory_mb,
+            extra={"refactorised": refactored, "factorisations": self.factorisations,
+                   "perturbed_pivots": self._factor.perturbed_pivots, "precision": self.precision})
+        if not conv or not np.all(np.isfinite(x)):
+            raise LinearSolverError(f"FGMRES with a fresh factorisation did not converge in {its} "
+                                    f"iterations (relative residual {res:.2e})")
+        return x
+
+
 def available_kinds() -> list[str]:
-    return ["direct", "scipy", "krylov", "auto"]
+    return ["direct", "scipy", "krylov", "auto", "reuse"]
 
 
 def make_linear_solver(kind: str = "direct", **options) -> LinearSolver:
@@ -1085,13 +1278,15 @@ def make_linear_solver(kind: str = "direct", **options) -> LinearSolver:
         return ScipySolver(**options)
     if k == "auto":
         return AutoSolver(**options)
+    if k == "reuse":
+        return ReusedFactorSolver(**options)
     if k in ("krylov", "gmres", "fgmres", "iterative"):
         if k in ("gmres", "fgmres"):
             options.setdefault("method", k)
         return KrylovSolver(**options)
     from .errors import InputError  # noqa: PLC0415
 
-    raise InputError("linear_solver.kind", kind, "one of 'direct', 'scipy', 'krylov', 'auto'")
+    raise InputError("linear_solver.kind", kind, "one of 'direct', 'scipy', 'krylov', 'auto', 'reuse'")
 
 
 # --------------------------------------------------------------------------------------

@@ -132,6 +132,15 @@ class ContactProblem:
         self.step = Step(P=0.0, dt=0.0)
         self.scale = 1.0
         self._last = {}
+        self.condensed = None  # CondensedSystem when the Newton matrix is condensed
+
+    def use_condensed(self, on: bool = True) -> None:
+        """Return the condensed Newton matrix (displacements and w, multipliers eliminated
+        node by node; :mod:`mfemcontact.condensed`) from :meth:`linearise` instead of the
+        full block matrix.  The maps are built once, here."""
+        from .condensed import CondensedSystem
+
+        self.condensed = CondensedSystem(self) if on else None
 
     # -- unknown vector ----------------------------------------------------------------
     @property
@@ -170,13 +179,16 @@ class ContactProblem:
         u_full = body.prolong(u_true)
         coords = body.X + u_full.reshape(-1, 3)
         xc = coords[s.nodes]
-        if derivatives:
+        dAf = None
+        if derivatives == "faces":
+            (A, dAf), dA = s.areas_and_face_derivatives(coords), None
+        elif derivatives:
             A, dA = s.areas(coords, derivative=True)
         else:
             A, dA = s.areas(coords), None
         g_N = self.plane.gap(xc[:, 2])
         C_N, active, dCN_dlam, dCN_dg = normal_law(lam_N, g_N, self.rho_N)
-        out = dict(u_true=u_true, u_full=u_full, A=A, dA=dA, g_N=g_N, C_N=C_N, active=active,
+        out = dict(u_true=u_true, u_full=u_full, A=A, dA=dA, dAf=dAf, g_N=g_N, C_N=C_N, active=active,
                    dCN_dlam=dCN_dlam, dCN_dg=dCN_dg, lam_N=lam_N, lam_T=lam_T)
         if self.has_T:
             u_prev = body.prolong(st.u).reshape(-1, 3)[s.nodes]
@@ -226,7 +238,29 @@ class ContactProblem:
         _, r_int, _ = self.body.internal(c["u_true"], tangent=False)
         return self._residual_from(c, r_int)[0]
 
+    def _linearise_condensed(self, x):
+        c = self._contact(x, derivatives="faces")
+        _, r_vdof, K_data = self.body.hyper.residual_and_tangent_data(c["u_full"])
+        R, t = self._residual_from(c, self.body.restrict_forces(r_vdof))
+        n = self.n_c
+        E = np.zeros((n, 3, 3))
+        G = np.zeros((n, 3, 3))
+        # multipliers tau = (lambda_T,x, lambda_T,y, -lambda_N): E = dC/dtau, G = dC/du_node
+        E[:, 2, 2] = -c["dCN_dlam"]
+        G[:, 2, 2] = -c["dCN_dg"]  # g_N = z0 - z
+        if self.has_T:
+            E[:, :2, :2] = c["dCT_dlam"]
+            E[:, :2, 2] = -c["dCT_ds"] * c["dlim"][:, None]
+            G[:, :2, :2] = c["dCT_dg"]
+        J = self.condensed.jacobian(K_data, t, c["dAf"].reshape(-1), E, G, c["A"])
+        self._last = c
+        return R, J
+
     def linearise(self, x):
+        """(residual, Newton matrix) at x: the full block matrix (scipy CSR), or a
+        :class:`~mfemcontact.condensed.CondensedJacobian` after :meth:`use_condensed`."""
+        if self.condensed is not None:
+            return self._linearise_condensed(x)
         c = self._contact(x, derivatives=True)
         _, r_int, K_int = self.body.internal(c["u_true"])
         R, t = self._residual_from(c, r_int)

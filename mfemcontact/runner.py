@@ -96,14 +96,26 @@ def build_mesh(scene) -> "mfem.Mesh":
 
 
 def linear_solver(scene, problem=None):
-    """``solve(K, r)`` for Newton from the scene's linear solver choice."""
+    """``solve(K, r)`` for Newton from the scene's linear solver choice.
+
+    ``condensed`` switches a contact problem to the condensed Newton matrix
+    (:meth:`ContactProblem.use_condensed`) and solves it with the kept factorisation
+    (:class:`mfemcontact.linalg.ReusedFactorSolver`); ``solve`` then expands the reduced
+    solution to the full increment, so Newton sees the same step as with ``direct``.
+    """
+    from .condensed import CondensedJacobian
     from .linalg import make_linear_solver, rigid_body_modes
 
     kind = scene.solver.linear_solver
     opts = {}
     if kind == "krylov":
         opts = dict(rtol=scene.solver.krylov_rtol, maxiter=scene.solver.krylov_max_iterations)
-    solver = make_linear_solver(kind, **opts)
+    if kind == "condensed":
+        opts = dict(precision=scene.solver.factor_precision,
+                    refresh_iterations=scene.solver.factor_refresh_iterations)
+        if problem is not None and hasattr(problem, "use_condensed") and problem.condensed is None:
+            problem.use_condensed(True)
+    solver = make_linear_solver("reuse" if kind == "condensed" else kind, **opts)
     offsets = getattr(problem, "block_offsets", None)
     modes = None
     if kind == "krylov" and problem is not None:
@@ -111,6 +123,8 @@ def linear_solver(scene, problem=None):
         modes = rigid_body_modes(X)[problem.free]
 
     def solve(K, r):
+        if isinstance(K, CondensedJacobian):
+            return -K.expand(solver.solve(K.matrix, K.rhs(r)), r)
         return solver.solve(K, r, block_offsets=offsets, near_nullspace=modes)
 
     solve.solver = solver

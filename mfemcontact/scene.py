@@ -60,7 +60,8 @@ FRICTION_LAWS = ("none", "tresca", "coulomb-orowan", "coulomb")
 APPROACHES = ("frictionless", "stick")
 TRACTION_LOADS = ("follower", "dead")
 LOCKING = ("none", "fbar")
-LINEAR_SOLVERS = ("direct", "krylov", "auto")
+LINEAR_SOLVERS = ("direct", "krylov", "auto", "condensed")
+FACTOR_PRECISIONS = ("double", "single")
 ELASTIC_CONSTANTS = ("E", "nu", "mu", "kappa")
 #: mesh formats MFEM reads
 MESH_SUFFIXES = (".mesh", ".msh", ".vtk", ".vtu")
@@ -664,8 +665,19 @@ class Solver(_Section):
     """``[solver]``: Newton, linear solver, augmentation and step control."""
 
     SECTION: ClassVar[str] = "solver"
-    linear_solver: str = _spec("direct", "direct (sparse LU, PARDISO) | krylov (preconditioned "
-                               "iterative, MFEM FGMRES) | auto (direct up to 150k unknowns)", type="str", choices=LINEAR_SOLVERS)
+    linear_solver: str = _spec("direct", "direct (sparse LU of the full block system, PARDISO) | "
+                               "condensed (multipliers eliminated node by node; a PARDISO LU of the "
+                               "displacement system kept over Newton iterations and steps as the "
+                               "FGMRES preconditioner) | krylov (preconditioned iterative, MFEM "
+                               "FGMRES) | auto (direct up to 150k unknowns)", type="str",
+                               choices=LINEAR_SOLVERS)
+    factor_precision: str = _spec("double", "condensed: precision of the kept factorisation "
+                                  "(single: half its memory)", type="str", choices=FACTOR_PRECISIONS,
+                                  used=lambda s: s.solver.linear_solver == "condensed")
+    factor_refresh_iterations: int = _spec(12, "condensed: FGMRES iterations above which the "
+                                           "factorisation is refreshed for the next solve", type="int",
+                                           interval="[1, 200]",
+                                           used=lambda s: s.solver.linear_solver == "condensed")
     newton_max_iterations: int = _spec(25, "Newton iterations before a step counts as failed",
                                        type="int", interval="[1, inf)")
     newton_rtol: float = _spec(1e-9, "relative tolerance on the residual norm", "-",

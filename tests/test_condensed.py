@@ -1,0 +1,129 @@
+"""The condensed Newton system (multipliers eliminated node by node) against the full block system.
+
+The full system is solved by PARDISO (explicitly: these tests fail when pypardiso is
+missing instead of comparing another solver), the condensed one by PARDISO too, and the
+expanded increment must equal the full one in every block.  The states are built to
+exercise every nodal branch: open, active, stick, slip (forced by large tangential
+multipliers), decaying tractions, Coulomb-Orowan (slip rows that depend on lambda_N),
+hanging nodes on the contact surface at p = 1 and 2, the symmetry plane.  Then a whole
+shear run: the condensed solver with the kept factorisation gives the direct solver's
+history to the Newton tolerance.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pypardiso
+import pytest
+import scipy.sparse as sp
+
+from mfemcontact import newton
+from mfemcontact.friction import STATE_SLIP, STATE_STICK
+from mfemcontact.problem import Step
+from mfemcontact.runner import build_contact_problem, linear_solver, newton_options, run_contact
+from mfemcontact.scene import load_scene
+
+from conftest import assert_same_history, demo_scene_toml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _scene(tmp_path, **over):
+    base = {"discretisation.element_size": 4e-3, "discretisation.rim_element_size": 0.5e-3,
+            "discretisation.rim_nc_levels": 1, "output.checkpoint": False}
+    base.update(over)
+    p = tmp_path / "scene.toml"
+    p.write_text(demo_scene_toml("condensed", base))
+    return load_scene(p)
+
+
+def _loaded_problem(scene):
+    """A problem after the normal load, committed; its state has contact."""
+    prob = build_contact_problem(scene)
+    solve = linear_solver(scene, prob)
+    x = prob.initial_guess()
+    for s in (0.5, 1.0):
+        prob.set_step(Step(P=s * scene.loading.normal_load, dt=0.0, frictional=False))
+        res = newton.solve(prob, x, solve, newton_options(scene))
+        assert res.converged
+        x = res.x
+        prob.commit(x, 0.0)
+    return prob, x
+
+
+def _steps_agree(prob, x):
+    prob_cond = prob.condensed
+    prob.condensed = None
+    r, J = prob.linearise(x)
+    dx_full = pypardiso.spsolve(sp.csr_matrix(J), -r)
+    desc = prob.describe(x)
+    prob.condensed = prob_cond
+    r2, Jc = prob.linearise(x)
+    np.testing.assert_array_equal(r, r2)
+    dx = Jc.expand(pypardiso.spsolve(Jc.matrix, Jc.rhs(r2)), r2)
+    o = prob.block_offsets
+    for k in range(4):
+        a, b = dx_full[o[k]:o[k + 1]], dx[o[k]:o[k + 1]]
+        if a.size:
+            scale = np.abs(a).max()
+            if k in (1, 2):  # multipliers: against the traction scale of the state and step
+                scale = max(np.abs(dx_full[o[1]:o[3]]).max(), np.abs(x[o[1]:o[3]]).max())
+            if k == 3:  # w: against the displacement scale
+                scale = np.abs(dx_full[:o[1]]).max()
+            assert np.abs(a - b).max() <= 1e-8 * scale, (prob.block_names[k], np.abs(a - b).max(), scale)
+    return desc
+
+
+@pytest.mark.parametrize("friction,order", [("none", 1), ("tresca", 1), ("coulomb-orowan", 1), ("tresca", 2)])
+def test_condensed_step_equals_the_full_step(tmp_path, friction, order):
+    over = {"effects.friction": friction, "discretisation.order": order}
+    if friction == "coulomb-orowan":
+        over["effects.friction_coefficient"] = 1.0
+    if order == 2:
+        over.update({"discretisation.locking": "none", "discretisation.element_size": 6e-3,
+                     "discretisation.rim_element_size": 1.0e-3})
+    scene = _scene(tmp_path, **over)
+    prob, x = _loaded_problem(scene)
+    assert prob.body.P is not None, "the mesh has hanging nodes"
+    prob.use_condensed(True)
+    # normal loading state (open and active nodes; decaying tangential branch)
+    prob.set_step(Step(P=1.1 * scene.loading.normal_load, dt=0.0, frictional=False))
+    _steps_agree(prob, x * 1.001)
+    if friction == "none":
+        return
+    # shear: stick where |lambda_T| is small, slip where it is forced beyond the limit
+    prob.set_step(Step(P=scene.loading.normal_load, dt=0.05, plate=(2e-5, 0.0)))
+    rng = np.random.default_rng(3)
+    o = prob.block_offsets
+    xs = x.copy()
+    lamT = rng.uniform(-1, 1, (prob.n_c, 2)) * scene.effects.shear_strength
+    lamT[::2] *= 3.0  # beyond the slip limit: slip
+    lamT[1::2] *= 1e-3  # well inside it: stick
+    xs[o[2]:o[3]] = lamT.ravel()
+    xs[o[1]:o[2]] *= 1.0 + 0.1 * rng.uniform(size=prob.n_c)
+    _steps_agree(prob, xs)
+    c = prob._last
+    state = c["tstate"][c["active"]]
+    assert (state == STATE_SLIP).sum() > 3 and (state == STATE_STICK).sum() > 3
+
+
+def test_condensed_run_has_the_direct_history(tmp_path):
+    """Same scene, direct (full block LU) and condensed (kept LU + FGMRES): the same steps and
+    the same history to the Newton tolerance (rtol 1e-9 on the residual -> 1e-7 on the columns)."""
+    out = {}
+    for kind in ("direct", "condensed"):
+        scene = _scene(tmp_path, **{"solver.linear_solver": kind})
+        res = run_contact(scene, tmp_path / kind, progress=False)
+        assert res.status == "ok", res.status
+        out[kind] = res
+    ha, hb = out["direct"].history, out["condensed"].history
+    assert [r["newton_its"] for r in ha] == [r["newton_its"] for r in hb]
+    assert_same_history(tmp_path / "direct" / "history.csv", tmp_path / "condensed" / "history.csv", rtol=1e-7)
+
+
+def test_condensed_frictionless_scene_builds_no_tangential_rows(tmp_path):
+    scene = _scene(tmp_path, **{"effects.friction": "none", "solver.linear_solver": "condensed"})
+    prob = build_contact_problem(scene)
+    linear_solver(scene, prob)
+    assert prob.condensed is not None and not prob.has_T
+    assert prob.condensed.n == prob.n_u + 1
