@@ -1,4 +1,4 @@
-"""What accuracy costs in time (issue 6, section 1).
+"""What accuracy costs in time.
 
 Sample runs:
     python drivers/accuracy_cost.py --loads 0.27            # the P = 0.27 N settings

@@ -4,7 +4,7 @@ Sample runs:
     python drivers/demo.py --out results/demo
     python drivers/demo.py --scene scenes/demo_shear.toml --out /tmp/demo
 
-Boundary conditions (half model y >= 0, SPEC section 1):
+Boundary conditions (half model y >= 0, theory.md section 1):
 
           rigid plane z = 0 (glass), moves in +x at V after the normal loading
     ======================================================  ---> V

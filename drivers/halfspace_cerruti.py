@@ -1,4 +1,4 @@
-"""Half-space under a uniform tangential traction on a disc (SPEC section 7, issue 5).
+"""Half-space under a uniform tangential traction on a disc (theory.md section 7).
 
 Normal surface displacement uz_bar = u_z mu / (q_x r) of a nearly incompressible
 (nu = 0.49) half-space under a uniform tangential traction q_x on the disc of
@@ -84,7 +84,7 @@ def parse(argv=None):
                          "the edge; default: the scene's")
     ap.add_argument("--radius-factor", type=float, default=20.0, help="truncation radius and depth / r")
     ap.add_argument("--boundary-data", choices=("point", "disc"), default="point",
-                    help="truncation data: Cerruti point force (SPEC) or the disc load")
+                    help="truncation data: Cerruti point force (theory.md section 7) or the disc load")
     ap.add_argument("--load-steps", type=int, default=1, help="initial increments per level")
     ap.add_argument("--map-extent", type=float, default=3.0, help="half width of the maps / r")
     ap.add_argument("--runs", default="", help="also write each model's run files "
@@ -261,7 +261,7 @@ def plot_map(res, out: Path, extent: float, vmax: float | None = None) -> Path:
 
 def write_readme(results, out: Path, argv, wall: float) -> Path:
     cmd = "python drivers/halfspace_cerruti.py" + ("" if not argv else " " + " ".join(argv))
-    lines = ["# Half-space under a tangential traction (SPEC section 7, issue 5)", "",
+    lines = ["# Half-space under a tangential traction (docs/theory.md section 7)", "",
              "Made by", "", "```sh", ". .venv/bin/activate", cmd, "```", "",
              f"({wall:.0f} s wall in total on the 2 shared cores of the build machine). "
              "Files: `profiles.csv` (model, q_over_mu, x_over_r [reference], uz_bar, "

@@ -1,4 +1,4 @@
-"""Mesh independence of the sphere shear study (issue 4, section 5).
+"""Mesh independence of the sphere shear study.
 
 Sample runs:
     python drivers/mesh_independence.py                         # P = 0.27 and 2.12 N, neo-Hookean

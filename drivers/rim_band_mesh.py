@@ -1,4 +1,4 @@
-"""Picture of the two static refinements of the contact region (issue 6, accuracy against cost).
+"""Picture of the two static refinements of the contact region (accuracy against cost).
 
 Sample run:
     python drivers/rim_band_mesh.py --load 0.27          # results/accuracy_cost/rim_band_mesh.png

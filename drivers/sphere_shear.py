@@ -1,4 +1,4 @@
-"""One case of the PDMS sphere/plane shear study (issue 4, SPEC section 1).
+"""One case of the PDMS sphere/plane shear study (theory.md section 1).
 
 Sample runs:
     python drivers/sphere_shear.py --load 0.27 --model neo-hookean

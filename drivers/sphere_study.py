@@ -1,4 +1,4 @@
-"""The sphere/plane shear study (issue 4): 4 loads x 3 models, summary table and figures.
+"""The sphere/plane shear study: 4 loads x 3 models, summary table and figures.
 
 Sample runs:
     python drivers/sphere_study.py                      # all twelve, results/sphere + results/summary.csv

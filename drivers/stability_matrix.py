@@ -1,4 +1,4 @@
-"""Hard cases that must stay numerically stable (issue 6, section 2).
+"""Hard cases that must stay numerically stable.
 
 Sample runs:
     python drivers/stability_matrix.py                     # every case, results/stability/table.csv

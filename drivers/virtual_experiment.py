@@ -1,4 +1,4 @@
-"""Virtual tracer experiment on a sphere shear run (issue 7, part 3; SPEC sections 6 and 9).
+"""Virtual tracer experiment on a sphere shear run (theory.md sections 6 and 9).
 
 Seeds N random tracers on the reference contact surface of a finished run, renders the
 frames the camera would record through the glass (7.7 um pixels, blur, noise, 8-bit, a
@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--noise", type=float, default=0.02, help="Gaussian noise sigma, grey levels in [0, 1]")
     ap.add_argument("--min-spacing-px", type=float, default=0.0,
                     help="hard-core spacing of the tracers in the reference configuration, px (0: Poisson)")
-    ap.add_argument("--max-jump", type=float, default=3.0, help="pipeline jump filter, px (SPEC: 3)")
+    ap.add_argument("--max-jump", type=float, default=3.0, help="pipeline jump filter, px (theory.md section 9: 3)")
     ap.add_argument("--example-count", type=int, default=250, help="count shown in frames_example.png")
     ap.add_argument("--tag", default="", help="label added to the CSV rows (e.g. the seeding variant)")
     ap.add_argument("--no-figures", action="store_true", help="write the CSVs only")
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
                         f"{args.blur:g} px, noise {args.noise:g}, 8-bit, lab frame + glass marker"),
              ("seeding", "Poisson (uniform per reference area)" if args.min_spacing_px <= 0 else
               f"hard-core, {args.min_spacing_px:g} px in the reference configuration"),
-             ("pipeline", f"SPEC 9: jumps > {args.max_jump:g} px dropped (and, separately, truncated); "
+             ("pipeline", f"theory.md section 9: jumps > {args.max_jump:g} px dropped (and, separately, truncated); "
                           "periphery 20 px; peak frame = d_s")]
     print("virtual experiment: options in effect")
     for name, value in lines:

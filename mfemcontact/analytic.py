@@ -81,7 +81,7 @@ def hertz_contact_radius(P, R, E, nu):
     """Hertz contact radius a = (3 P R / (4 E*))^(1/3)  [m], Johnson eq. (4.22).
 
     P >= 0 compressive normal load [N], R sphere radius [m]. At nu = 0.5,
-    E* = 4 mu and a = (3 P R / (16 mu))^(1/3) (SPEC section 1).
+    E* = 4 mu and a = (3 P R / (16 mu))^(1/3) (theory.md section 1).
     """
     Es = effective_modulus(E, nu)
     return np.cbrt(3.0 * np.asarray(P, dtype=float) * np.asarray(R, dtype=float) / (4.0 * Es))
@@ -342,7 +342,7 @@ def cerruti_disc_surface_uz(x, y, q, a, G, nu):
 
         u_z = -(1 - 2 nu) q r cos(theta) / (4 G)          r <= a
         u_z = -(1 - 2 nu) q a^2 cos(theta) / (4 G r)      r >= a
-    (SPEC section 7, Johnson section 3.6 (tangential loading of a circular region) with the sign of our convention): obtained by
+    (theory.md section 7, Johnson section 3.6 (tangential loading of a circular region) with the sign of our convention): obtained by
     integrating the surface Cerruti u_z over the disc (the 2D logarithmic potential of a
     uniform disc).  The leading half (x > 0) sinks into the body, the trailing half rises.
     """

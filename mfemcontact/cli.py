@@ -330,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "scene's mu)")
     p.add_argument("--area-measure", choices=("pressure", "nodal"),
                    help="model area to match: pressure (second moment of the contact "
-                        "pressure, continuous in mu; default) or nodal (SPEC 6 nodal area)")
+                        "pressure, continuous in mu; default) or nodal (theory.md section 6 nodal area)")
     p.add_argument("--rtol", type=float, metavar="TOL",
                    help="tolerance on |A/A0 - 1|, in (0, 0.1] (default 1e-4)")
     p.add_argument("--max-evaluations", type=int, metavar="N",

@@ -1,6 +1,6 @@
 """Candidate contact surface, rigid plane and nodal tributary areas.
 
-Nodal quadrature (SPEC section 3): the contact virtual work is
+Nodal quadrature (theory.md section 3): the contact virtual work is
 sum_i A^i (t_N^i dg_N^i + t_T^i . dg_T^i), with A^i the *current* tributary
 area of node i.  Each candidate face contributes to each of its nodes
 
@@ -8,7 +8,7 @@ area of node i.  Each candidate face contributes to each of its nodes
 
 the weight w_i of node i in the nodal (Gauss-Lobatto) rule of the face times
 the surface Jacobian of the deformed face at that node.  At p = 1 this is the
-SPEC's formula exactly: w_i = 1/4 on the unit square and x_xi, x_eta at a
+formula of theory.md section 3.2 exactly: w_i = 1/4 on the unit square and x_xi, x_eta at a
 corner are the two edge vectors leaving it, so A_f^i = 1/4 |(x_next - x_i) x
 (x_prev - x_i)|.  At p >= 2 MFEM's H1 nodes are Gauss-Lobatto points and w_i =
 int N_i (exact, all positive), i.e. the Gauss-Lobatto weights of the face.

@@ -1,7 +1,7 @@
 """Nodal contact and friction laws in Alart-Curnier (augmented Lagrangian) form.
 
 Pure, vectorised functions over the candidate contact nodes.  Conventions
-(SPEC sections 3-5): lambda_N <= 0 is the normal traction (compression
+(theory.md sections 3-5): lambda_N <= 0 is the normal traction (compression
 negative), lambda_T the tangential traction (Pa), g_N >= 0 the normal gap (m),
 g_T the tangential relative displacement of the node against the plate over
 the current step (m), rho_N, rho_T > 0 the augmentation parameters (Pa/m).

@@ -1,4 +1,4 @@
-"""Half-space under a uniform tangential traction on a disc (SPEC section 7, issue 5).
+"""Half-space under a uniform tangential traction on a disc (theory.md section 7).
 
 A nearly incompressible body occupying z <= 0, truncated to the cylinder of
 radius ``radius_factor`` r and height ``height_factor`` r (half model y >= 0),
@@ -6,7 +6,7 @@ carries a uniform tangential traction q_x over the disc rho <= r of its
 surface z = 0 (boundary attribute 3).  Boundary conditions:
 
 - attribute 5 (lateral + bottom truncation boundary): u = the linear-elastic
-  Cerruti point-force displacement of the total force Q = q_x pi r^2 (SPEC 7:
+  Cerruti point-force displacement of the total force Q = q_x pi r^2 (theory.md section 7:
   also for the hyperelastic models; at 20 r it is about 1 % of the disc
   displacement), scaled with q_x at every load level;
 - attribute 2 (symmetry plane y = 0): u_y = 0;
@@ -194,7 +194,7 @@ def boundary_displacement(X: np.ndarray, q: float, r: float, G: float, nu: float
                           data: str = "point") -> np.ndarray:
     """Truncation-boundary displacement (n, 3) at points X (n, 3) for traction q (Pa).
 
-    ``data = "point"``: Cerruti point force Q = q pi r^2 at the origin (SPEC 7);
+    ``data = "point"``: Cerruti point force Q = q pi r^2 at the origin (theory.md section 7);
     ``"disc"``: the uniform disc load by quadrature (differs by O((r/R)^2)).
     """
     if data == "point":
@@ -250,7 +250,7 @@ def run(scene, out_dir=None, *, mesh=None, boundary_data: str = "point", verbose
     """Solve the half-space scene (``scene.kind == "halfspace"``) through all traction levels.
 
     ``mesh``: use this mesh instead of building one from the scene; ``boundary_data``:
-    "point" (SPEC) or "disc" truncation data; ``direction``: follower direction
+    "point" (theory.md section 7) or "disc" truncation data; ``direction``: follower direction
     ("tangent" along the current surface, or "fixed" e_x); ``growth``: mesh grading.
     Writes ``profile.csv``, ``surface.csv``, ``history.csv``, ``summary.json`` to
     ``out_dir`` when given.

@@ -1,4 +1,4 @@
-"""Parameter identification (SPEC section 8).
+"""Parameter identification (theory.md section 8).
 
 ``identify_mu(scene, load, area)``
     the shear modulus mu for which the model's contact area under the pure
@@ -39,14 +39,14 @@ Which area is matched (``area_measure``)
   p0 sqrt(1 - r^2/a^2), <r^2> = (2/5) a^2, so A_p = pi a^2 exactly; finite
   strain changes the pressure shape only slightly at a/R <= 0.2. A_p varies
   continuously with mu and does not depend on the augmentation parameters.
-- ``"nodal"``: the SPEC section 6 area A (the sum of the tributary areas of the
+- ``"nodal"``: the theory.md section 6 area A (the sum of the tributary areas of the
   nodes in contact, the ``A`` of ``history.csv``). It changes only when a node
   enters contact and is almost constant in between, so on any practical mesh
   A(mu) is a staircase: a whole range of mu gives the same A and an area that
   falls into a step is met by no mu. With it the identification stops at the
   step (``converged = False``) unless the target lies on a plateau value.
 
-Measured on the SPEC section 1 cap at P = 0.27 N, mu = 0.6 MPa (element size
+Measured on the theory.md section 1 cap at P = 0.27 N, mu = 0.6 MPa (element size
 3 mm; rim element size 0.4 / 0.2 / 0.1 mm): A_p = 3.10 / 2.79 / 2.77 mm^2,
 nodal A = 3.37 / 3.24 / 2.93 mm^2, Hertz (nu = 0.49) 2.73 mm^2. On the coarse
 mesh the nodal A changes by less than 0.1 % between mu = 0.55 and 1.2 MPa.
@@ -54,7 +54,7 @@ mesh the nodal A changes by less than 0.1 % between mu = 0.55 and 1.2 MPa.
 identify_sigma: through the origin or not
 -----------------------------------------
 Tresca friction at gross sliding gives Q_s = sigma A_s, a line through the
-origin. The SPEC asks for "the slope of the best linear fit", so ``sigma`` is
+origin. theory.md section 8 asks for "the slope of the best linear fit", so ``sigma`` is
 the slope of the free least-squares fit Q_s = sigma A_s + c; the intercept c,
 the slope through the origin and both R^2 (about the mean, so they are
 comparable) are reported as well: a large intercept says the data are not
@@ -160,7 +160,7 @@ class Evaluation:
 
     mu: float           # [Pa]
     area: float         # the matched area (area_measure) [m^2]
-    area_nodal: float   # SPEC section 6 nodal area A [m^2]
+    area_nodal: float   # theory.md section 6 nodal area A [m^2]
     area_pressure: float  # pressure-moment area A_p [m^2]
     n_contact: int
     wall_time: float    # [s]
@@ -186,7 +186,7 @@ class IdentifyResult:
     mu0: float                  # start [Pa]
     mesh_mu: float              # mu the refined region was sized with [Pa]
     refined_radius: float | None  # radius of the refined rim region [m] (None: no refinement)
-    area_nodal: float           # SPEC section 6 nodal area at mu [m^2]
+    area_nodal: float           # theory.md section 6 nodal area at mu [m^2]
     message: str = ""
     warnings: list = field(default_factory=list)
     runs: list = field(default_factory=list)   # [Evaluation]
@@ -213,7 +213,7 @@ class IdentifyResult:
             f"   A0    = {self.area:.6g} m^2 ({self.area_measure} area) against the measured "
             f"{self.target_area:.6g} m^2: relative error {self.relative_error:+.2e} "
             f"(tolerance {self.rtol:.1e})",
-            f"   nodal area (SPEC 6, history.csv A) at this mu = {self.area_nodal:.6g} m^2",
+            f"   nodal area (theory.md section 6, history.csv A) at this mu = {self.area_nodal:.6g} m^2",
             f"   P     = {self.load:.6g} N, contact radius sqrt(A0/pi) = "
             f"{self.contact_radius:.6g} m",
         ]
@@ -470,7 +470,7 @@ _QS_COLUMNS = ("Qs", "Q_s")
 class SigmaFit:
     """Least-squares line Q_s = sigma A_s + intercept; unpacks as (sigma, intercept, r2, n).
 
-    ``sigma`` [Pa] and ``intercept`` [N]: the free fit (the SPEC's "best linear fit");
+    ``sigma`` [Pa] and ``intercept`` [N]: the free fit (the "best linear fit" of theory.md section 8);
     ``sigma_origin`` [Pa]: the slope of the fit through the origin (Q_s = sigma A_s, what
     Tresca friction predicts); ``r2``, ``r2_origin``: 1 - SS_res / SS_tot with SS_tot about
     the mean for both (so they compare); ``*_stderr``: standard errors (nan for n = 2).
@@ -497,7 +497,7 @@ class SigmaFit:
         return "\n".join([
             f"identify-sigma: least-squares fit of Q_s against A_s over {what}",
             f"   sigma        = {self.sigma:.6g} Pa (+- {self.sigma_stderr:.3g} Pa)   "
-            "free fit Q_s = sigma A_s + c, the SPEC's value",
+            "free fit Q_s = sigma A_s + c, the value of theory.md section 8",
             f"   intercept c  = {self.intercept:.6g} N (+- {self.intercept_stderr:.3g} N)",
             f"   R^2          = {self.r2:.6f}",
             f"   through the origin: sigma = {self.sigma_origin:.6g} Pa "

@@ -1,6 +1,6 @@
 """Linear solvers for the semi-smooth Newton step of the contact problem.
 
-The Newton system is the block system (SPEC section 5)
+The Newton system is the block system (theory.md section 5)
 
     [ K   B^T ] [u]   [r_u]        u : displacements (3 per node, Dirichlet rows eliminated)
     [ C   D   ] [z] = [r_z]        z : [lambda_N, lambda_T, w] (multipliers and the scalar w)

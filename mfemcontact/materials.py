@@ -1,17 +1,17 @@
 """Pointwise material laws: energy W(F), first Piola stress P = dW/dF, tangent A = dP/dF.
 
 Every law is written in terms of the deformation gradient F (3x3).  The
-hyperelastic laws use the invariants of the SPEC (section 2):
+hyperelastic laws use the invariants of theory.md section 2:
 
     W = mu1/2 (I1bar - 3) + mu2/2 (I2bar - 3) + W_vol(J)
 
 with I1bar = J^(-2/3) I1, I2bar = J^(-4/3) I2, I1 = tr C, I2 = (I1^2 - tr C^2)/2,
 C = F^T F, and two volumetric terms:
 
-- ``VOL_SPEC``: W_vol = kappa/4 ((J - 1)^2 + (ln J)^2)   (the project default)
+- ``VOL_LOG``: W_vol = kappa/4 ((J - 1)^2 + (ln J)^2)   (the project default)
 - ``VOL_QUADRATIC``: W_vol = kappa/2 (J - 1)^2           (MFEM's ``NeoHookeanModel``)
 
-Neo-Hookean is mu2 = 0, the SPEC's "Mooney-Rivlin" mu1 = mu2 = mu/2.  The
+Neo-Hookean is mu2 = 0, the "Mooney-Rivlin" case of theory.md section 2 is mu1 = mu2 = mu/2.  The
 small-strain linear law uses H = F - I: W = mu eps:eps + lambda/2 (tr eps)^2
 with lambda = kappa - 2 mu / 3.
 
@@ -40,7 +40,7 @@ MODEL_NEO_HOOKEAN = 0
 MODEL_MOONEY_RIVLIN = 1
 MODEL_LINEAR = 2
 
-VOL_SPEC = 0
+VOL_LOG = 0
 VOL_QUADRATIC = 1
 
 
@@ -90,7 +90,7 @@ class MaterialLaw:
         """Arguments of :func:`point_law`: (model code, mu1, mu2, kappa, volumetric code)."""
         model = {Model.NEO_HOOKEAN: MODEL_NEO_HOOKEAN, Model.MOONEY_RIVLIN: MODEL_MOONEY_RIVLIN,
                  Model.LINEAR: MODEL_LINEAR}[self.model]
-        vol = {"spec": VOL_SPEC, "quadratic": VOL_QUADRATIC}[self.volumetric]
+        vol = {"spec": VOL_LOG, "quadratic": VOL_QUADRATIC}[self.volumetric]
         return model, float(self.mu1), float(self.mu2), float(self.kappa), vol
 
     @property
@@ -198,7 +198,7 @@ def point_law(F, model, mu1, mu2, kappa, vol, P, A, want_tangent, wk):
     # partial derivatives of W(I1, I2, J)
     W1 = 0.5 * mu1 * Jm23
     W2 = 0.5 * mu2 * Jm43
-    if vol == VOL_SPEC:
+    if vol == VOL_LOG:
         Wv = 0.25 * kappa * ((J - 1.0) ** 2 + lnJ * lnJ)
         WvJ = 0.5 * kappa * ((J - 1.0) + lnJ / J)
         WvJJ = 0.5 * kappa * (1.0 + (1.0 - lnJ) / (J * J))

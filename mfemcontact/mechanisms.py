@@ -1,4 +1,4 @@
-"""Contact-area bookkeeping of SPEC section 6: mechanism split and contact sizes.
+"""Contact-area bookkeeping of theory.md section 6: mechanism split and contact sizes.
 
 Pure functions of node sets and nodal tributary areas (no MFEM):
 

@@ -541,7 +541,7 @@ def sphere_cap_mesh(
     order: int = 1,
     growth: float = 1.25,
 ) -> mfem.Mesh:
-    """Hex mesh of the PDMS sample (SPEC section 1): cylinder topped by a spherical cap.
+    """Hex mesh of the PDMS sample (theory.md section 1): cylinder topped by a spherical cap.
 
     Frame: summit at the origin, body in z <= 0 (the rigid plane is z = 0),
     shoulder (cylinder top) at z = -cap_height, bottom at
@@ -551,7 +551,7 @@ def sphere_cap_mesh(
 
     Sizes (m): ``contact_element_size`` (default element_size / 4) for
     rho <= ``contact_region_radius`` (default 2.5 mm, covers
-    candidate_contact_region_radius for all SPEC loads) both in plane and in
+    candidate_contact_region_radius for all loads of theory.md section 1) both in plane and in
     the top layer, growing by ``growth`` per element to ``element_size``.
     ``order`` >= 2 gives curved elements with nodes on the exact surfaces.
     The exact geometry is attached (see :func:`mesh_geometry`).
@@ -641,7 +641,7 @@ def halfspace_cylinder_mesh(
     refinement: float = 1.0,
     element_size_far: float | None = None,
 ) -> mfem.Mesh:
-    """Hex mesh of the truncated half-space of SPEC section 7.
+    """Hex mesh of the truncated half-space of theory.md section 7.
 
     Cylinder of radius radius_factor * r and height height_factor * r, top
     face z = 0, body z <= 0, half model y >= 0 when ``half``.  Attributes:

@@ -3,7 +3,7 @@
 ``run_scene(scene, out_dir)`` dispatches on ``scene.kind``:
 
 - ``contact``: force-controlled normal loading to P, then shear of the plane
-  at V with P constant (SPEC section 5), adaptive steps;
+  at V with P constant (theory.md section 5), adaptive steps;
 - ``block``: a body under a prescribed top displacement (no contact at all);
 - ``halfspace``: the auxiliary half-space problem (:mod:`mfemcontact.halfspace`).
 
@@ -152,7 +152,7 @@ def _controller(scene, h0, h_min, h_max):
 
 
 class ContactRecorder:
-    """Turns converged states into history rows and field outputs (SPEC section 6).
+    """Turns converged states into history rows and field outputs (theory.md section 6).
 
     Per row: forces, area and counts from :meth:`ContactProblem.evaluate`, the
     contact sizes of the main region, and in shear the mechanism split against

@@ -237,7 +237,7 @@ class _Section:
 
     def __post_init__(self):
         for f in fields(self):
-            spec = _FIELD_SPECS.get((self.SECTION, f.name))
+            spec = _field_keyspecs.get((self.SECTION, f.name))
             if spec is not None:
                 object.__setattr__(self, f.name, _coerce(spec, getattr(self, f.name)))
         self._check()
@@ -263,7 +263,7 @@ class SceneInfo(_Section):
                       default_doc="file stem")
     kind: str = _spec("contact", "contact: body pressed and sheared on the rigid plane; "
                       "halfspace: truncated half-space under a tangential surface traction "
-                      "(SPEC 7); block: generic body, bottom fixed, top displaced, no contact",
+                      "(theory.md section 7); block: generic body, bottom fixed, top displaced, no contact",
                       type="str", choices=KINDS)
     description: str = _spec("", "free text", type="str")
 
@@ -283,7 +283,7 @@ class Geometry(_Section):
     """``[geometry]``: the body. z is up, the body lies below the plane, its bottom is supported."""
 
     SECTION: ClassVar[str] = "geometry"
-    type: str = _spec("sphere_cap", "sphere_cap: cylinder topped by a spherical cap (SPEC 1); "
+    type: str = _spec("sphere_cap", "sphere_cap: cylinder topped by a spherical cap (theory.md section 1); "
                       "halfspace_cylinder: truncated half-space; box; mesh_file: a mesh read "
                       "from file (contact surface = top, support = bottom)", type="str",
                       choices=GEOMETRY_TYPES,
@@ -369,7 +369,7 @@ def _elastic_from_pair(c: Mapping[str, float]) -> tuple[float, float]:
     return mu, k
 
 
-_ELASTIC_SPECS: dict[str, dict] = {
+_elastic_keyspecs: dict[str, dict] = {
     "E": dict(type="float", doc="Young's modulus", unit="Pa", interval="(0, inf)"),
     "nu": dict(type="float", doc="Poisson's ratio", unit="-", interval="(-1, 0.5)"),
     "mu": dict(type="float", doc="shear modulus", unit="Pa", interval="(0, inf)"),
@@ -419,7 +419,7 @@ class Material(_Section):
                                  + _suggest(name, ELASTIC_CONSTANTS))
             if name in given:
                 raise InputError(f"material.{name}", value, "given twice")
-            given[name] = _coerce(_MATERIAL_KEYSPECS[name], value)
+            given[name] = _coerce(_material_keyspecs[name], value)
         if len(given) != 2:
             names = ", ".join(given) or "none"
             last = list(given)[-1] if given else "E"
@@ -731,9 +731,9 @@ SECTIONS: dict[str, type[_Section]] = {
 SECTION_NAMES = tuple(SECTIONS)
 
 # Build the KeySpec tables (after the classes exist).
-_FIELD_SPECS: dict[tuple[str, str], KeySpec] = {}
+_field_keyspecs: dict[tuple[str, str], KeySpec] = {}
 _SECTION_KEYS: dict[str, tuple[KeySpec, ...]] = {}
-_MATERIAL_KEYSPECS: dict[str, KeySpec] = {}
+_material_keyspecs: dict[str, KeySpec] = {}
 
 
 def _register():
@@ -742,19 +742,19 @@ def _register():
         for f in fields(cls):
             if sec == "material" and f.name == "constants":
                 for n in ELASTIC_CONSTANTS:
-                    md = _ELASTIC_SPECS[n]
+                    md = _elastic_keyspecs[n]
                     dflt = dict(DEFAULT_ELASTIC).get(n)
                     ks = KeySpec(sec, n, md["type"], dflt, md["doc"] + "; give exactly two "
                                  "of E, nu, mu, kappa", md["unit"], Interval(md["interval"]),
                                  default_doc=("1.8e6" if n == "E" else "0.49" if n == "nu"
                                               else "derived"))
-                    _MATERIAL_KEYSPECS[n] = ks
+                    _material_keyspecs[n] = ks
                     specs.append(ks)
                 continue
             md = f.metadata["spec"]
             ks = KeySpec(sec, f.name, md["type"], f.default, md["doc"], md["unit"],
                          md["interval"], md["choices"], md["used"], md["default_doc"])
-            _FIELD_SPECS[(sec, f.name)] = ks
+            _field_keyspecs[(sec, f.name)] = ks
             specs.append(ks)
         _SECTION_KEYS[sec] = tuple(specs)
 
@@ -1098,7 +1098,7 @@ def load_scene(path: str | os.PathLike,
 
 
 def default_scene(kind: str = "contact") -> Scene:
-    """The default scene of a kind (contact: the SPEC section 1 reference)."""
+    """The default scene of a kind (contact: the theory.md section 1 reference)."""
     return scene_from_dict({"scene": {"kind": kind, "name": f"default_{kind}"}})
 
 

@@ -1,9 +1,9 @@
-"""One-line summaries of shear runs (issue 4's ``results/summary.csv``).
+"""One-line summaries of shear runs (``results/summary.csv``).
 
 The static point s is the onset of gross sliding: the first converged shear
 step at which every contact node slips (no stick node left).  With Tresca
 friction Q is then sigma A, and Q_s, A_s, d_s are read there; A_0 is the area
-at the end of the normal loading (d = 0).  The mechanism columns are the SPEC
+at the end of the normal loading (d = 0).  The mechanism columns are the theory.md
 section 6 contributions at d_s as fractions of A_0, global_lift is
 (w_s - w_0) / w_0.
 """
@@ -36,7 +36,7 @@ def reference_row(rows: list[dict]) -> dict:
 
 
 def summary_row(rows: list[dict], load: float, model: str) -> dict:
-    """The issue-4 summary of one run (SI units); NaN where the run did not reach gross sliding."""
+    """The summary row of one run (SI units); NaN where the run did not reach gross sliding."""
     ref = reference_row(rows)
     out = dict(load_N=load, model=MODEL_NAMES.get(model, model), A0=ref["A"])
     k = static_point(rows)

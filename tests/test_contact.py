@@ -38,7 +38,7 @@ def test_tributary_areas_sum_to_surface_area(p, rng):
     assert (A > 0).all()
     F = np.array([[1.2, 0.1, 0.0], [0.05, 0.9, 0.0], [0.0, 0.0, 1.0]])
     assert surf.areas(body.X @ F.T).sum() == pytest.approx(1e-6 * np.linalg.det(F[:2, :2]), rel=1e-12)
-    if p == 1:  # SPEC formula: 1/4 |(x_k - x_i) x (x_k+1 - x_i)| summed over the faces at i
+    if p == 1:  # theory.md section 3.2: 1/4 |(x_k - x_i) x (x_k+1 - x_i)| summed over the faces at i
         h = 0.5e-3
         assert A.max() == pytest.approx(h * h, rel=1e-12)  # interior node: 4 quarter faces
         assert A.min() == pytest.approx(h * h / 4, rel=1e-12)  # corner

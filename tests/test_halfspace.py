@@ -1,4 +1,4 @@
-"""Half-space under a tangential traction (SPEC section 7): surface loads and the FE study.
+"""Half-space under a tangential traction (theory.md section 7): surface loads and the FE study.
 
 Independent references: closed-form resultants of the load under affine motions,
 central finite differences of the load stiffness, MFEM's own boundary linear form,

@@ -1,4 +1,4 @@
-"""Parameter identification (SPEC section 8, issue 4 section 4): identify_mu, identify_sigma, CLI.
+"""Parameter identification (theory.md section 8): identify_mu, identify_sigma, CLI.
 
 identify_mu is checked on synthetic data: the contact area of the coarse PDMS cap at a known
 mu = 0.6 MPa and P = 0.27 N, computed with the plain runner, is handed to identify_mu with a
@@ -23,7 +23,7 @@ from mfemcontact.scene import default_scene, load_scene
 ROOT = Path(__file__).parent.parent
 MU_TRUE, NU, LOAD = 0.6e6, 0.49, 0.27
 
-# coarse PDMS cap (SPEC 1), half model, neo-Hookean, pure normal load: ~3 s per model run
+# coarse PDMS cap (theory.md section 1), half model, neo-Hookean, pure normal load: ~3 s per model run
 COARSE_TOML = f"""
 [scene]
 name = "identify_coarse"

@@ -80,7 +80,7 @@ def test_sizes_of_an_ellipse_and_main_region():
 
 
 def test_cauchy_stress_neo_hookean_closed_form():
-    """sigma = mu/J dev(bbar) + W_vol'(J) I, W_vol = kappa/4 ((J-1)^2 + ln(J)^2) (SPEC section 2)."""
+    """sigma = mu/J dev(bbar) + W_vol'(J) I, W_vol = kappa/4 ((J-1)^2 + ln(J)^2) (theory.md section 2)."""
     mu, kappa = 0.6e6, 30e6
     law = MaterialLaw.neo_hookean(mu, kappa)
     rng = np.random.default_rng(0)

@@ -83,7 +83,7 @@ def test_candidate_contact_region_radius():
     a_h = (3 * 2.12 * 9.42e-3 / (16 * 0.6e6)) ** (1 / 3)
     assert M.candidate_contact_region_radius(2.12, 9.42e-3, 0.6e6) == pytest.approx(1.3 * a_h, rel=1e-14)
     assert M.candidate_contact_region_radius(2.12, 9.42e-3, 0.6e6, factor=1.0) == pytest.approx(1.8405e-3, rel=1e-3)
-    # the default contact region of the cap mesh covers every SPEC load case
+    # the default contact region of the cap mesh covers every load case of theory.md section 1
     worst = max(M.candidate_contact_region_radius(P, 9.42e-3, mu) for P, mu in [(2.12, 0.6e6), (1.85, 0.5e6)])
     assert worst < 2.5e-3
 

@@ -1,5 +1,4 @@
-"""Runs that survive a kill: checkpoint on converged steps, ``run --resume`` (issue 6 section 4,
-issue 4 section 6).
+"""Runs that survive a kill: checkpoint on converged steps, ``run --resume``.
 
 A tiny shear scene (the demo scene on a 3 mm / 0.4 mm mesh, 0.8 mm of travel: 4 normal and
 8 shear steps) is run uninterrupted once; a second run is killed with SIGKILL after a few

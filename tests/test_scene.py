@@ -93,7 +93,7 @@ def test_kind_defaults():
     assert h.rim_radius == h.geometry.load_radius
     assert h.loading.traction_ratios == (0.1, 0.2, 0.4, 0.66)
     assert b.loading.top_displacement == (0.0, 0.0, -1e-3)
-    # SPEC section 1 reference values
+    # theory.md section 1 reference values
     assert c.geometry.cylinder_radius == 15e-3 and c.geometry.cap_radius == 9.42e-3
     assert c.material.mu == pytest.approx(0.604e6, rel=1e-3)
     assert c.effects.regularisation_time == 0.2

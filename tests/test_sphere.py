@@ -1,4 +1,4 @@
-"""Small-mesh versions of the sphere/plane shear study (issue 4, section 6).
+"""Small-mesh versions of the sphere/plane shear study.
 
 - a coarse P = 0.27 N neo-Hookean shear run through the scene/runner path with
   hanging-node rim refinement reaches gross sliding and ends on Q = sigma A;
@@ -64,7 +64,7 @@ def test_coarse_shear_run_reaches_gross_sliding_on_the_friction_line(coarse_run)
     last = rows[-1]
     assert last["n_stick"] == 0 and last["Q"] == pytest.approx(sigma * last["A"], rel=0.01)
     # at the onset of sliding the nodes lifted just before still carry decaying traction
-    # (Prakash-Clifton, SPEC section 4), so Q_s >= sigma A_s; it decays within a few tau
+    # (Prakash-Clifton, theory.md section 4), so Q_s >= sigma A_s; it decays within a few tau
     assert rows[k]["Q"] >= sigma * rows[k]["A"] * (1 - 1e-6)
     assert last["d"] >= rows[k]["d"] + scene.loading.stop_after_gross_sliding * (1 - 1e-9)
     for r in rows:  # force balance every step
@@ -84,7 +84,7 @@ def test_mechanism_shares_add_up_and_shrink_the_area(coarse_run):
         assert r["total"] == pytest.approx((r["A"] - A0) / A0, rel=1e-9, abs=1e-10)  # 12 digits in the CSV
         assert r["lift"] <= 0 <= r["lay"] and r["comp"] <= 0 <= r["dil"]
     s = summary_row(rows, 0.27, scene.material.model)
-    assert 0.5 < s["As_over_A0"] < 1.0      # shear shrinks the contact (SPEC section 1)
+    assert 0.5 < s["As_over_A0"] < 1.0      # shear shrinks the contact (theory.md section 1)
     assert s["lift"] < 0 and s["total"] < 0
     assert s["lpar_over_lperp_s"] < 1.0     # ... more along the shear direction
     # the sizes at d = 0: a circle, l_par = l_perp within an element

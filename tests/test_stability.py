@@ -1,4 +1,4 @@
-"""Hard cases stay stable (issue 6, section 2): small versions in make test, the matrix as slow.
+"""Hard cases stay stable: small versions in make test, the matrix as slow.
 
 The pass criteria (drivers/stability_matrix.py::check): gross sliding reached, no NaN
 in the history, no inverted element (element-centre J > 0), and the run ends on

@@ -1,4 +1,4 @@
-"""Parameter sweeps (issue 6 section 3): ``mpiexec -n 2 python -m mfemcontact sweep`` gives the
+"""Parameter sweeps: ``mpiexec -n 2 python -m mfemcontact sweep`` gives the
 same histories as a serial sweep; a failing case is recorded and the others finish; a re-run
 skips finished cases and resumes interrupted ones.
 

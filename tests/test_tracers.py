@@ -1,4 +1,4 @@
-"""Tracer analysis (SPEC section 9) against synthetic sequences with known answers."""
+"""Tracer analysis (theory.md section 9) against synthetic sequences with known answers."""
 
 from __future__ import annotations
 
@@ -141,7 +141,7 @@ def test_in_plane_area_change(experiment, analysis):
 
 
 def test_dense_tracers_need_truncation_not_drop():
-    """Tracers 8 px apart: a vanishing tracer's window latches onto a neighbour (a jump). The SPEC's
+    """Tracers 8 px apart: a vanishing tracer's window latches onto a neighbour (a jump). The standard (theory.md section 9)
     drop rule then loses lifted/laid tracers; cutting the trajectory before the jump keeps all of them."""
     ex = shrinking_disc_experiment((130, 130), 12, radius_px=40.0, final_semi_axes_px=(38.0, 33.0),
                                    centre_shift_px=-3.0, translation_px=6.0, tracer_spacing_px=8.0, seed=3)

@@ -1,4 +1,4 @@
-"""Virtual tracer experiment (issue 7, part 3) on a synthetic run folder with a known answer.
+"""Virtual tracer experiment on a synthetic run folder with a known answer.
 
 The run folder is written here, without any FE run: a flat half surface (y >= 0, on the
 glass plane z = 0) meshed with square quads, whose material moves with the glass and
@@ -157,7 +157,7 @@ def test_exact_tracers_converge(setup):
 
 
 def test_rendered_images_recover_the_lifted_fraction(setup):
-    """Full chain (rendered 8-bit frames, SPEC pipeline with its jump filter): with resolvable
+    """Full chain (rendered 8-bit frames, theory.md section 9 pipeline with its jump filter): with resolvable
     (hard-core) tracers, the lifted fraction is within the tessellation error plus the rim band
     where image and material disagree about visibility, and its error shrinks from 60 to 300 tracers."""
     run, geometry, exact = setup

@@ -1,4 +1,4 @@
-"""Tracer analysis of contact images (SPEC section 9).
+"""Tracer analysis of contact images (theory.md section 9).
 
 - :mod:`.io`        frame sequences (folder of PNG/TIFF, multi-page TIFF, array)
 - :mod:`.pipeline`  steps 1-6: segmentation, tracer detection and tracking, glass frame

@@ -1,6 +1,6 @@
 """Lifted/laid tracers, bounded Voronoi areas and Delaunay in-plane area change.
 
-Mechanism split (SPEC sections 6 and 9), all against the plate displacement d
+Mechanism split (theory.md sections 6 and 9), all against the plate displacement d
 and normalised by the measured contact area A_0 of frame 0:
 
 - lifting(d)  = -(sum of frame-0 Voronoi areas of tracers lifted by d) / A_0

@@ -1,4 +1,4 @@
-"""``mfemcontact tracers``: tracer analysis of a contact image sequence (SPEC section 9).
+"""``mfemcontact tracers``: tracer analysis of a contact image sequence (theory.md section 9).
 
 Example::
 
@@ -38,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="frames whose contours are plotted (default: 5 from 0 to the peak)")
     parser.add_argument("--max-jump", type=float, default=3.0, help="largest accepted step between frames, px (default 3)")
     parser.add_argument("--on-jump", choices=("drop", "truncate"), default="drop",
-                        help="drop trajectories that jump (SPEC, default) or cut them before the jump")
+                        help="drop trajectories that jump (default, theory.md section 9) or cut them before the jump")
     parser.add_argument("--periphery", type=float, default=20.0,
                         help="trajectories ending this close to the contact edge are lifted/laid, px (default 20)")
     parser.add_argument("--no-figures", action="store_true", help="write the CSVs only")

@@ -1,4 +1,4 @@
-"""SPEC section 9, steps 1-6: contact segmentation and tracer tracking.
+"""theory.md section 9, steps 1-6: contact segmentation and tracer tracking.
 
 Conventions: pixel coordinates are (x, y) = (column, row) of the full frame
 (the crop offset is added back), with pixel centres at integers; lengths in
@@ -6,7 +6,7 @@ px unless the name says ``_m`` (metres). The glass frame is the image frame
 shifted by the glass marker's displacement since frame 0, so at frame 0 both
 coincide. d = V t is the plate displacement (m), t = k / fps.
 
-Steps (SPEC 9):
+Steps (theory.md section 9):
 1. crop; threshold at one Otsu level of the first image; contact = largest
    dark object with holes filled (its pixel count is the contact area);
 2. tracer image = bright pixels inside the contact, with one-pixel objects
@@ -18,7 +18,7 @@ Steps (SPEC 9):
    second, label, keep the component whose centre of mass is closest to the
    current position (that centre is the new position); none = end;
 5. trajectories jumping more than 3 px between two images are dropped
-   (``on_jump="drop"``, the SPEC) or cut before the jump (``"truncate"``);
+   (``on_jump="drop"``, theory.md section 9) or cut before the jump (``"truncate"``);
 6. positions are moved to the glass frame with the marker's centroid.
 The same tracking is run backwards from the peak frame (for laid tracers).
 """
@@ -90,7 +90,7 @@ class TracerSettings:
     search_margin_px: int = 5
     max_jump_px: float = 3.0
     periphery_px: float = 20.0
-    on_jump: str = "drop"  # "drop" (SPEC) or "truncate"
+    on_jump: str = "drop"  # "drop" (theory.md section 9) or "truncate"
 
     def __post_init__(self):
         real = (numbers.Real,)
@@ -351,7 +351,7 @@ def _track_run(masks, start: int, stop: int, origin, settings: TracerSettings) -
 
 
 def run_pipeline(frames, settings: TracerSettings, progress=None) -> TracerRun:
-    """Run SPEC 9 steps 1-6 on ``frames`` (folder, TIFF file, array or FrameSource).
+    """Run theory.md section 9, steps 1-6 on ``frames`` (folder, TIFF file, array or FrameSource).
 
     ``progress``: optional callable wrapping an iterable (e.g. tqdm).
     """

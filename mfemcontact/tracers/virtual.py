@@ -1,4 +1,4 @@
-"""Virtual experiment: tracer images rendered from a simulated shear run (issue 7, part 3).
+"""Virtual experiment: tracer images rendered from a simulated shear run.
 
 A run folder written by the contact runner (``surface/reference.npz``,
 ``surface/step_NNNN.npz``, ``history.csv``; see
@@ -6,7 +6,7 @@ A run folder written by the contact runner (``surface/reference.npz``,
 sequence a camera looking through the glass would record, the tracer pipeline
 (:mod:`.pipeline`, :mod:`.analysis`) is run on it, and its lifting, laying and
 in-plane estimates are compared with the node-set mechanism split of the same
-simulation (SPEC section 6).
+simulation (theory.md section 6).
 
 Choices (all documented in the README, section "Virtual experiment"):
 
@@ -29,7 +29,7 @@ Choices (all documented in the README, section "Virtual experiment"):
   level set is clipped exactly per sub-triangle.
 - Camera: fixed to the lab (the support of the sample) as in the experiment;
   the glass and its marker move by the plate offset. The pipeline moves the
-  tracers to the glass frame with the marker (SPEC 9 step 6). Frames are the
+  tracers to the glass frame with the marker (theory.md section 9 step 6). Frames are the
   converged steps from d = 0 (end of the normal loading) to the peak frame
   d_s (first shear step without stick), optionally with frames interpolated
   linearly in time between steps (:meth:`SimulatedRun.interpolated`) so that
@@ -339,7 +339,7 @@ def continuum_split(run: SimulatedRun, quadrature: int = 12) -> dict:
     Midpoint quadrature (``quadrature``^2 points per face) of the projected
     area elements of frame 0 and frame k over the sets {in contact at 0 and
     not at k} (lift), {at k and not at 0} (lay) and {both} (in-plane), as in
-    SPEC section 6 with the material points in place of the nodes.
+    theory.md section 6 with the material points in place of the nodes.
     """
     u = (np.arange(quadrature) + 0.5) / quadrature
     xi, eta = np.meshgrid(u, u, indexing="ij")
@@ -578,7 +578,7 @@ def pipeline_settings(geometry: FrameGeometry, on_jump: str = "drop", max_jump_p
 
 
 def image_estimate(frames: np.ndarray, settings: TracerSettings) -> TracerRun:
-    """The pipeline (SPEC 9 steps 1-6) on rendered frames."""
+    """The pipeline (theory.md section 9, steps 1-6) on rendered frames."""
     return run_pipeline(frames, settings)
 
 
@@ -640,7 +640,7 @@ def max_step_px(sample: TracerSample) -> float:
     return float(steps[both].max()) if both.any() else 0.0
 
 
-METHODS = {"image": "images + pipeline (SPEC: drop jumps)", "image_truncate": "images + pipeline (truncate jumps)",
+METHODS = {"image": "images + pipeline (drop jumps)", "image_truncate": "images + pipeline (truncate jumps)",
            "ideal": "exact tracers (sampling only)"}
 
 
@@ -834,7 +834,7 @@ def plot_frames_example(geometry: FrameGeometry, result: SampleResult, path, tit
         ax.plot(d_mm[steps], run.node_set[mech][steps], "-", color=colours[mech], lw=2.5, alpha=0.6,
                 label=f"{mech}: node set")
         ax.plot(d_mm[steps], getattr(result.curves["image"], attr[mech])[steps], "o", color=colours[mech], ms=3,
-                label=f"{mech}: images (SPEC)")
+                label=f"{mech}: images (drop jumps)")
         ax.plot(d_mm, getattr(result.curves["ideal"], attr[mech]), "--", color=colours[mech], lw=1,
                 label=f"{mech}: exact tracers")
     ax.axhline(0, color="k", lw=0.5)
