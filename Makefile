@@ -12,6 +12,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test,viz,mpi]'
+	$(PY) -m mfemcontact.warmup
 	touch $(STAMP)
 
 install: $(STAMP)

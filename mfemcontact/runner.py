@@ -21,7 +21,6 @@ from pathlib import Path
 
 import mfem.ser as mfem
 import numpy as np
-from tqdm import tqdm
 
 from . import meshing, newton
 from .body import ElasticBody, StaticProblem
@@ -33,6 +32,7 @@ from .materials import MaterialLaw
 from .mechanisms import MECHANISMS, contact_sizes, mechanism_split, surface_adjacency
 from .output import HistoryWriter, SurfaceSnapshots, write_run_json
 from .problem import ContactProblem, Step
+from .progress import StepProgress
 from .stepping import StepController, SteppingError
 
 
@@ -67,6 +67,13 @@ def build_mesh(scene) -> "mfem.Mesh":
         if d.rim_element_size > 0:
             params["contact_element_size"] = min(d.element_size, d.rim_element_size * 2 ** nc_levels)
         region = d.rim_refine_factor * scene.rim_radius if scene.rim_radius else None
+        if region and region >= g.cylinder_radius:
+            raise InputError(
+                "loading.normal_load", scene.loading.normal_load,
+                f"too large for this sample: the refined contact region, rim_refine_factor x "
+                f"Hertz radius = {d.rim_refine_factor:g} x {scene.rim_radius:.3g} m = {region:.3g} m, "
+                f"must be smaller than geometry.cylinder_radius = {g.cylinder_radius:g} m; lower "
+                f"loading.normal_load or discretisation.rim_refine_factor (or raise material.E)")
         if region:
             params["contact_region_radius"] = region
         mesh = meshing.cached_mesh("sphere_cap", **params)
@@ -258,6 +265,18 @@ def _history_rows(path: Path) -> list[dict]:
     return rows
 
 
+def _say_if_compiling(progress: bool) -> None:
+    """Tell the user why the first run after an install waits before its first step."""
+    import sys
+
+    from .warmup import cache_is_warm
+
+    if progress and not cache_is_warm():
+        print("compiling the numba kernels (once after an install, about 25 s; "
+              "`make install` or `python -m mfemcontact.warmup` does it ahead) ...",
+              file=sys.stderr, flush=True)
+
+
 def _try_step(prob, x, step: Step, solve, opts, ctl: StepController, where: str):
     """One Newton solve of the increment ``step`` from the committed state.
 
@@ -298,6 +317,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         ckpt.check_scene(ck, scene, ck_path)
     elif ck_path.exists():
         ck_path.unlink()  # a fresh run: an old checkpoint must not be resumed onto its history
+    _say_if_compiling(progress)
     prob = build_contact_problem(scene)
     solve = linear_solver(scene, prob)
     opts = newton_options(scene)
@@ -358,8 +378,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     try:
         # -- phase 1: normal loading (force control) ------------------------------------
         if phase == "normal":
-            bar = tqdm(total=1.0, initial=s, desc="normal load", disable=not progress, leave=False,
-                       bar_format="{l_bar}{bar}| {n:.3f}/{total:.0f}")
+            bar = StepProgress(1.0, s, "normal load", "{l_bar}{bar}| {n:.3f}/{total:.0f}", progress)
             while s < 1.0 - 1e-12:
                 h = min(ctl.h, 1.0 - s)
                 res = _try_step(prob, x, Step(P=(s + h) * L.normal_load, dt=0.0, frictional=frictional_approach),
@@ -373,7 +392,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                     rec.reference_state(ev)
                 rec.record(ev, 0.0, 0.0, res.iterations, "normal", 0.0, ctl.cutbacks)
                 ctl.accepted(res.iterations)
-                bar.update(h)
+                bar.update(h, f"normal load {s:.3f}/1: P = {s * L.normal_load:.4g} N, "
+                              f"{res.iterations} Newton its, {ev['n_contact']} contact nodes")
                 save()
             bar.close()
             if shear:
@@ -382,8 +402,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         if shear:
             V = L.shear_velocity
             t_end = L.shear_distance / V
-            bar = tqdm(total=L.shear_distance * 1e3, initial=V * t * 1e3, desc="shear d [mm]",
-                       disable=not progress, leave=False, bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f}")
+            bar = StepProgress(L.shear_distance * 1e3, V * t * 1e3, "shear d [mm]",
+                               "{l_bar}{bar}| {n:.3f}/{total:.3f}", progress)
             while not stopped and t < t_end * (1 - 1e-12):
                 dt = min(ctl.h, t_end - t)
                 if d_gross is not None:
@@ -397,7 +417,9 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                 ev = prob.commit(x, t)
                 rec.record(ev, t, V * t, res.iterations, "shear", dt, ctl.cutbacks)
                 ctl.accepted(res.iterations)
-                bar.update(V * dt * 1e3)
+                bar.update(V * dt * 1e3, f"shear d = {V * t * 1e3:.4g} mm: Q = {ev['Q']:.4g} N, "
+                                         f"A = {ev['A'] * 1e6:.4g} mm^2, {res.iterations} Newton its, "
+                                         f"stick/slip {ev['n_stick']}/{ev['n_slip']}")
                 if d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
                     d_gross = V * t
                 elif d_gross is not None and V * t >= d_gross + L.stop_after_gross_sliding * (1 - 1e-9):
@@ -430,6 +452,7 @@ def run_block(scene, out_dir: Path, resume: bool = False, progress: bool = True)
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    _say_if_compiling(progress)
     mesh = build_mesh(scene)
     body = ElasticBody(mesh, scene.discretisation.order, material_law(scene), scene.discretisation.locking,
                        scene.discretisation.quadrature_order or None)

@@ -1,0 +1,395 @@
+"""Write the README's result tables from the committed files under ``results/``.
+
+Every table (and the few measured sentences) of ``README.md`` that reports a result sits
+between two markers,
+
+    <!-- table:NAME -->
+    ...generated text...
+    <!-- /table:NAME -->
+
+and is rendered here from the CSV/JSON files named in :data:`SOURCES`. Run
+
+    python tools/readme_tables.py            # rewrite README.md in place
+    python tools/readme_tables.py --check    # exit 1 (and list the blocks) when README.md differs
+
+``tests/test_readme_tables.py`` runs the check in the default suite, so a README number
+that is not the committed result fails the tests. To change a number, re-run the
+command that made its source file (named in the README section) and then this script.
+Standard library only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+MARKER = re.compile(r"(<!-- table:(?P<name>[a-z_]+) -->\n)(?P<body>.*?)(<!-- /table:(?P=name) -->)", re.S)
+
+
+# ---------------------------------------------------------------------------------- helpers
+
+
+def read_csv(path: Path) -> list[dict]:
+    """Rows of a CSV file; lines starting with '#' (a header of comments) are skipped."""
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(line for line in fh if not line.startswith("#")))
+
+
+def f(value, digits: int = 3) -> str:
+    """Fixed-point with ``digits`` decimals (no sign on a zero: 0.000, not -0.000)."""
+    text = f"{float(value):.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+
+
+def signed(value, digits: int = 3) -> str:
+    return f"{float(value):+.{digits}f}"
+
+
+def g(value, digits: int = 3) -> str:
+    """``digits`` significant digits."""
+    return f"{float(value):.{digits}g}"
+
+
+def thousands(value) -> str:
+    """An integer with a thin space every three digits: 11 538."""
+    return f"{int(round(float(value))):,}".replace(",", " ")
+
+
+def pct(value, digits: int = 1) -> str:
+    return f"{100.0 * float(value):.{digits}f} %"
+
+
+def table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def span(values, fmt=lambda v: f"{v:g}", unit: str = "") -> str:
+    """'lo-hi unit' (or one value when they are equal)."""
+    lo, hi = min(values), max(values)
+    text = fmt(lo) if fmt(lo) == fmt(hi) else f"{fmt(lo)}-{fmt(hi)}"
+    return text + (f" {unit}" if unit else "")
+
+
+def history(folder: Path) -> list[dict]:
+    return read_csv(folder / "history.csv")
+
+
+def run_json(folder: Path) -> dict:
+    return json.loads((folder / "run.json").read_text())
+
+
+# ------------------------------------------------------------------------------------ blocks
+
+
+def demo() -> str:
+    """`make demo` (results/demo/run.json, history.csv)."""
+    folder = RESULTS / "demo"
+    info, rows = run_json(folder), history(folder)
+    b = info["blocks"]
+    normal = [r for r in rows if r["phase"] == "normal"]
+    shear = [r for r in rows if r["phase"] == "shear"]
+    its = [int(r["newton_its"]) for r in rows]
+    sp = info["static_point"]
+    last = rows[-1]
+    sigma = info_scene(info)["effects"]["shear_strength"]
+    A0 = float(normal[-1]["A"])
+    Qmax = max(float(r["Q"]) for r in shear)
+    return (f"{thousands(info['n_unknowns'])} unknowns ({b['u']} displacement, {b['lambda_N']} + "
+            f"{b['lambda_T']} contact multipliers, w), {len(normal)} normal + {len(shear)} shear steps, "
+            f"{span(its, lambda v: str(v))} Newton iterations per step, {info['wall_time']:.1f} s wall time "
+            f"(`results/demo/run.json`; {info['checkpoints']} checkpoints took "
+            f"{1e3 * info['checkpoint_time']:.0f} ms in total). The run reaches gross sliding at "
+            f"d = {1e3 * info['d_gross_sliding']:.3f} mm and ends on Q / (sigma A) = "
+            f"{float(last['Q']) / (sigma * float(last['A'])):.4f}. The area falls from {1e6 * A0:.2f} to "
+            f"{1e6 * float(last['A']):.2f} mm^2 ({100 * (float(last['A']) / A0 - 1):.0f} %); the tangential "
+            f"force peaks at {Qmax:.2f} N before settling on sigma A = {sigma * float(last['A']):.2f} N. "
+            f"Static point: A_s/A_0 = {sp['A'] / A0:.3f}, d_s = {1e3 * sp['d']:.3f} mm, "
+            f"l_par/l_perp = {sp['l_par'] / sp['l_perp']:.2f}.\n")
+
+
+def info_scene(info: dict) -> dict:
+    return info["scene"]
+
+
+STUDY_CASES = [f"P{p}_{m}" for p in ("0.27", "0.55", "1.65", "2.12")
+               for m in ("neohookean", "mooneyrivlin", "linear")]
+
+
+def study_cost() -> str:
+    """Size and cost of the twelve study runs (results/sphere/<case>/run.json, history.csv)."""
+    infos = [run_json(RESULTS / "sphere" / c) for c in STUDY_CASES]
+    hists = [history(RESULTS / "sphere" / c) for c in STUDY_CASES]
+    its = [int(r["newton_its"]) for h in hists for r in h]
+    return (f"{span([i['n_unknowns'] for i in infos], thousands)} unknowns, "
+            f"{span([i['n_contact_nodes'] for i in infos], str)} candidate contact nodes; the cases took "
+            f"{span([i['wall_time'] / 60 for i in infos], lambda v: f'{v:.0f}', 'min')} wall time on the 2 "
+            f"shared cores ({span([len(h) for h in hists], str)} steps, "
+            f"{span(its, str)} Newton iterations per step; `run.json`, `history.csv` of each case).\n")
+
+
+def study() -> str:
+    """The 4 loads x 3 models (results/summary.csv)."""
+    rows = []
+    for r in read_csv(RESULTS / "summary.csv"):
+        rows.append([r["load_N"], r["model"], f(1e6 * float(r["A0"]), 2), f(r["As_over_A0"]),
+                     f(1e3 * float(r["ds"])), f(r["Qs"]), f(r["lpar_over_lperp_s"]),
+                     signed(r["lift"]), signed(r["lay"]), signed(r["dil"]), signed(r["comp"]),
+                     signed(r["global_lift"])])
+    return table(["P [N]", "model", "A_0 [mm^2]", "A_s/A_0", "d_s [mm]", "Q_s [N]",
+                  "l_par/l_perp at d_s", "lifting", "laying", "dilation", "compression",
+                  "global lift"], rows)
+
+
+def mesh_independence() -> str:
+    """Rim a_H/4, /8, /16 at 0.27 and 2.12 N (results/mesh_independence/table.csv)."""
+    rows = sorted(read_csv(RESULTS / "mesh_independence" / "table.csv"),
+                  key=lambda r: (float(r["load_N"]), -float(r["h_over_aH"])))
+    out = []
+    for r in rows:
+        k = round(1.0 / float(r["h_over_aH"]))
+        out.append([r["load_N"], f"a_H/{k} = {g(1e3 * float(r['h_rim_m']), 4)} mm",
+                    thousands(r["n_unknowns"]), f"{r['steps']} / {r['newton_its']}",
+                    thousands(r["wall_s"]), thousands(r["peak_MB"]), g(1e6 * float(r["A0"]), 4),
+                    f(r["As_over_A0"], 4), f(1e3 * float(r["ds"])), f(r["Qs"])])
+    return table(["P [N]", "rim element", "unknowns", "steps / Newton its", "wall [s]", "peak [MB]",
+                  "A_0 [mm^2]", "A_s/A_0", "d_s [mm]", "Q_s [N]"], out)
+
+
+def _discretisation(r: dict) -> str:
+    rim = float(r["rim_factor"])
+    parts = [f"p = {r['order']}"]
+    band = float(r["rim_band"])
+    parts.append(f"ball a_H/{round(rim / 2)} + band {band:g} a_H at a_H/{rim:g}" if band > 0
+                 else f"a_H/{rim:g}")
+    if float(r["dt_max"]) != 0.3:
+        parts.append(f"dt_max {float(r['dt_max']):g} s")
+    if r["solver"] != "direct":
+        parts.append(r["solver"])
+    if int(r["watchdog"]):
+        parts.append(f"watchdog {r['watchdog']}")
+    return ", ".join(parts)
+
+
+def accuracy_cost() -> str:
+    """One setting at a time from the study default (results/accuracy_cost/table.csv)."""
+    out = []
+    for r in read_csv(RESULTS / "accuracy_cost" / "table.csv"):
+        ref = float(r["err_As_over_A0"]) == 0.0 and float(r["err_Qs"]) == 0.0
+        err = (lambda key: "ref." if ref else pct(r[key]))
+        case = r["case"] + ("" if r["status"] == "ok" else f" ({r['status']})")
+        out.append([r["load_N"], case, _discretisation(r), thousands(r["n_unknowns"]),
+                    f"{r['steps']} / {r['newton_its']}", thousands(r["cpu_s"]), thousands(r["wall_s"]),
+                    thousands(r["peak_MB"]), f(r["As_over_A0"], 4), err("err_As_over_A0"),
+                    pct(r["err_As_vs_other_order"]), err("err_Qs"), err("err_ds"), err("err_AQ_curve")])
+    return table(["P [N]", "case", "discretisation", "unknowns", "steps / its", "CPU [s]", "wall [s]",
+                  "peak [MB]", "A_s/A_0", "err A_s/A_0", "vs other order", "err Q_s", "err d_s",
+                  "err A(Q)"], out)
+
+
+def step_bench() -> str:
+    """Seconds per Newton iteration split into parts (results/bench/step.csv)."""
+    rows = read_csv(RESULTS / "bench" / "step.csv")
+    out = []
+    for r in rows:
+        tot = float(r["total_s_per_it"])
+        share = [f"{100 * float(r[k + '_s_per_it']) / tot:.0f} %"
+                 for k in ("assembly", "contact", "linear_solve", "bookkeeping")]
+        out.append([f"a_H/{r['factor']}", thousands(r["n_unknowns"]), r["newton_its"], g(tot, 3)] + share)
+    r = rows[0]
+    exps = ", ".join(f"{name} {float(r[key + '_exponent']):.2f}" for name, key in
+                     (("linear solve", "linear_solve"), ("bookkeeping", "bookkeeping"),
+                      ("assembly", "assembly"), ("contact", "contact"), ("total", "total")))
+    peak = [float(x["peak_MB_so_far"]) for x in rows if x["peak_MB_so_far"]]
+    n = [int(x["n_unknowns"]) for x in rows]
+    return (table(["rim", "unknowns", "Newton its", "s / iteration", "assembly", "contact",
+                   "linear solve", "bookkeeping"], out)
+            + f"\nFitted growth exponents (t = c n^b over {thousands(min(n))}-{thousands(max(n))} unknowns): "
+              f"**{exps}**. Peak memory of the largest run: {peak[-1] / 1e3:.1f} GB.\n")
+
+
+def stability() -> str:
+    """The stability matrix (results/stability/table.csv)."""
+    out = []
+    for r in read_csv(RESULTS / "stability" / "table.csv"):
+        out.append([r["case"], r["stresses"], "yes" if r["passed"] == "True" else f"no ({r['reason']})",
+                    r["steps"], r["cutbacks"], f"{r['newton_its']} ({r['max_its_per_step']})",
+                    f"{float(r['wall_s']):.0f}", f(r["Q_over_sigmaA"], 4), f(r["min_J"]),
+                    f(r["d_gross_mm"])])
+    return table(["case", "what it stresses", "passed", "steps", "cut-backs", "Newton its (max/step)",
+                  "wall [s]", "Q/(sigma A) at the end", "min J", "d at gross sliding [mm]"], out)
+
+
+def line_search() -> str:
+    """Monotone (results/stability/table_monotone.csv) against watchdog (table.csv)."""
+    mono = {r["case"]: r for r in read_csv(RESULTS / "stability" / "table_monotone.csv")}
+    out = []
+    for r in read_csv(RESULTS / "stability" / "table.csv"):
+        m = mono.get(r["case"])
+        before = f"{m['newton_its']} ({m['max_its_per_step']}), {m['cutbacks']}" if m else "-"
+        out.append([r["case"], before, f"{r['newton_its']} ({r['max_its_per_step']}), {r['cutbacks']}"])
+    return table(["case", "monotone: Newton its (max per step), cut-backs",
+                  "watchdog 3: the same"], out)
+
+
+def linear_solvers() -> str:
+    """One Newton-like sequence per system and solver (results/bench/linear_solvers.csv)."""
+    first: dict[tuple, dict] = {}
+    for r in read_csv(RESULTS / "bench" / "linear_solvers.csv"):
+        key = (r["order"], r["nu"], r["ndof"], r["solver"])
+        first.setdefault(key, r)
+    systems = []
+    for (order, nu, ndof, _solver) in first:
+        if (order, nu, ndof) not in systems:
+            systems.append((order, nu, ndof))
+    out = []
+    for order, nu, ndof in systems:
+        d = first.get((order, nu, ndof, "direct"))
+        if d is None:
+            continue
+
+        def ratio(solver):
+            r = first.get((order, nu, ndof, solver))
+            if r is None or r["status"] != "ok":
+                return "-"
+            its = f" ({r['newton_iterations']} its)" if solver == "krylov" else ""
+            return f"x{g(r['newton_ratio'], 2)}{its}"
+
+        out.append([f"{order}, {nu}", f"{round(int(ndof) / 1e3)}k", g(d["newton_s"], 3), ratio("scipy"),
+                    ratio("krylov"), ratio("krylov-chol"), f"{float(d['peak_rss_mb']) / 1e3:.1f} GB"])
+    return table(["p, nu", "unknowns", "direct [s]", "SuperLU", "krylov (AMG)", "krylov-chol",
+                  "direct peak memory"], out)
+
+
+def assembly() -> str:
+    """Residual + tangent against MFEM's native integrator (results/bench/assembly.csv)."""
+    by = {}
+    for r in read_csv(RESULTS / "bench" / "assembly.csv"):
+        by.setdefault((int(r["order"]), int(r["ndofs"])), {})[r["path"]] = r
+    out = []
+    for (p, n), paths in sorted(by.items()):
+        def cell(path):
+            r = paths[path]
+            return f"{g(r['seconds'], 3)} ({f(r['speedup_vs_native'], 2)})"
+        out.append([str(p), thousands(n), g(paths["native"]["seconds"], 4), cell("batched"), cell("batched-1t"),
+                    cell("director")])
+    return table(["p", "DOFs", "native [s]", "batched, 2 threads [s] (speedup)",
+                  "batched, 1 thread [s] (speedup)", "director [s] (speedup)"], out)
+
+
+def halfspace() -> str:
+    """Extreme uz_bar at the largest level (results/halfspace/summary.csv)."""
+    rows = read_csv(RESULTS / "halfspace" / "summary.csv")
+    top = max(float(r["q_over_mu"]) for r in rows)
+    out = []
+    names = {"neo-hookean": "neo-Hookean", "mooney-rivlin": "Mooney-Rivlin", "linear": "linear"}
+    for r in rows:
+        if float(r["q_over_mu"]) != top:
+            continue
+        out.append([f"{names[r['model']]}, {r['load']}", thousands(r["n_dofs"]),
+                    f"{float(r['uz_bar_min']):.4f} ({f(r['x_at_min_over_r'], 2)})",
+                    f"{float(r['uz_bar_max']):.4f} ({f(r['x_at_max_over_r'], 2)})",
+                    f(r["uz_bar_side"], 4), f"{float(r['wall_time_s']):.0f}"])
+    nu = 0.49
+    c = (1 - 2 * nu) / 4  # closed form: uz_bar = -(1 - 2 nu)/4 (rho/r) cos(theta) inside
+    out.append(["linear closed form", "", f"{-c:.4f} (1)", f"{c:.4f} (-1)", "0", ""])
+    return table([f"model, load (q_x/mu = {top:g})", "dofs", "min uz_bar (x/r)", "max uz_bar (x/r)",
+                  "uz_bar at (0, r)", "wall [s]"], out)
+
+
+def virtual_experiment() -> str:
+    """Bias +- scatter of the tracer estimates at N = 250 (results/virtual_experiment/**/bias.csv)."""
+    variants = [("", "image", "images + pipeline (jumps dropped)"),
+                ("", "image_truncate", "images + pipeline, jumps truncated"),
+                ("", "ideal", "exact tracers (sampling only)"),
+                ("hardcore9px", "image", "images, resolvable tracers (hard-core 9 px), jumps dropped"),
+                ("steps_only", "image", "images at the steps only, jumps dropped")]
+    out, ref = [], {}
+    for folder, method, label in variants:
+        rows = [r for r in read_csv(RESULTS / "virtual_experiment" / folder / "bias.csv")
+                if r["method"] == method and int(r["count"]) == 250]
+        by = {r["mechanism"]: r for r in rows}
+        ref = {m: float(by[m]["node_set"]) for m in ("lift", "lay", "in_plane")}
+        cells = [f"{signed(by[m]['bias'])} +- {f(by[m]['std'])}" for m in ("lift", "lay", "in_plane")]
+        r = by["lift"]
+        out.append([label] + cells + [f"{float(r['tracers_frame0']):.0f} / {float(r['tracers_kept']):.0f}"])
+    head = [""] + [f"{name} ({ref[m]:.3f})" for name, m in
+                   (("lifting", "lift"), ("laying", "lay"), ("in-plane", "in_plane"))]
+    return table(head + ["tracers found / kept"], out)
+
+
+BLOCKS = {
+    "demo": demo, "study_cost": study_cost, "study": study, "mesh_independence": mesh_independence,
+    "accuracy_cost": accuracy_cost, "step_bench": step_bench, "stability": stability,
+    "line_search": line_search, "linear_solvers": linear_solvers, "assembly": assembly,
+    "halfspace": halfspace, "virtual_experiment": virtual_experiment,
+}
+
+#: the files each block reads (for the reader of the README and the test)
+SOURCES = {
+    "demo": ["results/demo/run.json", "results/demo/history.csv"],
+    "study_cost": [f"results/sphere/{c}/run.json" for c in STUDY_CASES],
+    "study": ["results/summary.csv"],
+    "mesh_independence": ["results/mesh_independence/table.csv"],
+    "accuracy_cost": ["results/accuracy_cost/table.csv"],
+    "step_bench": ["results/bench/step.csv"],
+    "stability": ["results/stability/table.csv"],
+    "line_search": ["results/stability/table_monotone.csv", "results/stability/table.csv"],
+    "linear_solvers": ["results/bench/linear_solvers.csv"],
+    "assembly": ["results/bench/assembly.csv"],
+    "halfspace": ["results/halfspace/summary.csv"],
+    "virtual_experiment": ["results/virtual_experiment/bias.csv"],
+}
+
+
+# ------------------------------------------------------------------------------------ driver
+
+
+def render(text: str) -> tuple[str, list[str]]:
+    """``text`` with every marked block re-rendered; also the names of the blocks that changed.
+
+    An unknown block name raises ValueError.
+    """
+    changed = []
+
+    def sub(m):
+        name = m["name"]
+        if name not in BLOCKS:
+            raise ValueError(f"README block {name!r}: no renderer (known: {', '.join(BLOCKS)})")
+        body = BLOCKS[name]()
+        if body != m["body"]:
+            changed.append(name)
+        return m.group(1) + body + m.group(4)
+
+    return MARKER.sub(sub, text), changed
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--check", action="store_true", help="only report the blocks that differ (exit 1)")
+    ap.add_argument("--readme", default=str(ROOT / "README.md"))
+    args = ap.parse_args(argv)
+    path = Path(args.readme)
+    text = path.read_text()
+    new, changed = render(text)
+    if args.check:
+        if changed:
+            print(f"{path}: blocks differ from results/: {', '.join(changed)} "
+                  f"(run python tools/readme_tables.py)", file=sys.stderr)
+            return 1
+        return 0
+    if changed:
+        path.write_text(new)
+        print(f"{path}: rewrote {', '.join(changed)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
