@@ -1,15 +1,13 @@
 """mfemcontact: finite-strain frictional contact of soft solids with a rigid plane, on MFEM.
 
-Layers (one physics concept per module):
+The model and the numerics, equation by equation: ``docs/theory.md``.  The module map is
+in the README ("How the code is organised").  Public entry points, importable from here:
 
-- ``materials``   pointwise hyperelastic laws: energy W, stress P = dW/dF, tangent A = dP/dF
-- ``kinematics``  reference shape-function gradients at quadrature points (from MFEM)
-- ``integrator``  ``HyperelasticIntegrator`` (an ``mfem.PyNonlinearFormIntegrator``, the oracle)
-- ``assembly``    batched residual/tangent assembly with a precomputed CSR scatter map
-- ``scene``       TOML scene files read into frozen dataclasses, with validation
-- ``analytic``    closed forms (Hertz, Tresca partial slip, Cerruti, Boussinesq-Cerruti)
-- ``meshing``     sample geometries (sphere cap, half-space cylinder, boxes)
-- ``tracers``     image analysis of contact tracer videos
+- ``load_scene(path)``: a TOML scene file as a validated ``Scene``;
+- ``run_contact(scene, out_dir)``: normal loading to P, then shear until gross sliding;
+  returns a ``Result`` (history rows, DOF counts, the final problem).
+
+They are imported on first use, so ``import mfemcontact`` stays light.
 """
 
 __version__ = "0.1.0"
@@ -21,3 +19,16 @@ import os as _os
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .errors import InputError  # noqa: F401
+
+_LAZY = {"run_contact": "runner", "load_scene": "scene"}
+__all__ = ["InputError", "load_scene", "run_contact"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -65,3 +65,10 @@ def test_too_large_load_names_the_load_and_what_must_hold():
     assert msg.startswith("loading.normal_load = 270000000.0: ")
     assert "must be smaller than geometry.cylinder_radius = 0.015 m" in msg
     assert "lower loading.normal_load or discretisation.rim_refine_factor" in msg
+
+
+def test_public_names_are_importable_from_the_package():
+    from mfemcontact import load_scene as ls
+    from mfemcontact import run_contact
+
+    assert run_contact is runner.run_contact and ls is load_scene
