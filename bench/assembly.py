@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Assembly benchmark (issue 2, section 5): residual + tangent of the hyperelastic energy.
+"""Assembly benchmark: residual + tangent of the hyperelastic energy.
 
 Hexahedral unit-box meshes (``mfem.Mesh.MakeCartesian3D``) of about 30k, 100k and 400k
 vector DOFs at p = 1 and p = 2, compressible neo-Hookean with MFEM's volumetric term

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Time per Newton iteration of the sphere shear problem, split into its parts (issue 6).
+"""Time per Newton iteration of the sphere shear problem, split into its parts.
 
 The P = 2.12 N neo-Hookean study scene is solved for its normal loading and the
 first shear steps on meshes whose rim element is a_H / f (hanging-node
