@@ -364,6 +364,8 @@ def render(text: str) -> tuple[str, list[str]]:
         if name not in BLOCKS:
             raise ValueError(f"README block {name!r}: no renderer (known: {', '.join(BLOCKS)})")
         body = BLOCKS[name]()
+        if body.endswith("|\n"):  # a blank line ends a table before the closing marker
+            body += "\n"
         if body != m["body"]:
             changed.append(name)
         return m.group(1) + body + m.group(4)
