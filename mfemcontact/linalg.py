@@ -1161,14 +1161,17 @@ class ReusedFactorSolver:
       refreshed for the next solve; this one has converged), or
     - when it did not converge in ``max_iterations`` (refactorise and solve again).
 
-    A new pattern starts afresh (new analysis).  ``precision="single"`` factorises in
-    float32.  ``rtol``: relative tolerance of the true residual.
+    A new pattern starts afresh (new analysis).  ``precision="single"`` (default)
+    factorises in float32: half the memory and factorisation time; if FGMRES does not
+    converge even with fresh single-precision factors (an ill-conditioned matrix, e.g.
+    nu -> 0.5), the solver switches to double precision for good and solves again.
+    ``rtol``: relative tolerance of the true residual.
     """
 
     kind = "reuse"
 
-    def __init__(self, rtol: float = 1e-10, refresh_iterations: int = 12, max_iterations: int = 40,
-                 precision: str = "double", kdim: int = 50, threads: int | None = None, **_ignored):
+    def __init__(self, rtol: float = 1e-10, refresh_iterations: int = 20, max_iterations: int = 50,
+                 precision: str = "single", kdim: int = 50, threads: int | None = None, **_ignored):
         self.rtol = float(rtol)
         self.refresh_iterations = int(refresh_iterations)
         self.max_iterations = int(max_iterations)
@@ -1241,9 +1244,21 @@ class ReusedFactorSolver:
             self.factorisations += 1
             x, its, conv = self._fgmres(A, b, self.max_iterations)
             total_its += its
+        if not conv and self.precision == "single":
+            ts2 = time.perf_counter()
+            self.precision = "double"  # fresh float32 factors were not enough: for good
+            self.release()
+            self._factor = PardisoFactor(A.indptr, A.indices, A.shape[0], self.precision)
+            self._pattern = (A.indptr.copy(), A.indices.copy())
+            self._factor.factorise(A.data)
+            t_setup += time.perf_counter() - ts2
+            refactored = True
+            self.factorisations += 1
+            x, its, conv = self._fgmres(A, b, self.max_iterations)
+            total_its += its
         elif its > self.refresh_iterations:
             self._refresh = True
-        t_solve = time.perf_counter() - ts - (t_setup if refactored and total_its != its else 0.0)
+        t_solve = time.perf_counter() - t0 - t_setup
         res = _relres(A, x, b)
         self.stats = SolveStats(
             kind=self.kind, backend="pardiso+fgmres", n=A.shape[0], nnz=A.nnz,

@@ -671,10 +671,11 @@ class Solver(_Section):
                                "FGMRES preconditioner) | krylov (preconditioned iterative, MFEM "
                                "FGMRES) | auto (direct up to 150k unknowns)", type="str",
                                choices=LINEAR_SOLVERS)
-    factor_precision: str = _spec("double", "condensed: precision of the kept factorisation "
-                                  "(single: half its memory)", type="str", choices=FACTOR_PRECISIONS,
+    factor_precision: str = _spec("single", "condensed: precision of the kept factorisation "
+                                  "(single: half its memory; switches to double by itself if "
+                                  "FGMRES does not converge with fresh single factors)", type="str", choices=FACTOR_PRECISIONS,
                                   used=lambda s: s.solver.linear_solver == "condensed")
-    factor_refresh_iterations: int = _spec(12, "condensed: FGMRES iterations above which the "
+    factor_refresh_iterations: int = _spec(20, "condensed: FGMRES iterations above which the "
                                            "factorisation is refreshed for the next solve", type="int",
                                            interval="[1, 200]",
                                            used=lambda s: s.solver.linear_solver == "condensed")
