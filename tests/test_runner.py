@@ -1,12 +1,31 @@
-"""End-to-end runs through the scene runner and the CLI: history.csv, run.json, gross sliding."""
+"""End-to-end runs through the scene runner and the CLI: history.csv, run.json, gross sliding,
+and mechanics checks of the whole coarse shear run that can fail.
+
+The coarse demo shear run (P = 0.27 N, neo-Hookean, Tresca with decay, to gross sliding and
+0.1 mm beyond) is run once per module; every converged step is recorded as an
+:class:`~mfemcontact.energy.ContactSnapshot` and, at a few steps (stick and slip nodes
+together; the first all-slip step), the Newton tangent of that step's system is compared with
+a central difference of its residual.  Checks:
+
+- energy balance step by step: bottom work + plate work (+ the normal contact work) = change
+  of the stored energy + frictional dissipation.  The bound is the time-quadrature error of
+  the trapezoidal rule: for a force monotone along the step the exact work lies between the
+  two one-sided rectangle rules, so |imbalance| <= 1/2 sum_k |df_k du_k| over the loaded
+  dofs (bottom and contact nodes), plus the Newton tolerance.  In steady sliding that bound
+  is ~1e-4 of the step's dissipation;
+- second law: the end-of-step dissipation A lambda_T . g_T of every node is >= 0;
+- the Newton tangent at converged states of the run = the derivative of the residual.
+"""
 
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from mfemcontact.energy import ContactSnapshot, run_energy, step_energy
 from mfemcontact.output import HISTORY_COLUMNS, read_history
 from mfemcontact.runner import run_contact
 from mfemcontact.scene import load_scene
@@ -15,11 +34,76 @@ ROOT = Path(__file__).resolve().parents[1]
 COARSE = {"discretisation.element_size": 4e-3, "discretisation.rim_element_size": 0.4e-3}
 
 
-def test_coarse_shear_run_reaches_gross_sliding_on_q_equals_sigma_a(tmp_path):
+def snapshot(prob, ev) -> ContactSnapshot:
+    """The converged state of ``prob`` (just committed, evaluation ``ev``) for the energy terms."""
+    nodes = prob.surface.nodes
+    return ContactSnapshot(P=prob.step.P / prob.symmetry_factor, w=float(ev["w"]),
+                           plate=np.array(prob.step.plate, float),
+                           u=ev["u_full"].reshape(-1, 3)[nodes].copy(), A=ev["areas"].copy(),
+                           lam_N=ev["lam_N"].copy(), lam_T=ev["lam_T"].copy(),
+                           stored=prob.body.hyper.energy(ev["u_full"]))
+
+
+def tangent_mismatch(prob, x, rng, eps=1e-6):
+    """max over blocks of |J d - (R(x + eps d) - R(x - eps d)) / (2 eps)| / |J d|, random d
+    scaled per block (u, w by the largest displacement, multipliers by their largest value);
+    None if x +- eps d crosses a contact or stick/slip boundary."""
+    R, J = prob.linearise(x)
+    o = prob.block_offsets
+    d = rng.standard_normal(x.size)
+    for k in range(len(o) - 1):
+        block = slice(o[k], o[k + 1])
+        d[block] *= max(np.abs(x[block]).max(), 1e-30)
+    sets = []
+    for s in (1, -1):
+        c = prob._contact(x + s * eps * d, derivatives=False)
+        sets.append((c["active"].copy(), c["tstate"].copy()))
+    c = prob._contact(x, derivatives=False)
+    if any(not (np.array_equal(a, c["active"]) and np.array_equal(t, c["tstate"])) for a, t in sets):
+        return None
+    fd = (prob.residual(x + eps * d) - prob.residual(x - eps * d)) / (2 * eps)
+    Jd = J @ d
+    return max(np.linalg.norm(Jd[o[k]:o[k + 1]] - fd[o[k]:o[k + 1]]) /
+               max(np.linalg.norm(Jd[o[k]:o[k + 1]]), 1e-300) for k in range(len(o) - 1))
+
+
+@pytest.fixture(scope="module")
+def coarse_shear(tmp_path_factory):
     scene = load_scene(ROOT / "scenes" / "demo_shear.toml").with_overrides(COARSE)
-    res = run_contact(scene, tmp_path, progress=False)
+    out = tmp_path_factory.mktemp("coarse_shear")
+    snaps, mismatch, prev = [], {}, {}
+    rng = np.random.default_rng(17)
+
+    def on_step(prob, ev, row):
+        if not snaps:  # the unloaded start
+            n = prob.n_c
+            snaps.append(ContactSnapshot(0.0, 0.0, np.zeros(2), np.zeros((n, 3)), prob.A0.copy(),
+                                         np.zeros(n), np.zeros((n, 2)), 0.0))
+        snaps.append(snapshot(prob, ev))
+        if row["phase"] == "shear":
+            kind = "stick+slip" if row["n_stick"] and row["n_slip"] else (
+                "all slip" if row["n_slip"] else None)
+            if kind and kind not in mismatch:
+                # the system of the step just converged: its committed history is the previous one
+                committed = prob.state
+                prob.state = prev["state"]
+                x = prob.pack(ev["u_true"], ev["lam_N"], ev["lam_T"], ev["w"])
+                for _ in range(5):
+                    m = tangent_mismatch(prob, x, rng)
+                    if m is not None:
+                        mismatch[kind] = m
+                        break
+                prob.state = committed
+        prev["state"] = prob.state.copy()
+
+    res = run_contact(scene, out, progress=False, on_step=on_step)
+    return scene, res, out, snaps, mismatch
+
+
+def test_coarse_shear_run_reaches_gross_sliding_on_q_equals_sigma_a(coarse_shear):
+    scene, res, out, _, _ = coarse_shear
     assert res.status == "ok"
-    rows = read_history(tmp_path / "history.csv")
+    rows = read_history(out / "history.csv")
     assert len(rows) == len(res.history)
     assert list(rows[0].keys()) == HISTORY_COLUMNS
     for r in rows:  # equilibrium: contact forces balance the applied load every step
@@ -29,10 +113,42 @@ def test_coarse_shear_run_reaches_gross_sliding_on_q_equals_sigma_a(tmp_path):
     sigma = scene.effects.shear_strength
     assert shear[-1]["Q"] == pytest.approx(sigma * shear[-1]["A"], rel=0.01)
     assert shear[0]["n_slip"] < shear[0]["n_contact"]  # starts mostly stuck
-    info = json.loads((tmp_path / "run.json").read_text())
+    info = json.loads((out / "run.json").read_text())
     assert info["status"] == "ok" and info["n_unknowns"] == res.info["n_unknowns"]
     assert info["blocks"]["lambda_T"] == 2 * info["blocks"]["lambda_N"]
 
+
+def test_energy_balance_of_the_shear_run(coarse_shear):
+    """Bottom + plate work = stored energy + dissipation, step by step and over the run."""
+    _, res, _, snaps, _ = coarse_shear
+    assert res.status == "ok" and len(snaps) == len(res.history) + 1
+    total_in = 0.0
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        e = step_energy(a, b)
+        fa, fb = a.forces(), b.forces()
+        quadrature = 0.5 * (abs((b.P - a.P) * (b.w - a.w)) + np.sum(np.abs((fb - fa) * (b.u - a.u))))
+        work = abs(e["bottom_work"]) + abs(e["plate_work"]) + abs(e["normal_work"])
+        assert abs(e["imbalance"]) <= quadrature + 1e-9 * work, (b.plate, e, quadrature)
+        # second law: the return map's dissipation A lambda_T . g_T is >= 0 at every node
+        slip = (b.plate - a.plate)[None, :] - (b.u - a.u)[:, :2]
+        node = np.sum(fb[:, :2] * slip, axis=1)
+        assert node.min() >= -1e-9 * work, (node.min(), work)  # stick: g_T at round-off
+        total_in += e["bottom_work"] + e["plate_work"]
+    tot = run_energy(snaps)
+    print(f"\nwork in {total_in:.4e} J: stored {tot['stored']:.4e}, dissipated {tot['dissipation']:.4e}, "
+          f"normal {tot['normal_work']:.2e}, imbalance {tot['imbalance']:.2e} "
+          f"({tot['imbalance'] / total_in:.1e} of the work)")
+    assert tot["dissipation"] > 0.2 * total_in  # the run slides: a large share is dissipated
+    assert abs(tot["imbalance"]) < 1e-3 * total_in
+
+
+def test_newton_tangent_at_converged_states_of_the_run(coarse_shear):
+    """The Jacobian of the converged steps (stick + slip; all slip) = central difference of the
+    residual: each block to 1e-5 (the difference's own error, eps = 1e-6 of each block)."""
+    _, _, _, _, mismatch = coarse_shear
+    print("\ntangent mismatch", mismatch)
+    assert set(mismatch) == {"stick+slip", "all slip"}
+    assert max(mismatch.values()) < 1e-5, mismatch
 
 def test_cli_run_normal_load_only(tmp_path):
     out = tmp_path / "run"
