@@ -144,11 +144,13 @@ def test_energy_balance_of_the_shear_run(coarse_shear):
 
 def test_newton_tangent_at_converged_states_of_the_run(coarse_shear):
     """The Jacobian of the converged steps (stick + slip; all slip) = central difference of the
-    residual: each block to 1e-5 (the difference's own error, eps = 1e-6 of each block)."""
+    residual, each block to 1e-7: the difference's own error is the truncation eps^2 ~ 1e-12
+    plus round-off ~ 1e-16 / eps = 1e-10 (eps = 1e-6 of each block; measured 2.3e-10).
+    Without the tributary-area derivative the mismatch is 8e-5 to 1.2e-4."""
     _, _, _, _, mismatch = coarse_shear
     print("\ntangent mismatch", mismatch)
     assert set(mismatch) == {"stick+slip", "all slip"}
-    assert max(mismatch.values()) < 1e-5, mismatch
+    assert max(mismatch.values()) < 1e-7, mismatch
 
 def test_cli_run_normal_load_only(tmp_path):
     out = tmp_path / "run"
@@ -162,3 +164,76 @@ def test_cli_run_normal_load_only(tmp_path):
     rows = read_history(out / "history.csv")
     assert rows[-1]["P"] == pytest.approx(0.0724)
     assert all(r["Q"] == 0 for r in rows)  # frictionless: no tangential force
+
+
+@pytest.fixture(scope="module")
+def frictionless_indentation(tmp_path_factory):
+    """The cap pressed frictionlessly at 0.27 N (neo-Hookean, coarse): the converged state."""
+    scene = load_scene(ROOT / "scenes" / "hertz_frictionless.toml").with_overrides(
+        {**COARSE, "material.model": "neo-hookean", "loading.normal_load": 0.27})
+    state = {}
+
+    def on_step(prob, ev, row):
+        state.update(prob=prob, ev=ev)
+
+    res = run_contact(scene, tmp_path_factory.mktemp("frictionless"), progress=False, on_step=on_step)
+    assert res.status == "ok"
+    prob, ev = state["prob"], state["ev"]
+    return prob, prob.pack(ev["u_true"], ev["lam_N"], ev["lam_T"], ev["w"]), ev
+
+
+def test_frictionless_contact_minimises_the_potential_energy(frictionless_indentation, rng):
+    """Pi(u, w) = Psi(u) - P w (force control, half model) over the displacements with
+    g_N >= 0 at every candidate node.  Random smooth perturbations made admissible (a node in
+    contact may only leave the plate; an open one may move up to its gap) never lower Pi; the
+    bound is the Newton tolerance, eps |R_u . d| (the residual left at convergence).  Control:
+    the same perturbations pushed into the plate do lower Pi (the state is a constrained
+    minimum, not a free one)."""
+    prob, x, ev = frictionless_indentation
+    body, s = prob.body, prob.surface
+    n_u = prob.n_u
+    P = prob.step.P / prob.symmetry_factor
+
+    def potential(xx):
+        u = prob.displacement(xx)
+        return body.hyper.energy(body.prolong(u)) - P * float(xx[prob.block_offsets[3]])
+
+    R = prob.residual(x)
+    Ru = np.concatenate([R[:n_u], R[-1:]])
+    # the displacement unknown of each contact node's u_z (one entry in its row of M_full)
+    rows = prob.M_full[s.vdofs[:, 2]]
+    assert (np.diff(rows.indptr) == 1).all()
+    z_col = rows.indices
+    assert (z_col < n_u).all()
+    g = ev["g_N"]
+    active = ev["active"]
+    X = body.true_coordinates().reshape(-1, 3)
+    size = float(np.ptp(X[:, 0]))
+    Pi0 = potential(x)
+    lowered_when_pushed, smallest = 0, np.inf
+    for trial in range(12):
+        k = rng.standard_normal((3, 3))
+        field = np.cos(X @ k.T / size + rng.uniform(0, 2 * np.pi, 3)).ravel()  # smooth, all dofs
+        d = np.zeros_like(x)
+        d[:n_u] = field[prob.free]
+        d[prob.block_offsets[3]] = rng.standard_normal() * 0.1
+        d[:n_u] *= 1e-6  # m
+        d[prob.block_offsets[3]] *= 1e-6
+        for eps in (1e-1, 1e-2, 1e-3):
+            dd = d.copy()
+            dz = dd[z_col]
+            # admissible: active nodes may only move down (away from the plate), open ones up to g
+            dd[z_col] = np.where(active, -np.abs(dz), np.minimum(dz, g / eps))
+            xx = x + eps * dd
+            assert (prob.plane.gap((body.X + body.prolong(prob.displacement(xx)).reshape(-1, 3))[s.nodes, 2])
+                    >= -1e-15).all()
+            tol = eps * abs(Ru @ np.concatenate([dd[:n_u], dd[-1:]])) + 1e-12 * abs(Pi0)
+            assert potential(xx) - Pi0 >= -tol, (trial, eps, potential(xx) - Pi0, tol)
+            smallest = min(smallest, (potential(xx) - Pi0) / tol)
+            pushed = x.copy()
+            pushed[:n_u] += eps * d[:n_u]
+            pushed[z_col] = x[z_col] + eps * np.where(active, np.abs(dz), 0.0)
+            lowered_when_pushed += potential(pushed) < Pi0 - tol
+    print(f"\nadmissible: smallest (Pi - Pi0)/tol = {smallest:.3g}; pushed into the plate: "
+          f"{lowered_when_pushed} of 36 lower Pi")
+    assert lowered_when_pushed > 0
