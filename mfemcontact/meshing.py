@@ -49,8 +49,9 @@ CONTACT = 3
 FREE = 4
 TRUNCATION = 5
 
-#: bump when the generated meshes change, invalidates :func:`cached_mesh` files
-MESHING_VERSION = 1
+#: sha256 of this module's source: part of the :func:`cached_mesh` key, so any change of the
+#: mesher invalidates the cached files (no version constant to bump by hand)
+MESHER_SOURCE_DIGEST = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
 
 _GEOM_ATTR = "_mfemcontact_geometry"
 
@@ -999,7 +1000,7 @@ def cached_mesh(kind: str, cache_dir: str | os.PathLike | None = None, **params)
 
     Files: ``<cache_dir>/<kind>-<hash>.mesh`` (MFEM format with nodes, 17
     digits) plus a ``.json`` with the parameters; the hash covers kind, all
-    parameters (defaults filled in) and MESHING_VERSION.  The exact geometry
+    parameters (defaults filled in) and the mesher's source (MESHER_SOURCE_DIGEST).  The exact geometry
     is re-attached on load.
     """
     if kind not in _BUILDERS:
@@ -1011,7 +1012,7 @@ def cached_mesh(kind: str, cache_dir: str | os.PathLike | None = None, **params)
         raise InputError("params", params, f"parameters of {builder.__name__}: {exc}") from None
     bound.apply_defaults()
     args = {k: (float(v) if isinstance(v, float) else v) for k, v in bound.arguments.items()}
-    key = json.dumps({"kind": kind, "version": MESHING_VERSION, "params": args}, sort_keys=True)
+    key = json.dumps({"kind": kind, "source": MESHER_SOURCE_DIGEST, "params": args}, sort_keys=True)
     digest = hashlib.sha256(key.encode()).hexdigest()[:16]
     folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = folder / f"{kind}-{digest}.mesh"
@@ -1023,6 +1024,6 @@ def cached_mesh(kind: str, cache_dir: str | os.PathLike | None = None, **params)
     tmp = folder / f".{path.name}.{os.getpid()}.tmp"
     mesh.Print(str(tmp), 17)
     os.replace(tmp, path)
-    meta = dict(kind=kind, version=MESHING_VERSION, params=args, geometry=asdict(mesh_geometry(mesh)))
+    meta = dict(kind=kind, source=MESHER_SOURCE_DIGEST, params=args, geometry=asdict(mesh_geometry(mesh)))
     path.with_suffix(".json").write_text(json.dumps(meta, indent=1, sort_keys=True))
     return mesh

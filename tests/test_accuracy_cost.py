@@ -23,8 +23,8 @@ def test_curve_error_is_the_largest_gap_on_the_rising_branch():
     assert ac.curve_error(ref, ref) == 0.0
 
 
-def test_settings_are_distinct_cases_with_their_own_folders():
-    runs = Path("/tmp/runs")
+def test_settings_are_distinct_cases_with_their_own_folders(tmp_path):
+    runs = tmp_path / "runs"
     labels = [s.label for s in ac.settings()]
     assert len(labels) == len(set(labels)) and labels[0] == "default"
     folders = [s.folder(runs, 0.27) for s in ac.settings()]

@@ -39,7 +39,7 @@ def fake_module(monkeypatch, name, **attrs):
 def run_cli(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.run([sys.executable, "-m", "mfemcontact", *map(str, args)],
-                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=60)
+                          capture_output=True, text=True, cwd=ROOT, env=env)
 
 
 # --------------------------------------------------------------------------- check

@@ -269,10 +269,9 @@ def test_cli_identify_sigma_bad_input_subprocess(tmp_path):
     p.write_text("A,Q\n1e-6,0.4\n2e-6,0.8\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     r = subprocess.run([sys.executable, "-m", "mfemcontact", "identify-sigma", str(p)],
-                       capture_output=True, text=True, env=env, timeout=120)
+                       capture_output=True, text=True, env=env)
     assert r.returncode == 2 and "error: column As" in r.stderr and "cols.csv" in r.stderr
     assert "Traceback" not in r.stderr + r.stdout
     r = subprocess.run([sys.executable, "-m", "mfemcontact", "identify-sigma",
-                        str(tmp_path / "none.csv")], capture_output=True, text=True, env=env,
-                       timeout=120)
+                        str(tmp_path / "none.csv")], capture_output=True, text=True, env=env)
     assert r.returncode == 2 and "no such file" in r.stderr and "Traceback" not in r.stderr

@@ -362,3 +362,19 @@ def test_cached_mesh_roundtrip(tmp_path):
         M.cached_mesh("torus", cache_dir=tmp_path)
     with pytest.raises(InputError):
         M.cached_mesh("box", cache_dir=tmp_path, lx=1.0)
+
+
+def test_cache_key_covers_the_mesher_source(tmp_path, monkeypatch):
+    """The key holds the sha256 of meshing.py itself: an edited mesher (here: its digest
+    changed) builds a new file instead of reloading a mesh made by the old code."""
+    import hashlib
+    from pathlib import Path
+
+    assert M.MESHER_SOURCE_DIGEST == hashlib.sha256(Path(M.__file__).read_bytes()).hexdigest()
+    box = dict(lx=1.0, ly=1.0, lz=1.0, nx=1, ny=1, nz=1)
+    M.cached_mesh("box", cache_dir=tmp_path, **box)
+    M.cached_mesh("box", cache_dir=tmp_path, **box)
+    assert len(list(tmp_path.glob("*.mesh"))) == 1
+    monkeypatch.setattr(M, "MESHER_SOURCE_DIGEST", "0" * 64)
+    M.cached_mesh("box", cache_dir=tmp_path, **box)
+    assert len(list(tmp_path.glob("*.mesh"))) == 2

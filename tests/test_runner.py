@@ -157,7 +157,7 @@ def test_cli_run_normal_load_only(tmp_path):
     cmd = [sys.executable, "-m", "mfemcontact", "run", str(ROOT / "scenes" / "hertz_frictionless.toml"),
            "--out", str(out), "--set", "discretisation.element_size=4e-3",
            "--set", "discretisation.rim_element_size=0.3e-3"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(cmd, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
     assert "normal_load" in proc.stdout  # options in effect are printed

@@ -111,7 +111,7 @@ def test_outputs_of_the_shear_run(coarse_run):
     assert all(p.stat().st_size > 10_000 for p in paths)
 
 
-def test_area_at_zero_shear_converges_towards_hertz():
+def test_area_at_zero_shear_converges_towards_hertz(tmp_path):
     """P = 0.03 N (a_H / R = 0.05): neo-Hookean A_0 against pi a_Hertz^2 at two rim sizes.
 
     The nodal tributary area in contact overestimates the area by O(h) (the last
@@ -126,7 +126,7 @@ def test_area_at_zero_shear_converges_towards_hertz():
     ratios = []
     for h in (a / 3, a / 6):
         sc = base.replace(discretisation__rim_element_size=h, discretisation__rim_nc_levels=1)
-        res = run_contact(sc, Path("/tmp") / f"mfemcontact-hertz-{h:.3g}", progress=False)
+        res = run_contact(sc, tmp_path / f"hertz-{h:.3g}", progress=False)
         ratios.append(res.history[-1]["A"] / (math.pi * a * a))
     errors = [abs(r - 1) for r in ratios]
     rate = math.log2(errors[0] / errors[1])

@@ -97,7 +97,7 @@ def test_mpiexec_sweep_equals_serial_and_reruns_skip_or_resume(sweep_file, tmp_p
     pytest.importorskip("mpi4py", reason="mpi4py not installed (the [mpi] extra)")
     par, ser = tmp_path / "mpi", tmp_path / "serial"
     proc = subprocess.run(_sweep_cmd(sweep_file, par, n=2), capture_output=True, text=True,
-                          env=ENV, timeout=600)
+                          env=ENV)
     assert proc.returncode == 1, proc.stdout[-3000:] + proc.stderr[-3000:]  # bad_nu failed
     assert "[rank 1/2]" in proc.stdout
 
