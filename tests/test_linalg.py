@@ -17,6 +17,22 @@ def _relerr(x, y):
     return np.linalg.norm(x - y) / np.linalg.norm(y)
 
 
+def make_solver(kind, **options):
+    """``make_linear_solver``, but "direct" must be PARDISO: without pypardiso the factory falls
+    back to SuperLU (with a warning), and a "direct" test would silently test SuperLU instead."""
+    if kind == "direct" and L._pypardiso is None:
+        pytest.fail(f"'direct' tests need pypardiso (MKL PARDISO): {L._PARDISO_IMPORT_ERROR}")
+    solver = L.make_linear_solver(kind, **options)
+    if kind == "direct":
+        assert isinstance(solver, L.DirectSolver), type(solver)
+    return solver
+
+
+def test_pardiso_is_installed():
+    """PARDISO is the default solver (a dependency): its absence is an error, not a skip."""
+    assert L._pypardiso is not None, f"pypardiso missing: {L._PARDISO_IMPORT_ERROR}"
+
+
 @pytest.fixture(scope="module")
 def models():
     return {nu: L.model_elasticity(NX, order=1, nu=nu) for nu in (0.3, 0.49, 0.499)}
@@ -86,7 +102,7 @@ SOLVER_OPTIONS = {
 @pytest.mark.parametrize("kind", list(SOLVER_OPTIONS))
 def test_spd_elasticity_matches_spsolve(kind, spd_system):
     K, b, modes, xref = spd_system
-    solver = L.make_linear_solver(kind, **SOLVER_OPTIONS[kind])
+    solver = make_solver(kind, **SOLVER_OPTIONS[kind])
     assert isinstance(solver, L.LinearSolver)
     x = solver.solve(K, b, block_offsets=None, near_nullspace=modes)
     assert _relerr(x, xref) < 1e-8
@@ -100,7 +116,7 @@ def test_spd_elasticity_matches_spsolve(kind, spd_system):
 @pytest.mark.parametrize("kind", list(SOLVER_OPTIONS))
 def test_contact_saddle_point_matches_spsolve(kind, contact_system):
     s, xref = contact_system
-    solver = L.make_linear_solver(kind, **SOLVER_OPTIONS[kind])
+    solver = make_solver(kind, **SOLVER_OPTIONS[kind])
     x = solver.solve(s.A, s.b, block_offsets=s.block_offsets, near_nullspace=s.near_nullspace)
     assert _relerr(x, xref) < 1e-8
     # the multiplier and w parts too, not only the (dominant) displacements
@@ -173,16 +189,14 @@ def test_dirichlet_identity_rows(models):
     b = np.random.default_rng(2).standard_normal(K.shape[0])
     xref = spla.spsolve(K.tocsc(), b)
     for kind in ("direct", "krylov"):
-        solver = L.make_linear_solver(kind, rtol=1e-12)
+        solver = make_solver(kind, rtol=1e-12)
         x = solver.solve(K, b, near_nullspace=L.rigid_body_modes(m.coords))
         assert _relerr(x, xref) < 1e-8, kind
 
 
 def test_direct_reuses_symbolic_factorization(contact_system):
     s, xref = contact_system
-    solver = L.make_linear_solver("direct")
-    if not isinstance(solver, L.DirectSolver):
-        pytest.skip("pypardiso not available")
+    solver = make_solver("direct")
     x = solver.solve(s.A, s.b)
     assert solver.stats.reuse == "none"
     assert _relerr(x, xref) < 1e-8
@@ -259,7 +273,7 @@ def test_krylov_failure_raises(contact_system):
 def test_singular_matrix_raises(kind):
     A = sp.csr_matrix(np.array([[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 1.0]]))
     with pytest.raises(L.LinearSolverError):
-        L.make_linear_solver(kind).solve(A, np.array([1.0, 0.0, 1.0]))
+        make_solver(kind).solve(A, np.array([1.0, 0.0, 1.0]))
 
 
 def test_factory_errors_and_fallback(monkeypatch):
