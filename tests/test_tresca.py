@@ -230,3 +230,46 @@ def test_tresca_hertz_cap():
         print({k: round(float(v), 4) for k, v in c.items()})
         assert abs(c["delta_ratio"] - 1) < 0.12
         assert c["c_min"] <= c["c"] <= c["c_max"]
+
+
+def flat_run_at_load(law, sigma, P, rim_size):
+    """flat_contact_run with another law, shear strength (Pa) and normal load (N)."""
+    global SIGMA
+    saved, SIGMA = SIGMA, sigma  # shear() and compare() read the module's SIGMA
+    try:
+        body = ElasticBody(flat_contact_mesh(rim_size=rim_size), 1, law, "fbar")
+        prob = ContactProblem(body, RigidPlane(z0=0.0), FrictionLaw.TRESCA, shear_strength=sigma,
+                              regularisation_time=None, contact_attribute=3)
+        depth, rows = shear(prob, body, P, A, 4 * A, ramp=(1.0,))
+        check_common(rows)
+        return rows, compare(A, depth, rows)
+    finally:
+        SIGMA = saved
+
+
+@pytest.mark.slow
+def test_small_load_neo_hookean_meets_linear_and_the_flat_punch_tresca_solution():
+    """Small-load limit on the flat contact: sigma / G = 0.05 and 0.1 with P = 0.05 and 0.1 N
+    (both loads scaled together), neo-Hookean against linear on the same mesh (rim node
+    spacing 0.11 a).  Q / Q_max and delta / d_max at the four plate positions differ by an
+    amount first order in the load: at most sigma / G, and doubling with it (ratio 1.6-2.4;
+    measured differences 6e-4, 1.1e-3, 2.2e-3 in Q / Q_max at sigma / G = 0.05, 0.1, 0.2, the
+    first step, on a coarser rim).  Both laws meet the Tresca partial-slip closed form: the
+    neo-Hookean delta error is within the linear run's own (mesh) error plus sigma / G."""
+    loads = [(0.03e6, 0.05), (0.06e6, 0.1)]
+    diffs = []
+    for sigma, P in loads:
+        lin_rows, lin_cmp = flat_run_at_load(MaterialLaw.linear(G, KAPPA), sigma, P, 0.15e-3)
+        nh_rows, nh_cmp = flat_run_at_load(MaterialLaw.neo_hookean(G, KAPPA), sigma, P, 0.15e-3)
+        q_max, d_max = sigma * np.pi * A * A, (2 - NU) * sigma * A / (2 * G)
+        dq = [abs(a["Q"] - b["Q"]) / q_max for a, b in zip(lin_rows, nh_rows)]
+        dd = [abs(a["delta"] - b["delta"]) / d_max for a, b in zip(lin_rows, nh_rows)]
+        print(f"sigma/G = {sigma / G:.3f}: |NH - linear| Q/Q_max {np.round(dq, 5)}, delta/d_max "
+              f"{np.round(dd, 5)}; delta ratios linear {[round(c['delta_ratio'], 4) for c in lin_cmp]}, "
+              f"NH {[round(c['delta_ratio'], 4) for c in nh_cmp]}")
+        assert max(dq) < sigma / G and max(dd) < sigma / G
+        for cl, cn in zip(lin_cmp, nh_cmp):
+            assert abs(cn["delta_ratio"] - 1) <= abs(cl["delta_ratio"] - 1) + sigma / G
+            assert cn["c_min"] <= cn["c"] <= cn["c_max"]
+        diffs.append(dq[0])  # first step: partial slip, stick zone large
+    assert 1.6 < diffs[1] / diffs[0] < 2.4, diffs
