@@ -122,7 +122,7 @@ def test_energy_balance_of_the_shear_run(coarse_shear):
     """Bottom + plate work = stored energy + dissipation, step by step and over the run."""
     _, res, _, snaps, _ = coarse_shear
     assert res.status == "ok" and len(snaps) == len(res.history) + 1
-    total_in = 0.0
+    total_in, total_bound = 0.0, 0.0
     for a, b in zip(snaps[:-1], snaps[1:]):
         e = step_energy(a, b)
         fa, fb = a.forces(), b.forces()
@@ -134,12 +134,13 @@ def test_energy_balance_of_the_shear_run(coarse_shear):
         node = np.sum(fb[:, :2] * slip, axis=1)
         assert node.min() >= -1e-9 * work, (node.min(), work)  # stick: g_T at round-off
         total_in += e["bottom_work"] + e["plate_work"]
+        total_bound += quadrature
     tot = run_energy(snaps)
     print(f"\nwork in {total_in:.4e} J: stored {tot['stored']:.4e}, dissipated {tot['dissipation']:.4e}, "
           f"normal {tot['normal_work']:.2e}, imbalance {tot['imbalance']:.2e} "
-          f"({tot['imbalance'] / total_in:.1e} of the work)")
+          f"({tot['imbalance'] / total_in:.1e} of the work; quadrature bound {total_bound:.2e})")
     assert tot["dissipation"] > 0.2 * total_in  # the run slides: a large share is dissipated
-    assert abs(tot["imbalance"]) < 1e-3 * total_in
+    assert abs(tot["imbalance"]) <= total_bound
 
 
 def test_newton_tangent_at_converged_states_of_the_run(coarse_shear):
@@ -151,6 +152,7 @@ def test_newton_tangent_at_converged_states_of_the_run(coarse_shear):
     print("\ntangent mismatch", mismatch)
     assert set(mismatch) == {"stick+slip", "all slip"}
     assert max(mismatch.values()) < 1e-7, mismatch
+
 
 def test_cli_run_normal_load_only(tmp_path):
     out = tmp_path / "run"

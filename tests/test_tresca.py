@@ -265,8 +265,8 @@ def test_small_load_neo_hookean_meets_linear_and_the_flat_punch_tresca_solution(
         dq = [abs(a["Q"] - b["Q"]) / q_max for a, b in zip(lin_rows, nh_rows)]
         dd = [abs(a["delta"] - b["delta"]) / d_max for a, b in zip(lin_rows, nh_rows)]
         print(f"sigma/G = {sigma / G:.3f}: |NH - linear| Q/Q_max {np.round(dq, 5)}, delta/d_max "
-              f"{np.round(dd, 5)}; delta ratios linear {[round(c['delta_ratio'], 4) for c in lin_cmp]}, "
-              f"NH {[round(c['delta_ratio'], 4) for c in nh_cmp]}")
+              f"{np.round(dd, 5)}; delta ratios linear {[round(float(c['delta_ratio']), 4) for c in lin_cmp]}, "
+              f"NH {[round(float(c['delta_ratio']), 4) for c in nh_cmp]}")
         assert max(dq) < sigma / G and max(dd) < sigma / G
         for cl, cn in zip(lin_cmp, nh_cmp):
             assert abs(cn["delta_ratio"] - 1) <= abs(cl["delta_ratio"] - 1) + sigma / G
