@@ -237,7 +237,7 @@ def test_linear_p2_and_coarse_p3():
     """
     p2 = study_linear(**{"discretisation.order": 2})
     p3c = study_linear(**{"discretisation.rim_element_size": R / 2})
-    assert p2.n_elements == 3076 and p3c.n_elements == 1744
+    assert p3c.n_elements < p2.n_elements  # the coarser member (no pinned counts: the mesher may change)
     i2, o2, _, _ = band_errors(p2, 0.1)
     i3, o3, e3, rr3 = band_errors(p3c, 0.1)
     print(f"p = 2 study mesh ({p2.n_dofs} dofs): inside {i2:.4f} outside {o2:.4f}; "
@@ -256,7 +256,7 @@ def test_linear_closed_form_within_2_percent_study_mesh():
     coarser p = 3 mesh and 16 % / 26 % at p = 2 on this mesh (default-suite test).
     """
     res = study_linear()
-    assert res.n_elements == 3076 and res.order == 3
+    assert res.order == 3
     inside, outside, err, rr = band_errors(res, 0.1)
     print(f"linear p = 3 study mesh ({res.n_dofs} dofs, {res.wall_time:.0f} s): inside {inside:.4f}, "
           f"outside {outside:.4f}, core {err[rr <= 0.5].max():.4f}")
