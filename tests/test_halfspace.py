@@ -175,26 +175,27 @@ def test_linear_sign_and_linearity(linear_default):
     assert slope == pytest.approx(-(1 - 2 * res.nu) / 4, rel=0.10), slope
 
 
-def test_linear_matches_closed_form_default_mesh(linear_default):
-    """p = 1 F-bar, the hyperelastic study mesh (12k hexes): measured 12.8 % inside, 28 % outside.
+def test_linear_matches_closed_form_default_mesh(linear_coarse, linear_default):
+    """p = 1 F-bar on the hyperelastic study mesh (12k hexes) against the closed form, with the
+    bound from the method's rate instead of a number set above the measured one.
 
-    Within 3 % in the disc core r <= 0.5 r (measured 2.8 %).  This is why the linear
-    study uses p = 3 (see the module docstring); the absolute error, 6e-4 to 1.4e-3 in
-    uz_bar, is what the hyperelastic results carry.
+    Next to the edge of the uniform traction the displacement gradient is log-singular, so
+    p = 1 converges at first order (at best) in the max norm: halving h (coarse: rim r/4,
+    5 r far; default: r/8, 2.5 r) must at least halve the error in the disc (rho <= 0.8 r),
+    outside it (1.2..5 r) and in the core (rho <= 0.5 r).  Measured 0.423 -> 0.128,
+    1.322 -> 0.280, 0.073 -> 0.028 (ratios 0.30, 0.21, 0.38).  The far band (3..10 r) is set
+    by the far-field grading both meshes share (0.108 -> 0.079): it must fall.  This is why
+    the linear study uses p = 3 (see the module docstring); the absolute error, 6e-4 to
+    1.4e-3 in uz_bar, is what the hyperelastic results carry.
     """
-    inside, outside, err, rr = band_errors(linear_default, 0.1)
-    print(f"linear nu=0.49 p=1 default mesh: inside {inside:.4f}, outside {outside:.4f}, "
-          f"core {err[rr <= 0.5].max():.4f}, far (3..10 r) {err[(rr >= 3) & (rr <= 10)].max():.4f}")
-    assert err[rr <= 0.5].max() < 0.03
-    assert inside < 0.15 and outside < 0.32
-    assert err[(rr >= 3) & (rr <= 10)].max() < 0.09
-
-
-def test_linear_error_decreases_under_refinement(linear_coarse, linear_default):
-    ci, co, _, _ = band_errors(linear_coarse, 0.1)
-    fi, fo, _, _ = band_errors(linear_default, 0.1)
-    print(f"coarse: inside {ci:.4f} outside {co:.4f}; default: inside {fi:.4f} outside {fo:.4f}")
-    assert fi < 0.7 * ci and fo < 0.7 * co
+    ci, co, ec, rc = band_errors(linear_coarse, 0.1)
+    fi, fo, ef, rf = band_errors(linear_default, 0.1)
+    core_c, core_f = ec[rc <= 0.5].max(), ef[rf <= 0.5].max()
+    far_c, far_f = ec[(rc >= 3) & (rc <= 10)].max(), ef[(rf >= 3) & (rf <= 10)].max()
+    print(f"linear nu=0.49 p=1, coarse -> default mesh: inside {ci:.4f} -> {fi:.4f}, outside "
+          f"{co:.4f} -> {fo:.4f}, core {core_c:.4f} -> {core_f:.4f}, far {far_c:.4f} -> {far_f:.4f}")
+    assert fi <= 0.5 * ci and fo <= 0.5 * co and core_f <= 0.5 * core_c
+    assert far_f < far_c
 
 
 def test_linear_closed_form_within_2_percent_at_nu_03():
