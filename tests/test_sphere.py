@@ -117,7 +117,8 @@ def test_area_at_zero_shear_converges_towards_hertz(tmp_path):
     The nodal tributary area in contact overestimates the area by O(h) (the last
     contact node carries its whole tributary patch): the error must fall at
     first order, and the Richardson extrapolation 2 A(h/2) - A(h) must be close
-    to Hertz (within the finite-strain / finite-body effects at this load)."""
+    to Hertz within the model error of Hertz's idealisation (small strain, half-space),
+    O(a/R) = 0.05 at this load (measured 0.972, i.e. 2.8 % below)."""
     P = 0.03
     base = load_scene(ROOT / "scenes" / "sphere_shear_P0.27_neohookean.toml").replace(
         loading__normal_load=P, loading__shear_distance=0.0, loading__normal_steps=2)
@@ -134,4 +135,4 @@ def test_area_at_zero_shear_converges_towards_hertz(tmp_path):
     print(f"A0 / (pi a^2) at h = a/3, a/6: {ratios}; rate {rate:.2f}; Richardson {extrapolated:.4f}")
     assert errors[1] < errors[0]
     assert 0.7 < rate < 1.6
-    assert extrapolated == pytest.approx(1.0, abs=0.04)
+    assert extrapolated == pytest.approx(1.0, abs=a / base.geometry.cap_radius)
