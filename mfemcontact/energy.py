@@ -9,10 +9,10 @@ motion into the plate's motion and the slip against it,
 
     P dw + f_T . dplate + f_N du_N = dPsi + f_T . (dplate - du_T),
 
-i.e. bottom work + plate work = stored energy + frictional dissipation
-(f_T . (dplate - du_T) = A lambda_T . g_T >= 0 with g_T the slip of the step,
-SPEC section 5) + a normal term that vanishes by complementarity (g_N = 0 on
-nodes in contact, f = 0 on separated ones).  Over one increment the works use
+i.e. bottom work + plate work (+ a normal term that vanishes by
+complementarity: g_N = 0 on nodes in contact, f = 0 on separated ones) = stored
+energy + frictional dissipation (f_T . (dplate - du_T) = A lambda_T . g_T >= 0
+with g_T the slip of the step, SPEC section 5).  Over one increment the works use
 the trapezoidal rule on the forces at both ends (error O(du^3) per step where
 the path is smooth); the backward-Euler dissipation (end-of-step forces, the
 return map's own) is returned too, it is >= 0 node by node for Tresca.
