@@ -111,13 +111,14 @@ def test_outputs_of_the_shear_run(coarse_run):
     assert all(p.stat().st_size > 10_000 for p in paths)
 
 
-def test_area_at_zero_shear_converges_towards_hertz():
+def test_area_at_zero_shear_converges_towards_hertz(tmp_path):
     """P = 0.03 N (a_H / R = 0.05): neo-Hookean A_0 against pi a_Hertz^2 at two rim sizes.
 
     The nodal tributary area in contact overestimates the area by O(h) (the last
     contact node carries its whole tributary patch): the error must fall at
     first order, and the Richardson extrapolation 2 A(h/2) - A(h) must be close
-    to Hertz (within the finite-strain / finite-body effects at this load)."""
+    to Hertz within the model error of Hertz's idealisation (small strain, half-space),
+    O(a/R) = 0.05 at this load (measured 0.972, i.e. 2.8 % below)."""
     P = 0.03
     base = load_scene(ROOT / "scenes" / "sphere_shear_P0.27_neohookean.toml").replace(
         loading__normal_load=P, loading__shear_distance=0.0, loading__normal_steps=2)
@@ -126,7 +127,7 @@ def test_area_at_zero_shear_converges_towards_hertz():
     ratios = []
     for h in (a / 3, a / 6):
         sc = base.replace(discretisation__rim_element_size=h, discretisation__rim_nc_levels=1)
-        res = run_contact(sc, Path("/tmp") / f"mfemcontact-hertz-{h:.3g}", progress=False)
+        res = run_contact(sc, tmp_path / f"hertz-{h:.3g}", progress=False)
         ratios.append(res.history[-1]["A"] / (math.pi * a * a))
     errors = [abs(r - 1) for r in ratios]
     rate = math.log2(errors[0] / errors[1])
@@ -134,4 +135,4 @@ def test_area_at_zero_shear_converges_towards_hertz():
     print(f"A0 / (pi a^2) at h = a/3, a/6: {ratios}; rate {rate:.2f}; Richardson {extrapolated:.4f}")
     assert errors[1] < errors[0]
     assert 0.7 < rate < 1.6
-    assert extrapolated == pytest.approx(1.0, abs=0.04)
+    assert extrapolated == pytest.approx(1.0, abs=a / base.geometry.cap_radius)
