@@ -665,8 +665,8 @@ class Solver(_Section):
     """``[solver]``: Newton, linear solver, augmentation and step control."""
 
     SECTION: ClassVar[str] = "solver"
-    linear_solver: str = _spec("direct", "direct (sparse LU of the full block system, PARDISO) | "
-                               "condensed (multipliers eliminated node by node; a PARDISO LU of the "
+    linear_solver: str = _spec("condensed", "direct (sparse LU of the full block system, PARDISO) | "
+                               "condensed (default: multipliers eliminated node by node; a PARDISO LU of the "
                                "displacement system kept over Newton iterations and steps as the "
                                "FGMRES preconditioner) | krylov (preconditioned iterative, MFEM "
                                "FGMRES) | auto (direct up to 150k unknowns)", type="str",

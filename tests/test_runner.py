@@ -48,7 +48,9 @@ def tangent_mismatch(prob, x, rng, eps=1e-6):
     """max over blocks of |J d - (R(x + eps d) - R(x - eps d)) / (2 eps)| / |J d|, random d
     scaled per block (u, w by the largest displacement, multipliers by their largest value);
     None if x +- eps d crosses a contact or stick/slip boundary."""
-    R, J = prob.linearise(x)
+    condensed, prob.condensed = prob.condensed, None  # the full block matrix (test_condensed:
+    R, J = prob.linearise(x)                          # the condensed step equals its step)
+    prob.condensed = condensed
     o = prob.block_offsets
     d = rng.standard_normal(x.size)
     for k in range(len(o) - 1):
