@@ -149,7 +149,25 @@ class StaticProblem:
         _, r, K = self.body.internal(ut)
         return r - self.f, K
 
+    def _linearise_reduced(self, x):
+        """The base loads' (r_f, K_ff) with K_ff filled in place on a pattern made once
+        (:class:`mfemcontact.condensed.ReducedMatrix`): no sparse products per iteration."""
+        body = self.body
+        if getattr(self, "_reduced", None) is None:
+            from .condensed import ReducedMatrix
+
+            sel = sp.csr_matrix((np.ones(self.free.size), (self.free, np.arange(self.free.size))),
+                                shape=(body.n_true, self.free.size))
+            self._reduced = ReducedMatrix(body.hyper, sel if body.P is None else (body.P @ sel).tocsr())
+        _, r, data = body.hyper.residual_and_tangent_data(body.prolong(self.full(x)))
+        r = body.restrict_forces(r) - self.f
+        if self.scale == 0.0:
+            self.scale = float(np.linalg.norm(r[self.fixed]))
+        return r[self.free], self._reduced.matrix_with(self._reduced.fill(data))
+
     def linearise(self, x):
+        if type(self)._forces_and_tangent is StaticProblem._forces_and_tangent:
+            return self._linearise_reduced(x)
         r, K = self._forces_and_tangent(self.full(x))
         Kff = K[self.free][:, self.free].tocsr()
         if self.scale == 0.0:  # pure Dirichlet loading: use the reaction scale as reference

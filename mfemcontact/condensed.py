@@ -215,6 +215,68 @@ def _row_products(indptr, indices, rix, row_len, orig, du, out):
 # -- the per-mesh system --------------------------------------------------------------------
 
 
+class ReducedMatrix:
+    """The tangent Q^T K Q on the unknowns, filled from the vdof tangent's values in place.
+
+    ``Q`` (vdofs x unknowns, scipy CSR) maps the unknowns to the vdofs (the hanging-node
+    prolongation, the Dirichlet restriction, a rigid translation).  The pattern (plus
+    ``extra`` entries, a COO pair of rows and cols) and the map G from the values of the
+    vdof tangent (pattern ``hyper.indptr``/``hyper.indices``) to the reduced values are
+    built once: ``fill(K_data, out)`` is one parallel sparse product, no sparse structure.
+    """
+
+    def __init__(self, hyper, Q: sp.csr_matrix, extra=None):
+        Q = Q.tocsr()
+        Q.sort_indices()
+        self.Q = Q
+        self.n = Q.shape[1]
+        S1 = sp.csr_matrix((np.ones(hyper.indices.size, dtype=np.float32), hyper.indices, hyper.indptr),
+                           shape=(hyper.n, hyper.n))
+        Qb = sp.csr_matrix((np.ones(Q.nnz, dtype=np.float32), Q.indices, Q.indptr), shape=Q.shape)
+        pat = (Qb.T.tocsr() @ S1 @ Qb).tocsr()
+        del S1, Qb
+        if extra is not None and len(extra[0]):
+            pat = (pat + sp.csr_matrix((np.ones(len(extra[0]), dtype=np.float32), extra), shape=pat.shape)).tocsr()
+        pat.sum_duplicates()
+        pat.sort_indices()
+        idx_t = np.int64 if pat.nnz >= 2**31 else np.int32
+        self.indptr = pat.indptr.astype(np.int64)
+        self.indices = pat.indices.astype(np.int64)
+        self._indptr_out = pat.indptr.astype(idx_t)
+        self._indices_out = pat.indices.astype(idx_t)
+        del pat
+        self.nnz = self.indices.size
+        Qi, Qj = Q.indptr.astype(np.int64), Q.indices.astype(np.int64)
+        counts = np.zeros(self.nnz, dtype=np.int64)
+        miss = _gather_map(hyper.indptr, hyper.indices, Qi, Qj, Q.data, self.indptr, self.indices, counts,
+                           np.zeros(1, dtype=np.int64), np.empty(0, np.int64), np.empty(0), False)
+        if miss:
+            raise RuntimeError(f"{miss} tangent entries outside the reduced pattern")
+        self.G_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.G_cols = np.empty(self.G_indptr[-1], dtype=np.int64 if hyper.indices.size >= 2**31 else np.int32)
+        self.G_w = np.empty(self.G_indptr[-1])
+        _gather_map(hyper.indptr, hyper.indices, Qi, Qj, Q.data, self.indptr, self.indices, counts,
+                    self.G_indptr, self.G_cols, self.G_w, True)
+        self._template = None
+
+    def memory_bytes(self) -> int:
+        return int(sum(a.nbytes for a in (self.indptr, self.indices, self._indptr_out, self._indices_out,
+                                          self.G_indptr, self.G_cols, self.G_w)))
+
+    def fill(self, K_data) -> np.ndarray:
+        """Reduced values Q^T K Q from the vdof tangent's values (a new array)."""
+        out = np.empty(self.nnz)
+        _csr_matvec(self.G_indptr, self.G_cols, self.G_w, K_data, out)
+        return out
+
+    def matrix_with(self, data) -> sp.csr_matrix:
+        """The reduced CSR matrix with these values (the pattern arrays are shared)."""
+        if self._template is None:
+            self._template = sp.csr_matrix((np.zeros(self.nnz), self._indices_out, self._indptr_out),
+                                           shape=(self.n, self.n))
+        return self._template._with_data(data, copy=False)
+
+
 class CondensedJacobian:
     """The Newton matrix of one iterate in condensed form; ``expand`` gives the full step.
 
@@ -312,46 +374,29 @@ class CondensedSystem:
         self.rix = rix
         self.A0 = prob.A0
         # -- reduced pattern: Q^T S Q plus the area term ------------------------------
-        S1 = sp.csr_matrix((np.ones(hyper.indices.size, dtype=np.float32), hyper.indices, hyper.indptr),
-                           shape=(hyper.n, hyper.n))
-        Qb = sp.csr_matrix((np.ones(Q.nnz, dtype=np.float32), Q.indices, Q.indptr), shape=Q.shape)
-        pat = (Qb.T.tocsr() @ S1 @ Qb).tocsr()
         lump = s.lump if s.lump is not None else sp.identity(s.n, format="csr")
         lumpT = lump.T.tocsr()  # rows: surface nodes (all), cols: contact nodes
         lumpT.sort_indices()
         # area-term pattern: row rix[p, c] x every reduced column of the face dofs
         nf, m = s.face_dofs.shape
         rr, cc = [], []
-        cols_face = [[] for _ in range(nf)]
         Qr = Q.indptr
+        cols_face = []
         for f in range(nf):
-            cs = []
-            for b in range(m):
-                for kk in range(3):
-                    v = 3 * s.face_dofs[f, b] + kk
-                    cs.extend(Q.indices[Qr[v]:Qr[v + 1]].tolist())
-            cols_face[f] = cs
+            v = (3 * s.face_dofs[f][:, None] + np.arange(3)[None, :]).ravel()
+            cols_face.append(np.concatenate([Q.indices[Qr[k]:Qr[k + 1]] for k in v]))
         for f in range(nf):
             for i in range(m):
                 q = s.face_nodes[f, i]
                 for p in lumpT.indices[lumpT.indptr[q]:lumpT.indptr[q + 1]]:
                     for c in range(3):
                         if rix[p, c] >= 0:
-                            rr.extend([rix[p, c]] * len(cols_face[f]))
-                            cc.extend(cols_face[f])
-        if rr:
-            Cp = sp.csr_matrix((np.ones(len(rr), dtype=np.float32), (rr, cc)), shape=pat.shape)
-            pat = (pat + Cp).tocsr()
+                            rr.append(np.full(cols_face[f].size, rix[p, c]))
+                            cc.append(cols_face[f])
+        extra = (np.concatenate(rr), np.concatenate(cc)) if rr else None
+        self.reduced = red = ReducedMatrix(hyper, Q, extra)
+        self.indptr, self.indices, self.nnz = red.indptr, red.indices, red.nnz
         # the rows of one contact node must share their columns
-        pat.sum_duplicates()
-        pat.sort_indices()
-        idx_t = np.int64 if pat.nnz >= 2**31 else np.int32
-        self.indptr = pat.indptr.astype(np.int64)
-        self.indices = pat.indices.astype(np.int64)
-        self._indptr_out = pat.indptr.astype(idx_t)
-        self._indices_out = pat.indices.astype(idx_t)
-        del pat
-        rows = rix[rix >= 0]
         lens = np.diff(self.indptr)
         self.row_len = np.zeros(prob.n_c, dtype=np.int64)
         for p in range(prob.n_c):
@@ -362,22 +407,6 @@ class CondensedSystem:
                                         for r in rs[1:]):
                 raise NotImplementedError("the rows of a contact node do not share their columns")
             self.row_len[p] = L[0]
-        del rows
-        self.nnz = self.indices.size
-        # -- map of the vdof tangent's data -------------------------------------------
-        counts = np.zeros(self.nnz, dtype=np.int64)
-        dummy_ptr = np.zeros(1, dtype=np.int64)
-        miss = _gather_map(hyper.indptr, hyper.indices, Q.indptr.astype(np.int64), Q.indices.astype(np.int64),
-                           Q.data, self.indptr, self.indices, counts, dummy_ptr,
-                           np.empty(0, np.int64), np.empty(0), False)
-        if miss:
-            raise RuntimeError(f"{miss} tangent entries outside the reduced pattern")
-        G_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        G_cols = np.empty(G_indptr[-1], dtype=np.int64 if hyper.indices.size >= 2**31 else np.int32)
-        G_w = np.empty(G_indptr[-1])
-        _gather_map(hyper.indptr, hyper.indices, Q.indptr.astype(np.int64), Q.indices.astype(np.int64),
-                    Q.data, self.indptr, self.indices, counts, G_indptr, G_cols, G_w, True)
-        self.G_indptr, self.G_cols, self.G_w = G_indptr, G_cols, G_w
         # -- scatter list of the area term --------------------------------------------
         args = (s.face_nodes.astype(np.int64), s.face_dofs.astype(np.int64), lumpT.indptr.astype(np.int64),
                 lumpT.indices.astype(np.int64), lumpT.data.astype(float), Q.indptr.astype(np.int64),
@@ -393,25 +422,20 @@ class CondensedSystem:
         self.c_w = np.empty(count)
         _scatter_list(*args, self.c_pos, self.c_node, self.c_comp, self.c_src, self.c_w, True)
         self.L_max = int(self.row_len.max()) if prob.n_c else 0
-        self._template = None
 
     def memory_bytes(self) -> int:
-        arrays = (self.indptr, self.indices, self._indptr_out, self._indices_out, self.G_indptr, self.G_cols,
-                  self.G_w, self.c_pos, self.c_node, self.c_comp, self.c_src, self.c_w)
-        return int(sum(a.nbytes for a in arrays))
+        arrays = (self.c_pos, self.c_node, self.c_comp, self.c_src, self.c_w)
+        return self.reduced.memory_bytes() + int(sum(a.nbytes for a in arrays))
 
     def matrix_with(self, data) -> sp.csr_matrix:
-        """The reduced CSR matrix with these values (the pattern arrays are shared)."""
-        if self._template is None:
-            self._template = sp.csr_matrix((np.zeros(self.nnz), self._indices_out, self._indptr_out),
-                                           shape=(self.n, self.n))
-        return self._template._with_data(data, copy=False)
+        return self.reduced.matrix_with(data)
 
     def jacobian(self, K_data, t, dAf, E, G, A) -> CondensedJacobian:
         """Condensed Newton matrix from the vdof tangent data, tractions t (n_c, 3), dA/dx of the
         faces (flat), the law derivatives E, G (n_c, 3, 3) and the current areas A (n_c)."""
         data = np.empty(self.nnz)
-        _fill(self.G_indptr, self.G_cols, self.G_w, K_data, self.c_pos, self.c_node, self.c_comp,
+        red = self.reduced
+        _fill(red.G_indptr, red.G_cols, red.G_w, K_data, self.c_pos, self.c_node, self.c_comp,
               self.c_src, self.c_w, t, dAf, data)
         orig = np.empty((self.prob.n_c, 3, self.L_max))
         _replace_rows(self.indptr, self.indices, data, self.rix, self.row_len, E, G, A, orig)

@@ -127,3 +127,26 @@ def test_condensed_frictionless_scene_builds_no_tangential_rows(tmp_path):
     linear_solver(scene, prob)
     assert prob.condensed is not None and not prob.has_T
     assert prob.condensed.n == prob.n_u + 1
+
+
+def test_static_problem_reduced_tangent_equals_the_restricted_tangent(rng):
+    """StaticProblem fills K_ff on a pattern made once; it equals P^T K P restricted to the free
+    dofs, also on a hanging-node mesh."""
+    import mfem.ser as mfem
+
+    from mfemcontact.body import ElasticBody, StaticProblem
+    from mfemcontact.materials import MaterialLaw
+
+    mesh = mfem.Mesh.MakeCartesian3D(3, 3, 2, mfem.Element.HEXAHEDRON, 1.0, 1.0, 1.0)
+    mesh.EnsureNCMesh()
+    mesh.GeneralRefinement(mfem.intArray([0, 4]), 1, 0)
+    body = ElasticBody(mesh, 2, MaterialLaw.neo_hookean(1.0, 20.0))
+    assert body.P is not None
+    fixed = body.essential_true_dofs([1])
+    prob = StaticProblem(body, fixed, np.zeros(body.n_true))
+    x = 0.01 * rng.standard_normal(prob.free.size)
+    r, K = prob.linearise(x)
+    _, r_ref, K_ref = body.internal(prob.full(x))
+    K_ref = K_ref[prob.free][:, prob.free]
+    np.testing.assert_allclose(r, r_ref[prob.free], rtol=0, atol=1e-12 * np.abs(r_ref).max())
+    assert abs(K - K_ref).max() <= 1e-12 * abs(K_ref).max()
