@@ -133,6 +133,8 @@ class ContactProblem:
         self.scale = 1.0
         self._last = {}
         self.condensed = None  # CondensedSystem when the Newton matrix is condensed
+        self._cached = None  # (x, step, state, R, J) of a speculative linearisation
+        self._speculate = False
 
     def use_condensed(self, on: bool = True) -> None:
         """Return the condensed Newton matrix (displacements and w, multipliers eliminated
@@ -234,6 +236,14 @@ class ContactProblem:
         return np.concatenate(parts), t
 
     def residual(self, x) -> np.ndarray:
+        # condensed path: the first residual after a linearisation is Newton's full-step trial,
+        # nearly always accepted and linearised next; compute its tangent now (one kernel pass
+        # instead of two) and keep it for linearise(x).  Later trials (backtracking) do not.
+        if self.condensed is not None and self._speculate:
+            self._speculate = False
+            R, J = self._linearise_condensed(x)
+            self._cached = (np.array(x, copy=True), self.step, self.state, R, J)
+            return R
         c = self._contact(x, derivatives=False)
         _, r_int, _ = self.body.internal(c["u_true"], tangent=False)
         return self._residual_from(c, r_int)[0]
@@ -260,6 +270,11 @@ class ContactProblem:
         """(residual, Newton matrix) at x: the full block matrix (scipy CSR), or a
         :class:`~mfemcontact.condensed.CondensedJacobian` after :meth:`use_condensed`."""
         if self.condensed is not None:
+            cached, self._cached = self._cached, None
+            self._speculate = True
+            if (cached is not None and cached[1] is self.step and cached[2] is self.state
+                    and np.array_equal(cached[0], x)):
+                return cached[3], cached[4]
             return self._linearise_condensed(x)
         c = self._contact(x, derivatives=True)
         _, r_int, K_int = self.body.internal(c["u_true"])

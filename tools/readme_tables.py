@@ -195,24 +195,41 @@ def accuracy_cost() -> str:
 
 
 def step_bench() -> str:
-    """Seconds per Newton iteration split into parts (results/bench/step.csv)."""
+    """Seconds per Newton iteration split into parts: the condensed default and the old direct
+    path measured in one run (results/bench/step.csv), beside the previous table
+    (results/bench/step_before.csv, the direct path before the rework)."""
     rows = read_csv(RESULTS / "bench" / "step.csv")
+    before = {int(r["factor"]): r for r in read_csv(RESULTS / "bench" / "step_before.csv")}
+    parts = ("assembly", "contact", "linear_solve", "bookkeeping")
     out = []
-    for r in rows:
+    new = sorted((r for r in rows if r["solver"] == "condensed"), key=lambda r: int(r["n_unknowns"]))
+    for r in new:
+        order, fac = r["order"], int(r["factor"])
+        old = next((x for x in rows if x["solver"] == "direct" and x["factor"] == r["factor"]
+                    and x["order"] == order), None)
+        prev = before.get(fac) if order == "1" else None
         tot = float(r["total_s_per_it"])
-        share = [f"{100 * float(r[k + '_s_per_it']) / tot:.0f} %"
-                 for k in ("assembly", "contact", "linear_solve", "bookkeeping")]
-        out.append([f"a_H/{r['factor']}", thousands(r["n_unknowns"]), r["newton_its"], g(tot, 3)] + share)
-    r = rows[0]
-    exps = ", ".join(f"{name} {float(r[key + '_exponent']):.2f}" for name, key in
-                     (("linear solve", "linear_solve"), ("bookkeeping", "bookkeeping"),
-                      ("assembly", "assembly"), ("contact", "contact"), ("total", "total")))
-    peak = [float(x["peak_MB_so_far"]) for x in rows if x["peak_MB_so_far"]]
-    n = [int(x["n_unknowns"]) for x in rows]
-    return (table(["rim", "unknowns", "Newton its", "s / iteration", "assembly", "contact",
-                   "linear solve", "bookkeeping"], out)
-            + f"\nFitted growth exponents (t = c n^b over {thousands(min(n))}-{thousands(max(n))} unknowns): "
-              f"**{exps}**. Peak memory of the largest run: {peak[-1] / 1e3:.1f} GB.\n")
+        cells = [f"{order}", f"a_H/{fac}", thousands(r["n_unknowns"]), r["newton_its"],
+                 f"{int(float(r['factorisations']))} / {int(float(r['linear_its']))}",
+                 g(tot, 3)] + [g(float(r[k + "_s_per_it"]), 2) for k in parts]
+        cells.append(f"{float(r['peak_MB']) / 1e3:.1f} ({float(r['peak_MB']) / float(r['n_unknowns']) * 1e3:.0f})")
+        cells.append(g(float(old["total_s_per_it"]), 3) if old else "-")
+        cells.append(f"x{float(old['total_s_per_it']) / tot:.2f}" if old else "-")
+        cells.append(g(float(prev["total_s_per_it"]), 3) if prev else "-")
+        out.append(cells)
+    text = table(["p", "rim", "unknowns", "Newton its", "factorisations / FGMRES its", "s / iteration",
+                  "assembly", "contact", "linear solve", "bookkeeping", "peak GB (kB / unknown)",
+                  "direct, same run [s]", "speed-up", "direct, before [s]"], out)
+    for order in sorted({r["order"] for r in new}):
+        sel = [r for r in new if r["order"] == order]
+        if len(sel) >= 2 and "total_exponent" in sel[0]:
+            exps = ", ".join(f"{name} {float(sel[0][key + '_exponent']):.2f}" for name, key in
+                             (("linear solve", "linear_solve"), ("assembly", "assembly"),
+                              ("bookkeeping", "bookkeeping"), ("total", "total")))
+            n = [int(x["n_unknowns"]) for x in sel]
+            text += (f"\nGrowth exponents of the condensed path at p = {order} (t = c n^b over "
+                     f"{thousands(min(n))}-{thousands(max(n))} unknowns): **{exps}**.\n")
+    return text
 
 
 def stability() -> str:
@@ -339,7 +356,7 @@ SOURCES = {
     "study": ["results/summary.csv"],
     "mesh_independence": ["results/mesh_independence/table.csv"],
     "accuracy_cost": ["results/accuracy_cost/table.csv"],
-    "step_bench": ["results/bench/step.csv"],
+    "step_bench": ["results/bench/step.csv", "results/bench/step_before.csv"],
     "stability": ["results/stability/table.csv"],
     "line_search": ["results/stability/table_monotone.csv", "results/stability/table.csv"],
     "linear_solvers": ["results/bench/linear_solvers.csv"],

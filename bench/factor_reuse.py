@@ -1,0 +1,123 @@
+#!/usr/bin/env python
+"""How to keep the factorisation of the condensed Newton matrix: precision and refresh rule.
+
+Records the condensed Newton matrices and right-hand sides of the P = 2.12 N
+neo-Hookean shear problem (normal load in 4 steps, 2 shear steps, rim element
+a_H / f) once, then solves the same sequence with
+
+- a fresh factorisation for every matrix (PARDISO LU, double and single precision:
+  analysis + factorisation, refactorisation and solve times, factor memory);
+- the kept factorisation (:class:`mfemcontact.linalg.ReusedFactorSolver`) with
+  refresh thresholds 5, 10, 20, 30 FGMRES iterations (at most 2.5 x the threshold),
+  single and double precision: total time, factorisations, FGMRES iterations.
+
+Writes results/bench/factor_reuse.csv.  All runs are in one process, one after the
+other, so the times compare (the baseline is ``fresh`` in double precision).
+
+    python bench/factor_reuse.py              # a_H/16 (41k unknowns), about 5 min
+    python bench/factor_reuse.py --factor 24  # 115k unknowns
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def record(factor: int, order: int = 1):
+    from mfemcontact import newton
+    from mfemcontact.problem import Step
+    from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
+    from mfemcontact.scene import load_scene
+
+    scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
+    scene = scene.replace(discretisation__rim_element_size=scene.hertz_radius / factor,
+                          discretisation__order=order, solver__linear_solver="condensed")
+    prob = build_contact_problem(scene)
+    solve = linear_solver(scene, prob)
+    seq = []
+
+    def rec(K, r):
+        seq.append((K.matrix.copy(), K.rhs(r)))
+        return solve(K, r)
+
+    x = prob.initial_guess()
+    P, V = scene.loading.normal_load, scene.loading.shear_velocity
+    steps = [Step(P=s * P, dt=0.0, frictional=False) for s in (0.25, 0.5, 0.75, 1.0)]
+    steps += [Step(P=P, dt=0.2, plate=(V * 0.2 * (k + 1), 0.0)) for k in range(2)]
+    for st in steps:
+        prob.set_step(st)
+        res = newton.solve(prob, x, rec, newton_options(scene))
+        if not res.converged:
+            raise RuntimeError(res.reason)
+        x = res.x
+        prob.commit(x, st.dt)
+    return seq
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--factor", type=int, default=16)
+    ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "factor_reuse.csv"))
+    args = ap.parse_args(argv)
+    from mfemcontact.linalg import PardisoFactor, ReusedFactorSolver
+    from mfemcontact.output import write_table
+
+    seq = record(args.factor)
+    A0 = seq[0][0]
+    print(f"a_H/{args.factor}: {A0.shape[0]} unknowns, {A0.nnz} nonzeros, {len(seq)} Newton systems", flush=True)
+    rows = []
+    base = None
+    for prec in ("double", "single"):
+        F = PardisoFactor(A0.indptr, A0.indices, A0.shape[0], prec)
+        t = time.perf_counter()
+        F.factorise(A0.data)
+        t_first = time.perf_counter() - t
+        t = time.perf_counter()
+        res = []
+        for A, b in seq:
+            F.factorise(A.data)
+            x = F.solve(b)
+            res.append(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
+        total = time.perf_counter() - t
+        t = time.perf_counter()
+        for _ in range(5):
+            F.solve(seq[-1][1])
+        t_solve = (time.perf_counter() - t) / 5
+        row = dict(strategy="fresh", precision=prec, refresh_iterations=0, total_s=total + t_first,
+                   factorisations=len(seq) + 1, fgmres_its=0, first_factor_s=t_first,
+                   factor_s=(total - len(seq) * t_solve) / len(seq), solve_ms=1e3 * t_solve,
+                   factor_MB=F.memory_mb, max_residual=max(res))
+        F.release()
+        base = base or row["total_s"]
+        rows.append(row)
+        print(row, flush=True)
+    for prec in ("single", "double"):
+        for thr in (5, 10, 20, 30):
+            S = ReusedFactorSolver(precision=prec, refresh_iterations=thr, max_iterations=int(2.5 * thr))
+            t = time.perf_counter()
+            its = []
+            for A, b in seq:
+                S.solve(A, b)
+                its.append(S.stats.iterations)
+            row = dict(strategy="kept", precision=S.precision, refresh_iterations=thr,
+                       total_s=time.perf_counter() - t, factorisations=S.factorisations, fgmres_its=sum(its),
+                       factor_MB=S.stats.memory_mb, per_system=" ".join(map(str, its)))
+            S.release()
+            rows.append(row)
+            print(f"{prec} refresh {thr}: {row['total_s']:.1f} s ({row['total_s'] / base:.2f} x fresh double), "
+                  f"{row['factorisations']} factorisations, {row['fgmres_its']} FGMRES iterations", flush=True)
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    print(f"wrote {write_table(Path(args.out), rows, cols)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
