@@ -316,6 +316,8 @@ def _batched(color_ptr, color_blocks, block_ptr, dNdxi, weights, Jinv, detJ, dNd
              kin, model, mu1, mu2, kappa, vol, want, energies, residual, data, pos, n_chunks):
     """Assemble all elements: colour by colour, the blocks of a colour in parallel.
 
+    The material parameters model, mu1, mu2, kappa, vol are per-element arrays (ne,).
+
     Block b is the run of consecutive elements block_ptr[b] .. block_ptr[b + 1] - 1, assembled
     in order by one thread (neighbouring elements share rows of the CSR data: cache reuse);
     blocks of one colour share no dof.
@@ -339,7 +341,8 @@ def _batched(color_ptr, color_blocks, block_ptr, dNdxi, weights, Jinv, detJ, dNd
                     for i in range(n):
                         ue[i] = u[vdofs[e, i]]
                     energies[e] = element_kernel(dNdxi, weights, Jinv[e], detJ[e], dNdxi_c, Jinv_c[e],
-                                                 ue, kin, model, mu1, mu2, kappa, vol, want, re, Ke, ws)
+                                                 ue, kin, model[e], mu1[e], mu2[e], kappa[e], vol[e],
+                                                 want, re, Ke, ws)
                     if want >= 1:
                         for i in range(n):
                             residual[vdofs[e, i]] += re[i]
@@ -422,13 +425,32 @@ class BatchedHyperelasticity:
     Works on the full vdof vector of ``fes`` (the displacement, m).  On a
     nonconforming mesh, :meth:`conforming` maps the results to true dofs with
     MFEM's conforming prolongation P (r_c = P^T r, K_c = P^T K P).
+
+    ``law`` is one :class:`MaterialLaw` for the whole body, or a sequence of laws
+    with ``material_index`` (ne,) giving the law of each element (regions of their
+    own material; all linear or all hyperelastic).  The kernel reads the
+    parameters of element e from per-element arrays either way.
     """
 
-    def __init__(self, fes, law: MaterialLaw, locking: str = "none", int_order: int | None = None):
+    def __init__(self, fes, law, locking: str = "none", int_order: int | None = None,
+                 material_index=None):
         self.fes = fes
-        self.law = law
-        self.kin = kinematics_code(law, locking)
+        self.laws = (law,) if isinstance(law, MaterialLaw) else tuple(law)
+        self.law = self.laws[0]
+        if len({m.is_linear for m in self.laws}) > 1:
+            raise ValueError("the laws of one body must be all linear or all hyperelastic")
+        self.kin = kinematics_code(self.law, locking)
         self.qd: QuadratureData = quadrature_data(fes, int_order)
+        ne = self.qd.n_elements
+        idx = np.zeros(ne, dtype=np.int64) if material_index is None else \
+            np.asarray(material_index, dtype=np.int64)
+        if idx.shape != (ne,) or (idx.size and (idx.min() < 0 or idx.max() >= len(self.laws))):
+            raise ValueError(f"material_index must be ({ne},) with entries in [0, {len(self.laws)})")
+        self.material_index = idx
+        codes = [m.codes for m in self.laws]
+        self.element_codes = tuple(
+            np.array([c[k] for c in codes], dtype=np.int64 if k in (0, 4) else float)[idx]
+            for k in range(5))  # model, mu1, mu2, kappa, vol of every element
         self.n = fes.GetVSize()
         vd = self.qd.vdofs
         # blocks of consecutive elements (MFEM orders elements along a space-filling curve on
@@ -475,7 +497,7 @@ class BatchedHyperelasticity:
         residual = np.zeros(self.n if want >= 1 else 1)
         data = np.zeros(self.indices.size if want >= 2 else 1)
         _batched(self.color_ptr, self.color_blocks, self.block_ptr, qd.dNdxi, qd.weights, qd.Jinv, qd.detJ,
-                 qd.dNdxi_c, qd.Jinv_c, qd.vdofs, u, self.kin, *self.law.codes, want,
+                 qd.dNdxi_c, qd.Jinv_c, qd.vdofs, u, self.kin, *self.element_codes, want,
                  energies, residual, data, self.pos, 4 * nb.get_num_threads())
         return energies, residual, data
 

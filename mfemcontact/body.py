@@ -23,13 +23,17 @@ from .materials import MaterialLaw
 class ElasticBody:
     """A hyperelastic (or linear elastic) body discretised with H1 elements of ``order``."""
 
-    def __init__(self, mesh: "mfem.Mesh", order: int, law: MaterialLaw, locking: str = "none",
-                 int_order: int | None = None):
+    def __init__(self, mesh: "mfem.Mesh", order: int, law, locking: str = "none",
+                 int_order: int | None = None, material_index=None):
+        """``law``: one :class:`MaterialLaw`, or a sequence of laws with ``material_index``
+        (ne,) the law of each element (``law[0]`` is the reference: ``self.law``)."""
         self.mesh = mesh
         self.order = order
-        self.law = law
         self.fec, self.fes = vector_space(mesh, order)
-        self.hyper = BatchedHyperelasticity(self.fes, law, locking, int_order)
+        self.hyper = BatchedHyperelasticity(self.fes, law, locking, int_order, material_index)
+        self.law = self.hyper.law
+        self.laws = self.hyper.laws
+        self.material_index = self.hyper.material_index
         self.P = self.hyper.P  # None on conforming meshes
         self.n_vdofs = self.fes.GetVSize()
         self.n_true = self.fes.GetTrueVSize()

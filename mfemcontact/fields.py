@@ -40,6 +40,18 @@ def cauchy_stress(law, F: np.ndarray) -> np.ndarray:
     return np.einsum("...ik,...jk->...ij", P, F) / J[..., None, None]
 
 
+def body_cauchy_stress(body, F: np.ndarray) -> np.ndarray:
+    """Cauchy stress (Pa) at one F per element (ne, 3, 3), each with its element's law."""
+    if len(body.laws) == 1:
+        return cauchy_stress(body.law, F)
+    S = np.empty(F.shape)
+    for k, law in enumerate(body.laws):
+        sel = body.material_index == k
+        if sel.any():
+            S[sel] = cauchy_stress(law, F[sel])
+    return S
+
+
 def element_centres(body, u_full: np.ndarray | None = None) -> np.ndarray:
     """Element centres (ne, 3), m: the mean of the corner nodes, current if ``u_full`` is given."""
     corners = body.hyper.qd.vdofs[:, :8] // 3
@@ -69,7 +81,7 @@ class VTUSeries:
         body = self.body
         U = u_full.reshape(-1, 3)
         F = element_centre_F(body, u_full)
-        S = cauchy_stress(body.law, F)
+        S = body_cauchy_stress(body, F)
         cd = {k: [S[:, i, j]] for k, (i, j) in STRESS_COMPONENTS.items()}
         cd["J"] = [np.linalg.det(F)]
         for k, v in (cell_data or {}).items():

@@ -175,14 +175,14 @@ def plot_surface_dilation(run_dir: Path, d: float, out: Path, half: bool = True,
 def plot_stress_slices(body, u_full: np.ndarray, out: Path, title: str = "") -> Path:
     """``stress_slices.png``: Cauchy sigma_zz, sigma_xz, sigma_xx (Pa) near the contact, y = 0 plane,
     deformed configuration (element centres of the layer touching y = 0)."""
-    from .fields import cauchy_stress, element_centre_F, element_centres
+    from .fields import body_cauchy_stress, element_centre_F, element_centres
 
     c = element_centres(body, u_full)
     corners = body.hyper.qd.vdofs[:, :8] // 3
     layer = (np.abs(body.X[corners][:, :, 1]) < 1e-12).sum(axis=1) >= 4  # a face on y = 0
     if not layer.any():
         raise ValueError("no element has a face on the plane y = 0")
-    S = cauchy_stress(body.law, element_centre_F(body, u_full))[layer]
+    S = body_cauchy_stress(body, element_centre_F(body, u_full))[layer]
     xz = c[layer][:, [0, 2]] * 1e3
     near = (np.abs(xz[:, 0]) < 4.0) & (xz[:, 1] > -3.0)
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.2))

@@ -48,7 +48,12 @@ class Result:
 
 
 def material_law(scene) -> MaterialLaw:
-    m = scene.material
+    """The law of the scene's (first) material."""
+    return law_of(scene.material)
+
+
+def law_of(m) -> MaterialLaw:
+    """The :class:`MaterialLaw` of one ``scene.Material``."""
     if m.model == "neo-hookean":
         return MaterialLaw.neo_hookean(m.mu, m.kappa)
     if m.model == "mooney-rivlin":
@@ -56,9 +61,82 @@ def material_law(scene) -> MaterialLaw:
     return MaterialLaw.linear(m.mu, m.kappa)
 
 
+def material_laws(scene, mesh):
+    """(laws, material_index per element or None): the materials bound to the mesh's regions.
+
+    One material without ``regions`` fills the whole body (index None: exactly the
+    one-material path).  Otherwise every ``regions`` name must be a physical volume
+    of the gmsh body and every physical volume must have a material.
+    """
+    from .gmsh_body import mesh_regions
+
+    mats = scene.materials
+    laws = tuple(law_of(m) for m in mats)
+    if len(mats) == 1 and not mats[0].regions:
+        return laws, None
+    regions = mesh_regions(mesh) or {}
+    where = f"physical volumes of {Path(scene.geometry.file).name}"
+    attr_law = {}
+    for i, m in enumerate(mats):
+        label = f"material[{i}].regions" if len(mats) > 1 else "material.regions"
+        for r in m.regions:
+            if r not in regions:
+                raise InputError(label, list(m.regions), f"no physical volume {r!r}; the {where} "
+                                 "are: " + ", ".join(sorted(regions)))
+            attr_law[regions[r]] = i
+    unbound = sorted(n for n, a in regions.items() if a not in attr_law)
+    if unbound:
+        raise InputError("material", f"physical volume {unbound[0]!r}",
+                         "has no material: name it in the regions of a [[material]] entry")
+    attrs = np.array([mesh.GetAttribute(e) for e in range(mesh.GetNE())])
+    index = np.array([attr_law[a] for a in attrs], dtype=np.int64)
+    return laws, index
+
+
+def make_body(scene, mesh) -> ElasticBody:
+    """The elastic body of a scene on ``mesh`` (its materials bound to the mesh's regions)."""
+    laws, index = material_laws(scene, mesh)
+    d = scene.discretisation
+    return ElasticBody(mesh, d.order, laws[0] if index is None else laws, d.locking,
+                       d.quadrature_order or None, material_index=index)
+
+
+#: hanging-node passes near the summit of a gmsh body when rim_nc_levels = 0 (until the size is met)
+GMSH_RIM_PASSES = 6
+
+
+def _gmsh_mesh(scene) -> "mfem.Mesh":
+    """Mesh of a gmsh body with the rim refinement and uniform refinements of the scene.
+
+    The rim refinement of the sphere cap, with the gmsh model as the exact surface:
+    hanging-node refinement of the elements meeting the ball of radius
+    rim_refine_factor * a_H around the summit (the highest contact node) until they
+    are no larger than rim_element_size (at most rim_nc_levels passes, or
+    GMSH_RIM_PASSES if 0), the new contact nodes projected onto the model's surface.
+    """
+    from .gmsh_body import open_body
+
+    g, d = scene.geometry, scene.discretisation
+    with open_body(g.file, dict(g.parameters), order=d.order, symmetry=g.symmetry == "half_y",
+                   contact=scene.kind == "contact") as gb:
+        mesh = gb.mesh
+        if d.rim_element_size > 0 and scene.rim_radius:
+            meshing.refine_near(mesh, gb.summit, d.rim_refine_factor * scene.rim_radius,
+                                d.rim_element_size, nonconforming=True, geometry=gb.geometry,
+                                max_passes=d.rim_nc_levels or GMSH_RIM_PASSES)
+        for _ in range(d.refine_uniform):
+            mesh.UniformRefinement()
+            if gb.geometry is not None:
+                meshing.snap_to_geometry(mesh, gb.geometry)
+        mesh.NodesUpdated()
+    return mesh
+
+
 def build_mesh(scene) -> "mfem.Mesh":
     g, d = scene.geometry, scene.discretisation
     half = g.symmetry == "half_y"
+    if g.type == "gmsh":
+        return _gmsh_mesh(scene)
     if g.type == "sphere_cap":
         params = dict(cylinder_radius=g.cylinder_radius, cylinder_height=g.cylinder_height,
                       cap_radius=g.cap_radius, cap_height=g.cap_height, element_size=d.element_size,
@@ -131,9 +209,7 @@ def build_contact_problem(scene) -> ContactProblem:
                          "false (rim-following adaptive refinement is not implemented; use "
                          "static refinement: rim_element_size, rim_nc_levels)")
     mesh = build_mesh(scene)
-    body = ElasticBody(mesh, scene.discretisation.order, material_law(scene),
-                       scene.discretisation.locking,
-                       scene.discretisation.quadrature_order or None)
+    body = make_body(scene, mesh)
     e = scene.effects
     law = FrictionLaw(e.friction) if scene.needs_friction else FrictionLaw.FRICTIONLESS
     top = float(np.max(body.X[:, 2]))
@@ -431,8 +507,7 @@ def run_block(scene, out_dir: Path, resume: bool = False, progress: bool = True)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     mesh = build_mesh(scene)
-    body = ElasticBody(mesh, scene.discretisation.order, material_law(scene), scene.discretisation.locking,
-                       scene.discretisation.quadrature_order or None)
+    body = make_body(scene, mesh)
     bottom = body.essential_true_dofs([meshing.BOTTOM])
     top = [body.essential_true_dofs([meshing.CONTACT], component=c) for c in range(3)]
     fixed = np.unique(np.concatenate([bottom] + top))

@@ -47,12 +47,12 @@ __all__ = [
 # --------------------------------------------------------------------------- choices
 
 KINDS = ("contact", "halfspace", "block")
-GEOMETRY_TYPES = ("sphere_cap", "halfspace_cylinder", "box", "mesh_file")
+GEOMETRY_TYPES = ("sphere_cap", "halfspace_cylinder", "box", "mesh_file", "gmsh")
 #: geometry types allowed for each scene kind
 GEOMETRY_FOR_KIND = {
-    "contact": ("sphere_cap", "box", "mesh_file"),
+    "contact": ("sphere_cap", "box", "mesh_file", "gmsh"),
     "halfspace": ("halfspace_cylinder",),
-    "block": ("box", "mesh_file"),
+    "block": ("box", "mesh_file", "gmsh"),
 }
 SYMMETRIES = ("none", "half_y")
 MODELS = ("neo-hookean", "mooney-rivlin", "linear")
@@ -64,6 +64,8 @@ LINEAR_SOLVERS = ("direct", "krylov", "auto")
 ELASTIC_CONSTANTS = ("E", "nu", "mu", "kappa")
 #: mesh formats MFEM reads
 MESH_SUFFIXES = (".mesh", ".msh", ".vtk", ".vtu")
+#: files of geometry.type = "gmsh": a script meshed at run time, or a gmsh mesh
+GMSH_SUFFIXES = (".geo", ".msh")
 DEFAULT_ELASTIC = (("E", 1.8e6), ("nu", 0.49))
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]{0,199}$")
@@ -105,7 +107,7 @@ class KeySpec(NamedTuple):
 
     section: str
     name: str
-    type: str                       # float | int | bool | str | floats | vec3
+    type: str                       # float | int | bool | str | floats | vec3 | strs | table
     default: Any
     doc: str
     unit: str = "-"
@@ -129,6 +131,8 @@ class KeySpec(NamedTuple):
             "str": "a string",
             "floats": "a list of numbers",
             "vec3": "a list of 3 numbers",
+            "strs": "a list of strings",
+            "table": "a table of name = number",
         }[self.type]
         if self.interval is not None:
             each = " each" if self.type in ("floats", "vec3") else ""
@@ -223,6 +227,23 @@ def _coerce(spec: KeySpec, v):
                 raise InputError(f"{key}[{i}]", item, f"out of range: expected {allowed}")
             out.append(x)
         return tuple(out)
+    if t == "strs":
+        if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) and x for x in v):
+            raise InputError(key, v, f"expected {allowed} (non-empty names)")
+        if len(set(v)) != len(v):
+            raise InputError(key, list(v), "a name is given twice")
+        return tuple(v)
+    if t == "table":
+        if isinstance(v, tuple):
+            v = dict(v)
+        if not isinstance(v, Mapping):
+            raise InputError(key, v, f"expected {allowed}, got {_type_name(v)}")
+        out = []
+        for name in sorted(v):
+            if not isinstance(name, str) or not re.match(r"^[A-Za-z_][A-Za-z0-9_/ .-]*$", name):
+                raise InputError(f"{key}.{name}", v[name], "expected a parameter name")
+            out.append((name, _as_float(f"{key}.{name}", v[name], "a number")))
+        return tuple(out)
     raise AssertionError(t)  # pragma: no cover
 
 
@@ -285,7 +306,9 @@ class Geometry(_Section):
     SECTION: ClassVar[str] = "geometry"
     type: str = _spec("sphere_cap", "sphere_cap: cylinder topped by a spherical cap (SPEC 1); "
                       "halfspace_cylinder: truncated half-space; box; mesh_file: a mesh read "
-                      "from file (contact surface = top, support = bottom)", type="str",
+                      "from file (contact surface = top, support = bottom); gmsh: a gmsh .geo "
+                      "script (meshed at run time) or .msh mesh with named physical groups "
+                      "(README: Bring your own body)", type="str",
                       choices=GEOMETRY_TYPES,
                       default_doc="sphere_cap (contact), halfspace_cylinder (halfspace), "
                                   "box (block)")
@@ -296,8 +319,11 @@ class Geometry(_Section):
                                    interval="(0, inf)", used=_is("sphere_cap"))
     cylinder_height: float = _spec(6e-3, "sphere_cap: height of the cylinder", "m",
                                    interval="(0, inf)", used=_is("sphere_cap"))
-    cap_radius: float = _spec(9.42e-3, "sphere_cap: radius of curvature R of the cap", "m",
-                              interval="(0, inf)", used=_is("sphere_cap"))
+    cap_radius: float = _spec(9.42e-3, "sphere_cap: radius of curvature R of the cap; gmsh: "
+                              "radius of curvature at the summit (sqrt(R1 R2) for an "
+                              "ellipsoid), sets the Hertz radius a_H of the rim refinement",
+                              "m", interval="(0, inf)",
+                              used=lambda s: s.geometry.type in ("sphere_cap", "gmsh"))
     cap_height: float = _spec(2e-3, "sphere_cap: height h of the summit above the cylinder "
                               "top; h <= R and the cap base radius sqrt(2Rh - h^2) <= "
                               "cylinder_radius", "m", interval="(0, inf)",
@@ -313,8 +339,12 @@ class Geometry(_Section):
     ly: float = _spec(10e-3, "box: width along y (full body; half_y models y in [0, ly/2])",
                       "m", interval="(0, inf)", used=_is("box"))
     lz: float = _spec(10e-3, "box: height along z", "m", interval="(0, inf)", used=_is("box"))
-    file: str = _spec("", "mesh_file: path of the mesh (.mesh, .msh, .vtk, .vtu), relative "
-                      "to the scene file; must exist", type="str", used=_is("mesh_file"))
+    file: str = _spec("", "mesh_file: path of the mesh (.mesh, .msh, .vtk, .vtu); gmsh: a "
+                      ".geo script or .msh mesh; relative to the scene file; must exist",
+                      type="str", used=lambda s: s.geometry.type in ("mesh_file", "gmsh"))
+    parameters: tuple = _spec((), "gmsh .geo: values of the script's DefineConstant "
+                              "parameters, e.g. {lc = 2e-3}", type="table", default_doc="{}",
+                              used=_is("gmsh"))
 
     @property
     def cap_base_radius(self) -> float:
@@ -345,6 +375,32 @@ class Geometry(_Section):
             if not os.path.isfile(self.file):
                 raise InputError("geometry.file", self.file,
                                  "no such file (relative paths are relative to the scene file)")
+        if self.type == "gmsh":
+            if not self.file:
+                raise InputError("geometry.file", self.file,
+                                 "required for geometry.type = 'gmsh': a .geo script or .msh "
+                                 "mesh")
+            suffix = os.path.splitext(self.file)[1].lower()
+            if suffix not in GMSH_SUFFIXES:
+                raise InputError("geometry.file", self.file,
+                                 "expected a gmsh file ending in " + ", ".join(GMSH_SUFFIXES))
+            if not os.path.isfile(self.file):
+                raise InputError("geometry.file", self.file,
+                                 "no such file (relative paths are relative to the scene file)")
+            if suffix == ".geo":
+                from .geo_safety import check_geo_safe
+                check_geo_safe(self.file)
+            elif self.parameters:
+                raise InputError("geometry.parameters", dict(self.parameters),
+                                 "only for a .geo script (a .msh mesh has no parameters)")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = super().to_dict()
+        if self.parameters:
+            d["parameters"] = dict(self.parameters)
+        else:  # absent unless given: scenes without it keep their fingerprint
+            d.pop("parameters")
+        return d
 
 
 def _elastic_from_pair(c: Mapping[str, float]) -> tuple[float, float]:
@@ -395,6 +451,11 @@ class Material(_Section):
     mu2_fraction: float = _spec(0.5, "mooney-rivlin: mu2 = mu2_fraction mu, mu1 = mu - mu2",
                                 interval="[0, 1)",
                                 used=lambda s: s.material.model == "mooney-rivlin")
+    regions: tuple = _spec((), "gmsh: the physical volumes this material fills; with several "
+                           "[[material]] entries each names its own (a region in two entries "
+                           "or in none is an error); the first entry sets a_H and the "
+                           "augmentation", type="strs", default_doc="[] (every region)",
+                           used=_is("gmsh"))
 
     @classmethod
     def from_constants(cls, model: str = "neo-hookean", mu2_fraction: float = 0.5,
@@ -500,6 +561,8 @@ class Material(_Section):
         d: dict[str, Any] = {"model": self.model}
         d.update(self.constants)
         d["mu2_fraction"] = self.mu2_fraction
+        if self.regions:  # absent unless given: scenes without it keep their fingerprint
+            d["regions"] = list(self.regions)
         return d
 
 
@@ -822,6 +885,8 @@ class Scene:
     discretisation: Discretisation = field(default_factory=Discretisation)
     solver: Solver = field(default_factory=Solver)
     output: Output = field(default_factory=Output)
+    #: the further [[material]] entries (regions of their own material), after ``material``
+    more_materials: tuple = ()
     base_dir: str | None = field(default=None, compare=False, repr=False)
     explicit: frozenset = field(default=frozenset(), compare=False, repr=False)
 
@@ -831,6 +896,7 @@ class Scene:
                 raise TypeError(f"Scene.{sec} must be a {cls.__name__}")
         kind = self.kind
         g, e = self.geometry, self.effects
+        self._check_materials()
         if g.type not in GEOMETRY_FOR_KIND[kind]:
             raise InputError("geometry.type", g.type,
                              f"scene.kind = {kind!r} allows "
@@ -840,6 +906,12 @@ class Scene:
                              f"must be {str(kind == 'contact').lower()} for scene.kind = "
                              f"{kind!r} (only contact scenes have contact)")
         linear = self.material.model == "linear"
+        for i, m in enumerate(self.more_materials, start=1):
+            if (m.model == "linear") != linear:
+                raise InputError(f"material[{i}].model", m.model,
+                                 f"must be {'linear' if linear else 'hyperelastic'} like "
+                                 f"material[0].model = {self.material.model!r} (one kinematics "
+                                 "for the whole body)")
         if e.finite_strain == linear:
             raise InputError("effects.finite_strain", e.finite_strain,
                              "material.model = 'linear' needs finite_strain = false" if linear
@@ -854,6 +926,32 @@ class Scene:
             raise InputError("output.snapshots_d", list(self.output.snapshots_d),
                              f"each must be <= loading.shear_distance = "
                              f"{self.loading.shear_distance!r} m")
+
+    def _check_materials(self):
+        mats = self.materials
+        if len(mats) == 1:
+            return
+        if self.geometry.type != "gmsh":
+            raise InputError("material", f"[[material]] x {len(mats)}",
+                             "several materials need geometry.type = 'gmsh' (regions are its "
+                             "physical volumes)")
+        owner: dict[str, int] = {}
+        for i, m in enumerate(mats):
+            if not m.regions:
+                raise InputError(f"material[{i}].regions", [],
+                                 "with several [[material]] entries each names its gmsh "
+                                 "physical volumes, e.g. regions = [\"coating\"]")
+            for r in m.regions:
+                if r in owner:
+                    raise InputError(f"material[{i}].regions", list(m.regions),
+                                     f"physical volume {r!r} is already bound to "
+                                     f"material[{owner[r]}]; each region has one material")
+                owner[r] = i
+
+    @property
+    def materials(self) -> tuple:
+        """Every material, the first (``material``) included."""
+        return (self.material,) + tuple(self.more_materials)
 
     # ---- composable effects
     @property
@@ -882,7 +980,7 @@ class Scene:
     @property
     def hertz_radius(self) -> float | None:
         """a_H = (3 P R / (16 mu))^(1/3) [m] for a sphere-cap contact, else None."""
-        if self.kind != "contact" or self.geometry.type != "sphere_cap":
+        if self.kind != "contact" or self.geometry.type not in ("sphere_cap", "gmsh"):
             return None
         return (3.0 * self.loading.normal_load * self.geometry.cap_radius
                 / (16.0 * self.material.mu)) ** (1.0 / 3.0)
@@ -897,7 +995,10 @@ class Scene:
     # ---- dict / overrides
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Nested plain dict (lists, not tuples) that ``scene_from_dict`` reads back."""
-        return {sec: getattr(self, sec).to_dict() for sec in SECTIONS}
+        d = {sec: getattr(self, sec).to_dict() for sec in SECTIONS}
+        if self.more_materials:
+            d["material"] = [m.to_dict() for m in self.materials]
+        return d
 
     def to_toml(self, comments: bool = False) -> str:
         return scene_to_toml(self, comments=comments)
@@ -917,6 +1018,9 @@ class Scene:
             return full
         d: dict[str, dict[str, Any]] = {}
         for sec, body in full.items():
+            if isinstance(body, list):  # [[material]] entries: kept whole
+                d[sec] = body
+                continue
             for key, value in body.items():
                 if f"{sec}.{key}" in self.explicit or (
                         sec == "material" and key in ELASTIC_CONSTANTS):
@@ -933,6 +1037,9 @@ class Scene:
         d = self._explicit_dict()
         for dotted, value in overrides.items():
             ks = _keyspec(dotted)
+            if ks.section == "material" and self.more_materials:
+                raise InputError(dotted, value, f"the scene has {len(self.materials)} "
+                                 "[[material]] entries; change them in the scene file")
             if value is None:
                 d.get(ks.section, {}).pop(ks.name, None)
             else:
@@ -1029,13 +1136,21 @@ def scene_from_dict(d: Mapping[str, Any], base_dir: str | os.PathLike | None = N
             raise InputError(label, body if not isinstance(body, Mapping) else "{...}",
                              "unknown section; expected one of " + ", ".join(SECTION_NAMES)
                              + _suggest(sec, SECTION_NAMES))
-        if not isinstance(body, Mapping):
+        if sec == "material" and isinstance(body, (list, tuple)):
+            if not body or not all(isinstance(b, Mapping) for b in body):
+                raise InputError(sec, body, "expected [material] or [[material]] tables")
+            bodies = list(body)
+        elif not isinstance(body, Mapping):
             raise InputError(sec, body, f"expected a table [{sec}] of key = value pairs")
+        else:
+            bodies = [body]
         names = {ks.name for ks in _SECTION_KEYS[sec]}
-        for key in body:
-            if key not in names:
-                raise InputError(f"{sec}.{key}", body[key], _unknown_key_text(sec, key))
-            explicit.add(f"{sec}.{key}")
+        for i, b in enumerate(bodies):
+            label = f"{sec}[{i}]" if len(bodies) > 1 else sec
+            for key in b:
+                if key not in names:
+                    raise InputError(f"{label}.{key}", b[key], _unknown_key_text(sec, key))
+                explicit.add(f"{sec}.{key}")
 
     info = SceneInfo(**d.get("scene", {}))
     defaults = _kind_defaults(info.kind, d)
@@ -1044,10 +1159,14 @@ def scene_from_dict(d: Mapping[str, Any], base_dir: str | os.PathLike | None = N
         if sec == "scene":
             continue
         args = dict(defaults.get(sec, {}))
-        args.update(d.get(sec, {}))
         if sec == "material":
-            consts = tuple((n, args.pop(n)) for n in ELASTIC_CONSTANTS if n in args)
-            args["constants"] = consts or DEFAULT_ELASTIC
+            body = d.get(sec, {})
+            entries = list(body) if isinstance(body, (list, tuple)) else [body]
+            mats = [_material_entry(i, e, len(entries)) for i, e in enumerate(entries)]
+            kw[sec] = mats[0]
+            kw["more_materials"] = tuple(mats[1:])
+            continue
+        args.update(d.get(sec, {}))
         if sec == "geometry" and isinstance(args.get("file"), str) and args["file"]:
             p = os.path.expanduser(args["file"])
             if base_dir is not None and not os.path.isabs(p):
@@ -1056,6 +1175,20 @@ def scene_from_dict(d: Mapping[str, Any], base_dir: str | os.PathLike | None = N
         kw[sec] = cls(**args)
     return Scene(**kw, base_dir=None if base_dir is None else os.fspath(base_dir),
                  explicit=frozenset(explicit))
+
+
+def _material_entry(i: int, body: Mapping[str, Any], n: int) -> Material:
+    """One [material] / [[material]] table; errors name ``material[i].key`` when n > 1."""
+    args = dict(body)
+    consts = tuple((k, args.pop(k)) for k in ELASTIC_CONSTANTS if k in args)
+    args["constants"] = consts or DEFAULT_ELASTIC
+    try:
+        return Material(**args)
+    except InputError as exc:
+        if n == 1:
+            raise
+        raise InputError(exc.field.replace("material.", f"material[{i}].", 1), exc.value,
+                         exc.allowed) from None
 
 
 def _sanitise_name(stem: str) -> str:
@@ -1164,6 +1297,8 @@ def _toml_value(v) -> str:
         return _toml_string(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"cannot write {type(v).__name__} as TOML")
 
 
@@ -1172,15 +1307,20 @@ def _toml_key(k: str) -> str:
 
 
 def dict_to_toml(d: Mapping[str, Any]) -> str:
-    """Write a two-level dict (top-level scalars, then ``[tables]`` of scalars/arrays)."""
+    """Write a two-level dict (top-level scalars, then ``[tables]`` of scalars/arrays/inline
+    tables; a list of tables is written as ``[[array of tables]]``)."""
+    def is_tables(v):
+        return isinstance(v, (list, tuple)) and v and all(isinstance(b, Mapping) for b in v)
+
     lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in d.items()
-             if not isinstance(v, Mapping)]
+             if not isinstance(v, Mapping) and not is_tables(v)]
     for sec, body in d.items():
-        if isinstance(body, Mapping):
+        for b, head in ([(body, f"[{_toml_key(sec)}]")] if isinstance(body, Mapping) else
+                        [(x, f"[[{_toml_key(sec)}]]") for x in body] if is_tables(body) else []):
             if lines:
                 lines.append("")
-            lines.append(f"[{_toml_key(sec)}]")
-            lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in body.items()]
+            lines.append(head)
+            lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in b.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -1195,15 +1335,23 @@ def scene_to_toml(scene: Scene, comments: bool = False) -> str:
     used = {o.key: o.used for o in scene.options()}
     lines = [f"# scene {scene.name!r} (mfemcontact; all quantities SI)"]
     for sec, body in scene.to_dict().items():
-        lines += ["", f"[{sec}]"]
-        specs = {ks.name: ks for ks in _SECTION_KEYS[sec]}
-        for k, v in body.items():
-            ks = specs[k]
-            note = f"{ks.allowed()}; {ks.doc}"
-            if not used.get(ks.key, True):
-                note = "(ignored here) " + note
-            lines.append(f"{k} = {_toml_value(v)}  # {note}")
+        for b in (body if isinstance(body, list) else [body]):
+            lines += ["", f"[[{sec}]]" if isinstance(body, list) else f"[{sec}]"]
+            lines += _commented_keys(sec, b, used)
     return "\n".join(lines) + "\n"
+
+
+def _commented_keys(sec, body, used) -> list[str]:
+    """``key = value  # allowed; doc`` lines of one table."""
+    lines = []
+    specs = {ks.name: ks for ks in _SECTION_KEYS[sec]}
+    for k, v in body.items():
+        ks = specs[k]
+        note = f"{ks.allowed()}; {ks.doc}"
+        if not used.get(ks.key, True):
+            note = "(ignored here) " + note
+        lines.append(f"{k} = {_toml_value(v)}  # {note}")
+    return lines
 
 
 def format_options(scene: Scene) -> str:
