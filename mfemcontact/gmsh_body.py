@@ -11,7 +11,7 @@ surface name  attr  meaning
 ============  ====  =========================================================
 ``bottom``    1     support: clamped / the rigid translation w (required)
 ``symmetry``  2     symmetry plane y = 0 (required exactly with ``half_y``)
-``contact``   3     candidate contact surface (required for contact scenes)
+``contact``   3     candidate contact surface; a block's displaced top (required)
 ``free``      4     other free surface (optional; faces in no group are free)
 ============  ====  =========================================================
 

@@ -117,8 +117,9 @@ def _gmsh_mesh(scene) -> "mfem.Mesh":
     from .gmsh_body import open_body
 
     g, d = scene.geometry, scene.discretisation
+    # "contact" is the candidate contact surface, or the displaced top face of a block
     with open_body(g.file, dict(g.parameters), order=d.order, symmetry=g.symmetry == "half_y",
-                   contact=scene.kind == "contact") as gb:
+                   contact=True) as gb:
         mesh = gb.mesh
         if d.rim_element_size > 0 and scene.rim_radius:
             meshing.refine_near(mesh, gb.summit, d.rim_refine_factor * scene.rim_radius,

@@ -1096,6 +1096,8 @@ def _kind_defaults(kind: str, d: Mapping[str, Mapping[str, Any]]) -> dict[str, d
     """Defaults that depend on the kind and on other given fields."""
     def given(sec, key, default=None):
         body = d.get(sec, {})
+        if isinstance(body, (list, tuple)) and body:  # [[material]]: the first entry
+            body = body[0]
         return body.get(key, default) if isinstance(body, Mapping) else default
 
     contact = given("effects", "contact", kind == "contact")
