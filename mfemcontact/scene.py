@@ -1010,7 +1010,8 @@ class Scene:
             if sec == "material" and key in ("mu1", "mu2", "lame_lambda"):
                 return getattr(self.material, key)
         ks = _keyspec(dotted)
-        return getattr(getattr(self, ks.section), ks.name)
+        v = getattr(getattr(self, ks.section), ks.name)
+        return dict(v) if ks.type == "table" else v
 
     def _explicit_dict(self) -> dict[str, dict[str, Any]]:
         full = self.to_dict()

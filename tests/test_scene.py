@@ -527,6 +527,9 @@ def valid_scene_dicts(draw):
         put("geometry", k, draw(pos(1e-5, 1.0)))
     if gtype == "mesh_file":
         d["geometry"]["file"] = str(MESH)
+    if gtype == "gmsh":
+        d["geometry"]["file"] = str(ROOT / "meshes" / "pdms_cap.geo")
+        put("geometry", "parameters", {"lc": draw(pos(1e-3, 1e-2))})
     sym = draw(st.sampled_from(["none", "half_y"]))
     put("geometry", "symmetry", sym)
     model = draw(st.sampled_from(["neo-hookean", "mooney-rivlin", "linear"]))
@@ -632,6 +635,10 @@ WRONG_TYPES = {
     "vec3": st.one_of(st.text(max_size=5), st.floats(),
                       st.lists(st.floats(**finite), max_size=2),
                       st.lists(st.floats(**finite), min_size=4, max_size=5)),
+    "strs": st.one_of(st.text(max_size=5), st.floats(), st.just([1]), st.just([""]),
+                      st.just(["a", "a"])),
+    "table": st.one_of(st.text(max_size=5), st.floats(), st.just([1.0]),
+                       st.just({"lc": "x"}), st.just({"lc": True})),
 }
 
 
