@@ -109,6 +109,37 @@ def hertz_max_pressure(P, R, E, nu):
     return 3.0 * np.asarray(P, dtype=float) / (2.0 * np.pi * a * a)
 
 
+def hertz_elliptic_semi_axes(P, R1, R2, E, nu):
+    """Semi-axes (a, b) [m] of the Hertz elliptic contact of a body with principal radii of
+    curvature R1 >= R2 [m] on a rigid frictionless flat under the load P [N].
+
+    Johnson (1985) section 4.2, eqs. (4.39)-(4.40): with A = 1/(2 R1), B = 1/(2 R2),
+    k = b/a, e^2 = 1 - k^2 and the complete elliptic integrals K(e), E(e),
+    B/A = (E/k^2 - K)/(K - E) fixes e, and A = 3 P (K - E) / (2 pi E* a^3 e^2) gives a;
+    a lies along the direction of R1.  R1 = R2 is the circle (``hertz_contact_radius``).
+    """
+    from scipy.optimize import brentq
+    from scipy.special import ellipe, ellipk
+
+    R1, R2, P = float(R1), float(R2), float(P)
+    if R2 > R1:
+        raise ValueError("R1 >= R2 expected")
+    Es = float(effective_modulus(E, nu))
+    if R1 == R2:
+        a = float(hertz_contact_radius(P, R1, E, nu))
+        return a, a
+    ratio = R1 / R2
+
+    def f(m):  # m = e^2
+        K, Ee = ellipk(m), ellipe(m)
+        return (Ee / (1.0 - m) - K) / (K - Ee) - ratio
+
+    m = brentq(f, 1e-12, 1.0 - 1e-15, xtol=1e-15, rtol=1e-15)
+    K, Ee = ellipk(m), ellipe(m)
+    a = (3.0 * P * (K - Ee) * 2.0 * R1 / (2.0 * np.pi * Es * m)) ** (1.0 / 3.0)
+    return float(a), float(a * np.sqrt(1.0 - m))
+
+
 def hertz_pressure(r, P, R, E, nu):
     """Hertz pressure p(r) = p0 sqrt(1 - r^2/a^2) for r < a, 0 outside  [Pa].
 
