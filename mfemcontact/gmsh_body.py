@@ -157,7 +157,6 @@ def open_body(path: str | os.PathLike, parameters: dict | None = None, order: in
     gmsh.initialize(readConfigFiles=False)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.AbortOnError", 0)
         if suffix == ".geo":
             _gmsh_call(field_name, path, gmsh.open, str(path))
             declared = _declared_parameters(path)
