@@ -23,7 +23,8 @@ Writes into --out (default results/sphere/P<load>_<model>): history.csv (one row
 converged step, incl. the mechanism split), run.json, surface/ snapshots, and the
 figures Q_A_vs_d.png, A_vs_Q.png, mechanisms.png, contact_maps.png,
 surface_dilation.png, stress_slices.png; stress fields to ParaView (fields.pvd) at the
-static point.  Contact maps are drawn at output.snapshots_d (default: d = 0, d_s / 2, d_s
+static point and their 3D renders render_sigma_xz.png, render_sigma_zz.png (pyvista,
+offscreen; skipped with a note where VTK has no offscreen window).  Contact maps are drawn at output.snapshots_d (default: d = 0, d_s / 2, d_s
 and the last step).  Prints the summary row (results/summary.csv columns).
 """
 
@@ -67,6 +68,14 @@ def run(scene, out: Path, progress: bool = True):
         body = res.problem.body
         plots.plot_stress_slices(body, res.static_u, out, title=f"{title}: Cauchy stress at d = d_s")
         VTUSeries(out, body).write(k + 1, rows[k]["t"], res.static_u)
+        from mfemcontact.render import offscreen_problem, render_run
+
+        problem = offscreen_problem()
+        if problem is None:
+            for comp in ("sigma_xz", "sigma_zz"):
+                render_run(out, k + 1, comp, out / f"render_{comp}.png")
+        else:
+            print(f"no 3D render: {problem}")
     return res, row
 
 

@@ -21,6 +21,9 @@ check SCENE.toml [...] [--set ...] [--toml] [--quiet]
     validate and print scenes
 schema [--kind KIND]
     print the field reference (markdown) or a commented default scene of a kind
+render RUN_DIR [--step N] [--component sigma_xz] [--radius R] [--out PNG]
+    ``mfemcontact.render.render_run``: a 3D picture (pyvista, offscreen) of the deformed
+    body near the contact at the static point (or step N), coloured by a Cauchy stress
 
 Exit codes: 0 success, 1 a command module is missing, 2 bad input (``InputError``:
 ``error: <message>`` on stderr, no traceback), 130 interrupted.
@@ -262,6 +265,21 @@ def _cmd_schema(args) -> int:
     return EXIT_OK
 
 
+def _cmd_render(args) -> int:
+    from .render import offscreen_problem, render_run
+
+    run_dir = Path(args.run_dir)
+    if not (run_dir / "history.csv").is_file():
+        raise InputError("RUN_DIR", str(run_dir), "not a run folder (no history.csv)")
+    problem = offscreen_problem()
+    if problem is not None:
+        raise InputError("render", "offscreen", f"cannot render here: {problem}")
+    png = render_run(run_dir, step=args.step, component=args.component, out=args.out,
+                     radius=args.radius)
+    print(png)
+    return EXIT_OK
+
+
 # --------------------------------------------------------------------------- parser
 
 
@@ -363,6 +381,22 @@ def build_parser() -> argparse.ArgumentParser:
                                    "with --kind a commented default scene of that kind.")
     p.add_argument("--kind", choices=("contact", "halfspace", "block"))
     p.set_defaults(func=_cmd_schema)
+
+    from .fields import STRESS_COMPONENTS
+
+    p = sub.add_parser("render", help="3D picture of a run near the contact (pyvista)",
+                       description="Render the deformed body of a finished run near the "
+                                   "contact, mesh edges visible, coloured by a Cauchy stress "
+                                   "component (offscreen, PNG).")
+    p.add_argument("run_dir", metavar="RUN_DIR")
+    p.add_argument("--step", type=int, default=None,
+                   help="step number of fields/step_NNNN.vtu (default: the static point)")
+    p.add_argument("--component", default="sigma_xz", choices=tuple(STRESS_COMPONENTS))
+    p.add_argument("--radius", type=float, default=2.5e-3,
+                   help="radius [m] of the region drawn around the summit (default 2.5e-3)")
+    p.add_argument("--out", default=None, metavar="PNG",
+                   help="default RUN_DIR/render_<component>_stepNNNN.png")
+    p.set_defaults(func=_cmd_render)
     return parser
 
 
