@@ -75,7 +75,7 @@ def render_fields(vtu: str | Path, png: str | Path, component: str = DEFAULT_COM
     p = pv.Plotter(off_screen=True, window_size=window_size)
     p.set_background("white")
     p.add_mesh(part, scalars=f"{component} [MPa]", cmap="RdBu_r", clim=(-lim, lim),
-               show_edges=True, edge_color="black", line_width=0.5,
+               show_edges=True, edge_color="black", line_width=0.5, lighting=False,
                scalar_bar_args=dict(title=f"{component} [MPa]", color="black", vertical=True))
     p.add_axes(color="black")
     if title:
