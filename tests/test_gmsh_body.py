@@ -263,3 +263,73 @@ def test_one_material_is_the_one_law_path(tmp_path):
     mesh = runner.build_mesh(scene)
     laws, index = runner.material_laws(scene, mesh)
     assert len(laws) == 1 and index is None
+
+
+# --------------------------------------------------------------------------- curved meshes
+
+COARSE_CAP = {"lc": 6e-3, "lc_contact": 3e-3}
+CAP_AREA = 2 * np.pi * 9.42e-3 * 2e-3 / 2  # half of the spherical cap 2 pi R h
+
+
+def _contact_area(mesh):
+    return meshing.boundary_areas(mesh)[meshing.CONTACT]
+
+
+def test_second_order_geo_and_msh_are_curved(tmp_path):
+    """pdms_cap.geo meshed at order 2: curved nodes, the cap area to 1e-4 where order 1
+    is 0.3 % low; the same mesh saved as .msh (gmsh API) and read back stays curved."""
+    import gmsh
+
+    geo = ROOT / "meshes" / "pdms_cap.geo"
+    with gmsh_body.open_body(geo, COARSE_CAP, order=1) as b:
+        err1 = abs(_contact_area(b.mesh) / CAP_AREA - 1)
+    with gmsh_body.open_body(geo, COARSE_CAP, order=2) as b:
+        assert b.mesh.GetNodes().FESpace().GetMaxElementOrder() == 2
+        err2 = abs(_contact_area(b.mesh) / CAP_AREA - 1)
+        ne = b.mesh.GetNE()
+        gmsh.write(str(tmp_path / "cap2.msh"))  # still open inside the context
+    assert err1 > 3e-3 and err2 < 1e-4, (err1, err2)
+    with gmsh_body.open_body(tmp_path / "cap2.msh") as b:
+        assert b.geometry is None  # a .msh has no exact surface
+        assert b.mesh.GetNE() == ne and b.mesh.GetNodes().FESpace().GetMaxElementOrder() == 2
+        assert abs(_contact_area(b.mesh) / CAP_AREA - 1) < 1e-4
+
+
+def test_rim_refinement_puts_new_nodes_on_the_exact_surface():
+    """Hanging-node refinement near the summit of an order-1 gmsh cap: with the gmsh model as
+    the exact surface every (non-hanging) contact node stays on the sphere |x - c| = R; the
+    hanging nodes follow their coarse neighbours (watertight), as on the built-in cap."""
+    from mfemcontact.fem import to_scipy
+
+    geo = ROOT / "meshes" / "pdms_cap.geo"
+    with gmsh_body.open_body(geo, COARSE_CAP) as b:
+        ne0 = b.mesh.GetNE()
+        meshing.refine_near(b.mesh, b.summit, 1.5e-3, 0.4e-3, geometry=b.geometry)
+        mesh = b.mesh
+        assert mesh.GetNE() > 2 * ne0 and mesh.Nonconforming()
+        nodes, fes, X, _ = meshing._node_view(mesh)
+        ids = sorted({d for i in range(mesh.GetNBE()) if mesh.GetBdrAttribute(i) == meshing.CONTACT
+                      for d in fes.GetBdrElementDofs(i)})
+        R = to_scipy(fes.GetConformingRestriction())
+        masters = set((R.indices // 3).tolist()) if fes.GetOrdering() == 1 else set(R.indices % len(X))
+        ids = [i for i in ids if i in masters]
+        r = np.linalg.norm(X[ids] - np.array([0, 0, -9.42e-3]), axis=1)
+        assert len(ids) > 100 and np.max(np.abs(r - 9.42e-3)) < 1e-9
+
+
+def test_multi_material_scene_round_trip_and_overrides(tmp_path):
+    import tomllib
+
+    from mfemcontact.scene import scene_from_dict
+
+    mats = ('[[material]]\nmodel = "linear"\nE = 1e6\nnu = 0.3\nregions = ["soft"]\n'
+            '[[material]]\nmodel = "linear"\nE = 1e7\nnu = 0.3\nregions = ["stiff"]\n')
+    s = load_scene(block_scene(tmp_path, box_geo(split=True), materials=mats))
+    assert [m.E for m in s.materials] == [1e6, 1e7]
+    assert scene_from_dict(tomllib.loads(s.to_toml()), base_dir=tmp_path) == s
+    with pytest.raises(InputError, match=r"material.nu .*2 \[\[material\]\] entries"):
+        s.with_overrides({"material.nu": 0.2})
+    assert s.with_overrides({"loading.load_steps": 2}).materials == s.materials
+    bad = mats.replace('model = "linear"\nE = 1e7', 'model = "neo-hookean"\nE = 1e7')
+    with pytest.raises(InputError, match=r"material\[1\].model"):
+        load_scene(block_scene(tmp_path, box_geo(split=True), materials=bad))
