@@ -111,7 +111,7 @@ def _gmsh_call(field_name, path, fn, *args):
         raise InputError(field_name, str(path), f"gmsh: {msg}") from None
 
 
-def _declared_parameters(path) -> dict:
+def _declared_parameters() -> dict:
     """{onelab name: value} of the DefineConstant parameters of the loaded model."""
     import gmsh
 
@@ -159,7 +159,7 @@ def open_body(path: str | os.PathLike, parameters: dict | None = None, order: in
         gmsh.option.setNumber("General.Terminal", 0)
         if suffix == ".geo":
             _gmsh_call(field_name, path, gmsh.open, str(path))
-            declared = _declared_parameters(path)
+            declared = _declared_parameters()
             unknown = sorted(set(parameters) - set(declared))
             if unknown:
                 raise InputError(f"geometry.parameters.{unknown[0]}", parameters[unknown[0]],
@@ -170,7 +170,7 @@ def open_body(path: str | os.PathLike, parameters: dict | None = None, order: in
                 for k, v in parameters.items():
                     gmsh.onelab.setNumber(k, [float(v)])
                 _gmsh_call(field_name, path, gmsh.open, str(path))
-            declared = _declared_parameters(path)
+            declared = _declared_parameters()
             _gmsh_call(field_name, path, gmsh.model.mesh.generate, 3)
             if order > 1:
                 _gmsh_call(field_name, path, gmsh.model.mesh.setOrder, int(order))
@@ -195,10 +195,7 @@ def _physical_groups(path, symmetry, contact, field_name):
     """Name the physical groups; returns ({surface name: [tags]}, {region: (tag, attr)}, contact entities)."""
     import gmsh
 
-    types = set()
-    for dim in (3,):
-        for t in gmsh.model.mesh.getElementTypes(dim):
-            types.add(gmsh.model.mesh.getElementProperties(t)[0])
+    types = {gmsh.model.mesh.getElementProperties(t)[0] for t in gmsh.model.mesh.getElementTypes(3)}
     if not types:
         raise InputError(field_name, str(path), "the mesh has no volume elements")
     bad = sorted(t for t in types if not t.startswith("Hexahedron"))
@@ -226,7 +223,7 @@ def _physical_groups(path, symmetry, contact, field_name):
                              f"missing: the mesh needs a physical surface named '{name}' "
                              f"({why[name]})")
     if "symmetry" in surfaces and not symmetry:
-        raise InputError(f"physical surface 'symmetry'", str(path),
+        raise InputError("physical surface 'symmetry'", str(path),
                          "present, but geometry.symmetry = 'none': set 'half_y' or remove it")
     regions: dict[str, tuple[int, int]] = {}
     vols = sorted(gmsh.model.getPhysicalGroups(3), key=lambda p: p[1])
@@ -267,8 +264,6 @@ def _to_mfem(path, field_name):
 
 def _map_attributes(mesh, surfaces, regions):
     """Element attribute gmsh tag -> region number; boundary attribute gmsh tag -> code number."""
-    import gmsh
-
     bdr = {}
     for name, tags in surfaces.items():
         for t in tags:

@@ -98,8 +98,8 @@ def static_step(run_dir: Path) -> int:
     rows = read_history(Path(run_dir) / "history.csv")
     k = static_point(rows)
     if k is None:
-        raise InputError("RUN_DIR", str(run_dir), "the run has no static point (no gross "
-                         "sliding); give --step N")
+        raise InputError("RUN_DIR", str(run_dir), "the run has no static point (no step "
+                         "without a sticking node); give --step N")
     return k + 1
 
 
@@ -110,11 +110,16 @@ def render_run(run_dir: str | Path, step: int | None = None,
     run_dir = Path(run_dir)
     if not (run_dir / "history.csv").is_file():
         raise InputError("RUN_DIR", str(run_dir), "not a run folder (no history.csv)")
-    label = "static point"
+    try:
+        k_static = static_step(run_dir)
+    except InputError:
+        k_static = None
     if step is None:
-        step = static_step(run_dir)
-    else:
-        label = f"step {step}"
+        if k_static is None:
+            raise InputError("RUN_DIR", str(run_dir), "the run has no static point (no step "
+                             "without a sticking node); give --step N")
+        step = k_static
+    label = "static point" if step == k_static else f"step {step}"
     vtu = run_dir / "fields" / f"step_{step:04d}.vtu"
     if not vtu.is_file():
         have = sorted(int(p.stem.split("_")[1]) for p in (run_dir / "fields").glob("step_*.vtu"))
