@@ -51,7 +51,7 @@ def offscreen_problem() -> str | None:
 
 def render_fields(vtu: str | Path, png: str | Path, component: str = DEFAULT_COMPONENT,
                   radius: float = DEFAULT_RADIUS, title: str = "",
-                  window_size=(1400, 900)) -> Path:
+                  window_size=(1000, 650)) -> Path:
     """PNG of the deformed elements within ``radius`` (m) of the summit, coloured by ``component``."""
     import pyvista as pv
 

@@ -41,7 +41,7 @@ def test_render_shows_the_sign_of_the_stress(tmp_path):
     png = render_fields(out / "fields" / "step_0003.vtu", tmp_path / "zz.png", "sigma_zz",
                         radius=5e-3)
     img, coloured = _colours(png)
-    assert img.shape[:2] == (900, 1400)
+    assert img.shape[:2] == (650, 1000)
     assert len(coloured) > 0.02 * img.shape[0] * img.shape[1]  # the body is drawn
     # uniform sigma_zz < 0 on a symmetric scale: every element at the blue end of RdBu_r
     # (the scalar bar adds both ends; the body dominates)
