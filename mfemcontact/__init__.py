@@ -9,9 +9,6 @@ Layers (one physics concept per module):
 - ``scene``       TOML scene files read into frozen dataclasses, with validation
 - ``analytic``    closed forms (Hertz, Tresca partial slip, Cerruti, Boussinesq-Cerruti)
 - ``meshing``     sample geometries (sphere cap, half-space cylinder, boxes)
-- ``gmsh_body``   bodies brought as gmsh .geo scripts / .msh meshes, physical groups by name
-- ``geo_safety``  refuses .geo scripts that could run commands or write files
-- ``render``      3D pictures of the deformed body near the contact (pyvista, offscreen)
 - ``tracers``     image analysis of contact tracer videos
 """
 
