@@ -99,7 +99,8 @@ def test_geo_running_commands_is_refused_before_gmsh(tmp_path, command):
     # the same through the command line: one error line, exit code 2
     out = run_cli("check", scene)
     assert out.returncode == 2 and not marker.exists()
-    assert out.stderr.count("\n") == 1 and out.stderr.startswith("error: geometry.file")
+    err = [ln for ln in out.stderr.splitlines() if ln.startswith("error: ")]
+    assert len(err) == 1 and err[0].startswith("error: geometry.file"), out.stderr
 
 
 def test_geo_include_is_checked_too(tmp_path):
@@ -150,8 +151,10 @@ def _cli_error(scene):
     out = run_cli("run", scene, "--out", scene.parent / "out")
     assert out.returncode == 2, out.stderr
     assert "Traceback" not in out.stderr + out.stdout
-    err = [ln for ln in out.stderr.splitlines() if ln.strip()]
-    assert len(err) == 1 and err[0].startswith("error: "), out.stderr
+    # one error line (a first run may also print a notice that the numba kernels compile)
+    err = [ln for ln in out.stderr.splitlines() if ln.startswith("error: ")]
+    assert len(err) == 1, out.stderr
+    assert all("error" not in ln.lower() for ln in out.stderr.splitlines() if ln not in err)
     return err[0]
 
 
