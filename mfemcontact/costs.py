@@ -59,3 +59,63 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
         print(f"  {out.name}: {rec['status']}, {rec.get('n_unknowns')} unknowns, {rec.get('n_steps')} steps, "
               f"{wall:.0f} s, {rec['peak_MB']:.0f} MB", flush=True)
     return rec
+
+
+# -- memory estimate before a run -----------------------------------------------------------
+
+# Peak resident memory of a contact run, fitted to the step benchmark (bench/step.py,
+# results/bench/step.csv, 2.12 N scene, p = 1, 12k-450k unknowns): MB = BASE + C n^EXP for
+# the condensed path with single-precision factors; the direct path and p >= 2 (denser
+# rows, more fill) are scaled by the measured ratios.
+MEMORY_BASE_MB = 380.0
+MEMORY_COEFF_MB = 2.3e-4
+MEMORY_EXPONENT = 1.30
+MEMORY_FACTOR = {"condensed": 1.0, "direct": 2.0, "auto": 2.0, "krylov": 1.0}
+MEMORY_ORDER_FACTOR = {1: 1.0, 2: 1.6, 3: 2.2}
+
+
+def estimate_peak_mb(n_unknowns: int, order: int = 1, solver: str = "condensed") -> float:
+    """Estimated peak memory (MB) of a contact run with n unknowns (a fit, +-30 %)."""
+    grow = MEMORY_COEFF_MB * float(n_unknowns) ** MEMORY_EXPONENT
+    return MEMORY_BASE_MB + grow * MEMORY_FACTOR.get(solver, 2.0) * MEMORY_ORDER_FACTOR.get(order, 2.2)
+
+
+def available_mb() -> float:
+    """Memory available to a new allocation now (MemAvailable of /proc/meminfo), MB; inf if unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("inf")
+
+
+def memory_check(scene, prob, margin: float = 0.9) -> dict:
+    """Size of the built problem and its memory estimate; refuses a run that will not fit.
+
+    Returns ``rim_element_um`` (the smallest contact-surface element edge, um), the
+    candidate contact nodes, the unknowns, ``estimated_peak_MB`` and ``available_MB``.
+    Raises InputError (naming the mesh inputs) when the estimate exceeds ``margin`` times
+    the available memory, before anything is solved.
+    """
+    import numpy as np
+
+    from .errors import InputError
+
+    d = scene.discretisation
+    A0 = prob.A0[prob.A0 > 0]
+    # a nodal tributary area is about (edge / p)^2 on a regular face: edge ~ p sqrt(A)
+    rim_um = float(d.order * np.sqrt(A0.min()) * 1e6) if A0.size else float("nan")
+    est = estimate_peak_mb(prob.size, d.order, scene.solver.linear_solver)
+    avail = available_mb()
+    info = dict(rim_element_um=rim_um, n_contact_nodes=int(prob.n_c), n_unknowns=int(prob.size),
+                estimated_peak_MB=est, available_MB=avail)
+    if est > margin * avail:
+        raise InputError("discretisation.rim_element_size", d.rim_element_size,
+                         f"the mesh has {prob.size} unknowns ({prob.n_c} contact nodes, rim elements "
+                         f"{rim_um:.0f} um); its estimated peak memory {est / 1024:.1f} GB exceeds "
+                         f"{margin:.0%} of the {avail / 1024:.1f} GB available: coarsen the rim "
+                         f"(rim_element_size, rim_nc_levels) or the order")
+    return info

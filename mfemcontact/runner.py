@@ -14,6 +14,7 @@ contact, no tangential multipliers without friction.
 from __future__ import annotations
 
 import json
+import sys
 import math
 import time
 from dataclasses import dataclass, field
@@ -410,12 +411,21 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         ck_path.unlink()  # a fresh run: an old checkpoint must not be resumed onto its history
     _say_if_compiling(progress)
     prob = build_contact_problem(scene)
-    solve = linear_solver(scene, prob)
     opts = newton_options(scene)
     L = scene.loading
-    info = dict(n_true_dofs=prob.body.n_true, n_displacement_unknowns=prob.n_u, n_contact_nodes=prob.n_c,
+    from .costs import memory_check
+
+    size = memory_check(scene, prob)  # refuses, with its estimate, a run that will not fit
+    if progress:
+        print(f"mesh: {size['n_unknowns']} unknowns, {size['n_contact_nodes']} contact nodes, smallest "
+              f"contact element {size['rim_element_um']:.0f} um; estimated peak memory "
+              f"{size['estimated_peak_MB'] / 1024:.1f} GB of {size['available_MB'] / 1024:.1f} GB available",
+              file=sys.stderr, flush=True)
+    info = dict(estimated_peak_MB=size["estimated_peak_MB"], rim_element_um=size["rim_element_um"],
+                n_true_dofs=prob.body.n_true, n_displacement_unknowns=prob.n_u, n_contact_nodes=prob.n_c,
                 n_unknowns=prob.size, blocks=dict(zip(prob.block_names, np.diff(prob.block_offsets).tolist())),
                 n_elements=prob.body.mesh.GetNE(), rho_N=prob.rho_N, rho_T=prob.rho_T)
+    solve = linear_solver(scene, prob)
     result = Result(info=info, problem=prob)
     frictional_approach = L.approach == "stick"
     shear = L.shear_distance > 0 and scene.needs_friction

@@ -1,0 +1,40 @@
+"""A run that will not fit in memory is refused up front, with its estimate; the estimate
+follows the measured peaks of the step benchmark."""
+
+from pathlib import Path
+
+import pytest
+
+from mfemcontact import costs
+from mfemcontact.errors import InputError
+from mfemcontact.output import read_history
+from mfemcontact.runner import run_contact
+from mfemcontact.scene import load_scene
+
+from conftest import demo_scene_toml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_a_run_that_does_not_fit_is_refused_before_solving(tmp_path, monkeypatch):
+    p = tmp_path / "s.toml"
+    p.write_text(demo_scene_toml("mem", {"discretisation.element_size": 4e-3,
+                                         "discretisation.rim_element_size": 0.6e-3}))
+    scene = load_scene(p)
+    monkeypatch.setattr(costs, "available_mb", lambda: 100.0)  # a 100 MB machine
+    with pytest.raises(InputError) as exc:
+        run_contact(scene, tmp_path / "out", progress=False)
+    msg = str(exc.value)
+    assert "discretisation.rim_element_size" in msg and "estimated peak memory" in msg
+    assert "unknowns" in msg and "contact nodes" in msg
+    assert not (tmp_path / "out" / "history.csv").exists() or not read_history(tmp_path / "out" / "history.csv")
+
+
+def test_estimate_brackets_the_measured_peaks():
+    """Within 35 % of every condensed p = 1 peak in results/bench/step.csv (the fit's data)."""
+    rows = [r for r in read_history(ROOT / "results" / "bench" / "step.csv")
+            if r["solver"] == "condensed" and int(r["order"]) == 1]
+    assert len(rows) >= 3
+    for r in rows:
+        est = costs.estimate_peak_mb(int(r["n_unknowns"]), 1, "condensed")
+        assert abs(est / float(r["peak_MB"]) - 1) < 0.35, (r["n_unknowns"], est, r["peak_MB"])
