@@ -43,15 +43,16 @@ def scene_path(load: float, model: str) -> Path:
     return ROOT / "scenes" / f"sphere_shear_P{load:g}_{MODELS[model]}.toml"
 
 
-def run(scene, out: Path, progress: bool = True):
-    """Run one shear case and draw its figures; returns (Result, summary row)."""
+def run(scene, out: Path, progress: bool = True, resume: bool = False):
+    """Run one shear case (``resume``: from out/checkpoint.npz) and draw its figures; returns
+    (Result, summary row)."""
     from mfemcontact import plots
     from mfemcontact.fields import VTUSeries
     from mfemcontact.runner import run_contact
     from mfemcontact.summary import static_point, summary_row
 
     out = Path(out)
-    res = run_contact(scene, out, progress=progress)
+    res = run_contact(scene, out, resume=resume, progress=progress)
     rows = res.history
     sigma = scene.effects.shear_strength
     title = scene.name
@@ -88,6 +89,7 @@ def main(argv=None) -> int:
                     help="override a scene field (repeatable)")
     ap.add_argument("--out", help="output folder")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz if there is one")
     args = ap.parse_args(argv)
     from mfemcontact.errors import InputError
     from mfemcontact.scene import format_options, load_scene, parse_override
@@ -107,7 +109,8 @@ def main(argv=None) -> int:
         return 2
     out = Path(args.out) if args.out else ROOT / "results" / "sphere" / scene.name.replace("sphere_shear_", "")
     print(format_options(scene))
-    res, row = run(scene, out, progress=not args.no_progress)
+    res, row = run(scene, out, progress=not args.no_progress,
+                   resume=args.resume and (out / "checkpoint.npz").exists())
     print(f"status {res.status}; {len(res.history)} steps, {res.info['n_unknowns']} unknowns, "
           f"wall {res.info['wall_time']:.1f} s")
     print("summary:", ", ".join(f"{k} = {v:.5g}" if isinstance(v, float) else f"{k} = {v}"

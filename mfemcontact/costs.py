@@ -19,8 +19,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool = False,
-             log: bool = True) -> dict:
-    """Run one shear case in a child process; returns its cost record (also ``out/cost.json``)."""
+             log: bool = True, resume: bool = False) -> dict:
+    """Run one shear case in a child process; returns its cost record (also ``out/cost.json``).
+
+    ``resume``: a run killed before the end continues from its checkpoint (``--resume``);
+    wall and CPU time are then those of the last part only."""
     out = Path(out)
     cost_file = out / "cost.json"
     if cost_file.exists() and not force:
@@ -29,7 +32,7 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
             return rec
     out.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, str(ROOT / "drivers" / "sphere_shear.py"), "--scene", str(scene), "--out", str(out),
-           "--no-progress"]
+           "--no-progress"] + (["--resume"] if resume else [])
     for k, v in (overrides or {}).items():
         cmd += ["--set", f"{k}={v}"]
     t0 = time.perf_counter()

@@ -493,16 +493,24 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         if shear:
             V = L.shear_velocity
             t_end = L.shear_distance / V
+            releasing = False  # dt_release: steps capped from the step that released the last stick node
             bar = StepProgress(L.shear_distance * 1e3, V * t * 1e3, "shear d [mm]",
                                "{l_bar}{bar}| {n:.3f}/{total:.3f}", progress)
             while not stopped and t < t_end * (1 - 1e-12):
                 dt = min(ctl.h, t_end - t)
                 if d_gross is not None:
                     dt = min(dt, (d_gross + L.stop_after_gross_sliding) / V - t)
+                if releasing and d_gross is None:
+                    dt = min(dt, L.dt_release)
                 res = _try_step(prob, x, Step(P=L.normal_load, dt=dt, plate=(V * (t + dt), 0.0), frictional=True),
                                 solve, opts, ctl, f"shear at d = {V * (t + dt) * 1e3:.4g} mm (dt = {dt:.3g} s)")
                 if res is None:
                     continue
+                if L.dt_release > 0 and d_gross is None and not releasing and dt > L.dt_release * (1 + 1e-9):
+                    trial = prob.evaluate(res.x)
+                    if trial["n_contact"] > 0 and trial["n_stick"] == 0:
+                        releasing = True  # the last sticking nodes release within this step: redo it finer
+                        continue
                 t += dt
                 x = res.x
                 ev = prob.commit(x, t)

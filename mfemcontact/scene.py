@@ -638,6 +638,11 @@ class Loading(_Section):
                           interval="(0, inf)", used=_kind("contact"))
     dt_max: float = _spec(1.0, "largest time step", "s", interval="(0, inf)",
                           used=_kind("contact"))
+    dt_release: float = _spec(0.0, "time step at the release of the last sticking nodes: a "
+                              "shear step longer than this that ends with no sticking node is "
+                              "redone at dt_release, and so are the steps after it until gross "
+                              "sliding (brackets d_s within V dt_release); 0 = off", "s",
+                              interval="[0, inf)", used=_kind("contact"))
     traction_ratios: tuple = _spec((0.1, 0.2, 0.4, 0.66), "halfspace: levels q_x/mu of the "
                                    "tangential traction, strictly increasing, each reported",
                                    interval="(0, inf)", type="floats", used=_kind("halfspace"))

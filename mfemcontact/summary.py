@@ -49,3 +49,43 @@ def summary_row(rows: list[dict], load: float, model: str) -> dict:
                lift=s["lift"], lay=s["lay"], dil=s["dil"], comp=s["comp"], total=s["total"],
                global_lift=s["global_lift"])
     return out
+
+
+#: history columns interpolated to the release of the last sticking node
+RELEASE_COLUMNS = ("t", "d", "Q", "A", "l_par", "l_perp", "lift", "lay", "dil", "comp", "total", "global_lift")
+
+
+def release_point(rows: list[dict]) -> dict | None:
+    """The static point interpolated to the release of the last sticking node.
+
+    Between the last shear row with sticking nodes (k - 1) and the first without
+    (k, :func:`static_point`) the release is located on the stick-node count: in
+    Cattaneo-Mindlin partial slip the stick area fraction falls linearly in d to
+    zero at gross sliding, so the line through n_stick of rows k - 2 and k - 1 is
+    extrapolated to n_stick = 0 and the crossing clipped to [d_{k-1}, d_k] (the
+    midpoint when rows k - 2, k - 1 do not show n_stick falling).  Every column of
+    RELEASE_COLUMNS is interpolated linearly in d between rows k - 1 and k there.
+    Returns those values plus ``d_lo``, ``d_hi`` (the bracket, m) and ``d_err``
+    (half its width: the bound of the estimate's error, m); None without a static
+    point.  With no sticking shear row before k the row k itself is returned
+    (d_lo = d_hi = d_k).
+    """
+    k = static_point(rows)
+    if k is None:
+        return None
+    hi = rows[k]
+    prev = [j for j in range(k) if rows[j].get("phase") == "shear" and rows[j]["n_stick"] > 0]
+    if not prev or prev[-1] != k - 1:
+        return {**{c: hi[c] for c in RELEASE_COLUMNS}, "d_lo": hi["d"], "d_hi": hi["d"], "d_err": 0.0}
+    lo = rows[k - 1]
+    d0, d1 = lo["d"], hi["d"]
+    d = 0.5 * (d0 + d1)
+    if len(prev) >= 2 and prev[-2] == k - 2:
+        a = rows[k - 2]
+        slope = (lo["n_stick"] - a["n_stick"]) / (lo["d"] - a["d"]) if lo["d"] > a["d"] else 0.0
+        if slope < 0:
+            d = min(max(lo["d"] - lo["n_stick"] / slope, d0), d1)
+    w = (d - d0) / (d1 - d0) if d1 > d0 else 1.0
+    out = {c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}
+    out.update(d=d, d_lo=d0, d_hi=d1, d_err=0.5 * (d1 - d0))
+    return out

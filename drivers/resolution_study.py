@@ -1,0 +1,372 @@
+"""The study at the published mesh resolution and twice finer (issue 13, item 2).
+
+Sample runs:
+    python drivers/resolution_study.py --dry-run                 # what each case costs, nothing solved
+    python drivers/resolution_study.py --loads 0.27 --max-unknowns 300000
+    python drivers/resolution_study.py --cases P0.27_p1_h26um P0.27_p2_h52um
+    python drivers/resolution_study.py --table-only              # plot and extrapolation from the table
+
+The neo-Hookean study scenes at 0.27 N and 2.12 N, p = 1 with rim elements twice
+coarser than, equal to and twice finer than the published ones (26 / 13 / 6.5 um at
+0.27 N, 50 / 25 / 12.5 um at 2.12 N; at another load scaled with a_H from 0.27 N),
+and p = 2 at twice those element sizes (the same node spacing).  Mesh settings
+(:func:`Case.overrides`): ``rim_element_size`` = h; ``rim_nc_levels`` = L with the
+graded contact region at h 2^L ~ a_H / 2 (L <= 4, the scene's limit); the rim band
+``rim_band`` (0.45 a_H at 0.27 N, where the trailing edge lifts nodes down to 0.63 a_H,
+0.35 a_H otherwise) at h and the rest of the 1.4 a_H ball at 2 h; ``loading.dt_release``
+caps the step near gross sliding so that d_s is bracketed within 0.01 mm (see below).
+
+Before running, each case is built and sized (``mfemcontact.costs.memory_check``): rim
+element size, candidate contact nodes, unknowns, estimated peak memory; ``--dry-run``
+prints only that table.  A case whose twice-coarser sibling already has more than
+``--max-build`` unknowns is not built (that would itself take GBs): its unknowns are
+predicted as 8 times the sibling's (the refined volume scales as h^-3; an upper bound,
+the coarse bulk does not grow) and marked "~".
+
+Each run is a child process (mfemcontact.costs.run_case: wall, CPU time and peak memory
+from the OS) writing into runs/resolution/<case>; a killed run resumes from its
+checkpoint on the next call.  ``results/resolution/table.csv`` gets one row per run as
+each run finishes; rows with status "ok" are not run again.  The static point is the
+release of the last sticking node interpolated between the last step with sticking nodes
+and the first without (mfemcontact.summary.release_point); ``ds_err`` is half the bracket.
+The convergence plot ``results/resolution/convergence.png`` (A_s/A_0 and Q_s against the
+node spacing, p = 1 and p = 2, both loads) gives the observed rates and Richardson
+extrapolations (mfemcontact.richardson), also printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+COLUMNS = ["load_N", "model", "order", "h_rim_um", "node_spacing_um", "n_unknowns", "n_contact_nodes",
+           "As_over_A0", "Qs", "ds", "lpar_over_lperp_s", "lift", "lay", "dil", "comp", "global_lift", "steps",
+           "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case"]
+#: p = 1 rim element sizes (m): twice coarser than, equal to, twice finer than the published ones
+P1_SIZES = {0.27: (26e-6, 13e-6, 6.5e-6), 2.12: (50e-6, 25e-6, 12.5e-6)}
+BAND = {0.27: 0.45}     # rim_band half-width / a_H; 0.35 at the other loads
+DEFAULT_BAND = 0.35
+MAX_NC_LEVELS = 4       # the scene's interval for rim_nc_levels
+DT_RELEASE = 0.05       # s: step cap near gross sliding (V dt = 5 um at 0.1 mm/s)
+MODEL = "neohookean"
+
+
+def study_scene(load: float) -> Path:
+    return ROOT / "scenes" / f"sphere_shear_P{load:g}_neohookean.toml"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run: load (N), element order, rim element size h (m), Hertz radius a_H (m)."""
+
+    load: float
+    order: int
+    h: float
+    aH: float
+
+    @property
+    def label(self) -> str:
+        return f"P{self.load:g}_p{self.order}_h{self.h * 1e6:g}um"
+
+    @property
+    def node_spacing(self) -> float:
+        return self.h / self.order
+
+    @property
+    def nc_levels(self) -> int:
+        return int(min(MAX_NC_LEVELS, max(1, round(math.log2(0.5 * self.aH / self.h)))))
+
+    def overrides(self) -> dict:
+        over = {"discretisation.rim_element_size": self.h, "discretisation.rim_nc_levels": self.nc_levels,
+                "discretisation.rim_band": BAND.get(self.load, DEFAULT_BAND),
+                "discretisation.order": self.order,
+                "discretisation.locking": "fbar" if self.order == 1 else "none"}
+        if DT_RELEASE:
+            over["loading.dt_release"] = DT_RELEASE
+        return over
+
+    def key(self) -> tuple:
+        return (round(self.load, 6), MODEL, self.order, round(self.h * 1e6, 3))
+
+
+def cases(loads) -> list[Case]:
+    """p = 1 at the three sizes, p = 2 at twice each, per load (coarse to fine)."""
+    from mfemcontact.scene import load_scene
+
+    out = []
+    a_ref = load_scene(study_scene(0.27)).hertz_radius
+    for load in loads:
+        aH = load_scene(study_scene(load)).hertz_radius
+        sizes = P1_SIZES.get(load) or tuple(h * aH / a_ref for h in P1_SIZES[0.27])
+        for order in (1, 2):
+            out += [Case(load, order, round(h * order * 1e8) * 1e-8, aH) for h in sizes]
+    return out
+
+
+def row_key(r: dict) -> tuple:
+    return (round(float(r["load_N"]), 6), str(r["model"]), int(float(r["order"])), round(float(r["h_rim_um"]), 3))
+
+
+def read_table(path: Path) -> list[dict]:
+    from mfemcontact.output import read_history
+
+    return read_history(path) if Path(path).exists() else []
+
+
+def upsert(path: Path, row: dict) -> list[dict]:
+    """Write ``row`` into the table (replacing the row of the same case); returns the table."""
+    from mfemcontact.output import write_table
+
+    rows = [r for r in read_table(path) if row_key(r) != row_key(row)] + [row]
+    rows.sort(key=row_key)
+    write_table(path, rows, COLUMNS)
+    return rows
+
+
+def finished(rows: list[dict]) -> set:
+    return {row_key(r) for r in rows if r.get("status") == "ok"}
+
+
+def size_case(case: Case) -> dict:
+    """Build the case's problem and size it (costs.memory_check, which never refuses here); no solve."""
+    from mfemcontact.costs import available_mb, memory_check
+    from mfemcontact.runner import build_contact_problem
+    from mfemcontact.scene import load_scene
+
+    scene = load_scene(study_scene(case.load)).with_overrides(case.overrides())
+    prob = build_contact_problem(scene)
+    info = memory_check(scene, prob, margin=math.inf)
+    info["fits"] = info["estimated_peak_MB"] <= 0.9 * available_mb()
+    return info
+
+
+def predicted(case: Case, coarser: dict) -> dict:
+    """Sizes of a case not built: 8 x the unknowns and 4 x the contact nodes of the twice-coarser
+    one (an upper bound: the refined volume scales as h^-3, the coarse bulk does not grow)."""
+    from mfemcontact.costs import available_mb, estimate_peak_mb
+
+    n = 8 * int(coarser["n_unknowns"])
+    est = estimate_peak_mb(n, case.order, "condensed")
+    return dict(n_unknowns=n, n_contact_nodes=4 * int(coarser["n_contact_nodes"]), rim_element_um=math.nan,
+                estimated_peak_MB=est, predicted=True, fits=est <= 0.9 * available_mb())
+
+
+def size_table(todo: list[Case], max_build: int, runs: Path | None = None) -> dict:
+    """{label: sizes} of the cases, printed as they come, coarse to fine per (load, order).
+
+    A case is built (in a child process, so that its memory goes back to the system)
+    unless its twice-coarser sibling has more than ``max_build`` unknowns or is itself
+    predicted: then :func:`predicted`.  The coarser siblings of a selected case are sized
+    (not printed) first.  Built sizes are kept in runs/<case>/size.json."""
+    sizes = {}
+    chosen = {c.label for c in todo}
+    chain = sorted({s for c in todo for s in cases([c.load]) if s.order == c.order and s.h >= c.h - 1e-12},
+                   key=lambda c: (c.load, c.order, -c.h))
+    for c in chain:
+        cache = runs / c.label / "size.json" if runs else None
+        coarser = sizes.get(Case(c.load, c.order, round(2 * c.h * 1e8) * 1e-8, c.aH).label)
+        if cache is not None and cache.exists():
+            sizes[c.label] = json.loads(cache.read_text())
+        elif coarser is not None and (coarser.get("predicted") or coarser["n_unknowns"] > max_build):
+            sizes[c.label] = predicted(c, coarser)
+        else:
+            sizes[c.label] = size_in_child(c)
+            if cache is not None:
+                cache.parent.mkdir(parents=True, exist_ok=True)
+                cache.write_text(json.dumps(sizes[c.label], indent=1))
+        if c.label in chosen:
+            print_size(c, sizes[c.label])
+    return sizes
+
+
+def size_in_child(case: Case) -> dict:
+    """:func:`size_case` in a child process (``--size-json``)."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "size.json"
+        cmd = [sys.executable, __file__, "--loads", f"{case.load:g}", "--cases", case.label, "--size-json", str(path)]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0 or not path.exists():
+            raise RuntimeError(f"sizing {case.label} failed: {done.stderr.strip().splitlines()[-1:]}")
+        return json.loads(path.read_text())
+
+
+def print_size(c: Case, s: dict) -> None:
+    mark = "~" if s.get("predicted") else " "
+    rim = s.get("rim_element_um", math.nan)
+    print(f"{c.label:22s} p={c.order} h={c.h * 1e6:6.1f} um  spacing={c.node_spacing * 1e6:5.1f} um  "
+          f"L={c.nc_levels}  rim(min)={rim:6.1f} um  contact nodes {mark}{s['n_contact_nodes']:>8d}  "
+          f"unknowns {mark}{s['n_unknowns']:>9d}  est. peak {mark}{s['estimated_peak_MB'] / 1024:6.1f} GB"
+          + ("" if s.get("fits", True) else "  DOES NOT FIT"), flush=True)
+
+
+def result_row(case: Case, cost: dict, folder: Path) -> dict:
+    """The table row of a finished (or failed) run."""
+    from mfemcontact.output import read_history
+    from mfemcontact.summary import reference_row, release_point
+
+    row = dict(load_N=case.load, model=MODEL, order=case.order, h_rim_um=round(case.h * 1e6, 3),
+               node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),
+               steps=cost.get("n_steps"), newton_its=cost.get("newton_its"), wall_s=cost.get("wall_s"),
+               cpu_s=cost.get("cpu_s"), peak_MB=cost.get("peak_MB"), status=cost.get("status"), case=case.label)
+    run_json = folder / "run.json"
+    if run_json.exists():
+        row["n_contact_nodes"] = json.loads(run_json.read_text()).get("n_contact_nodes")
+    hist = folder / "history.csv"
+    rows = read_history(hist) if hist.exists() else []
+    s = release_point(rows) if rows else None
+    if s is None:
+        if row["status"] == "ok":
+            row["status"] = "no gross sliding"
+        return row
+    A0 = reference_row(rows)["A"]
+    row.update(As_over_A0=s["A"] / A0, Qs=s["Q"], ds=s["d"], ds_err=s["d_err"],
+               lpar_over_lperp_s=s["l_par"] / s["l_perp"] if s["l_perp"] > 0 else math.nan,
+               lift=s["lift"], lay=s["lay"], dil=s["dil"], comp=s["comp"], global_lift=s["global_lift"])
+    return row
+
+
+def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | None = None, run_case=None, sizes: dict | None = None) -> list[dict]:
+    """Run the cases not finished in ``table``; a row is written as each run ends.
+
+    ``sizes``: {label: size_table entry} (``--max-unknowns`` skips on its unknowns)."""
+    if run_case is None:
+        from mfemcontact.costs import run_case
+    rows = read_table(table)
+    done = finished(rows)
+    for c in todo:
+        if c.key() in done:
+            print(f"{c.label}: in the table, skipped", flush=True)
+            continue
+        folder = runs / c.label
+        if sizes is not None:
+            s = sizes[c.label]
+            if max_unknowns and s["n_unknowns"] > max_unknowns:
+                print(f"{c.label}: {s['n_unknowns']} unknowns > --max-unknowns {max_unknowns}, skipped", flush=True)
+                continue
+        print(f"{c.label}:", flush=True)
+        cost = run_case(study_scene(c.load), folder, c.overrides(), resume=True)
+        rows = upsert(table, result_row(c, cost, folder))
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--loads", type=float, nargs="+", default=[0.27, 2.12])
+    ap.add_argument("--cases", "--only", nargs="+", dest="cases", help="case labels to run (default: all)")
+    ap.add_argument("--dry-run", action="store_true", help="print each case's size and memory estimate only")
+    ap.add_argument("--table-only", action="store_true", help="plot and extrapolate from the table only")
+    ap.add_argument("--max-unknowns", type=int, help="skip cases with more unknowns")
+    ap.add_argument("--size-json", help=argparse.SUPPRESS)  # internal: size one case into this file
+    ap.add_argument("--max-build", type=int, default=100_000,
+                    help="do not build a case whose twice-coarser sibling has more unknowns (predict it)")
+    ap.add_argument("--runs", default=str(ROOT / "runs" / "resolution"))
+    ap.add_argument("--out", default=str(ROOT / "results" / "resolution"))
+    args = ap.parse_args(argv)
+    todo = [c for c in cases(args.loads) if not args.cases or c.label in args.cases]
+    if args.cases and len(todo) < len(args.cases):
+        known = ", ".join(c.label for c in cases(args.loads))
+        print(f"error: --cases: unknown label among {args.cases}; allowed: {known}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    table = out / "table.csv"
+    if args.size_json:
+        Path(args.size_json).write_text(json.dumps(size_case(todo[0])))
+        return 0
+    runs = Path(args.runs)
+    if args.dry_run:
+        size_table(todo, args.max_build, runs)
+        return 0
+    if not args.table_only:
+        left = [c for c in todo if c.key() not in finished(read_table(table))]
+        sizes = size_table(left, args.max_build, runs)
+        run_study(left, table, runs, args.max_unknowns, sizes=sizes)
+    rows = read_table(table)
+    if rows:
+        for line in plot(rows, out / "convergence.png"):
+            print(line)
+        print(f"wrote {out / 'convergence.png'} ({len(rows)} rows in {table})")
+    return 0
+
+
+def extrapolations(rows: list[dict]) -> list[dict]:
+    """Per (load, order, quantity): the sequence against node spacing, observed rate, Richardson limit.
+
+    With two levels only the rate is not observed: the limit is given for rate 1 and 2."""
+    from mfemcontact.richardson import richardson
+
+    out = []
+    ok = [r for r in rows if r.get("status") == "ok"]
+    for load in sorted({float(r["load_N"]) for r in ok}):
+        for order in sorted({int(float(r["order"])) for r in ok if float(r["load_N"]) == load}):
+            rr = sorted((r for r in ok if float(r["load_N"]) == load and int(float(r["order"])) == order),
+                        key=lambda r: -float(r["node_spacing_um"]))
+            h = [float(r["node_spacing_um"]) for r in rr]
+            for q in ("As_over_A0", "Qs", "ds"):
+                v = [float(r[q]) for r in rr]
+                lim, rate = richardson(h, v) if len(h) >= 3 else (math.nan, math.nan)
+                rec = dict(load_N=load, order=order, quantity=q, h=h, values=v, rate=rate, limit=lim)
+                if len(h) >= 2 and not math.isfinite(lim):
+                    rec["limit_rate_1_2"] = (richardson(h, v, 1.0)[0], richardson(h, v, 2.0)[0])
+                out.append(rec)
+    return out
+
+
+def plot(rows: list[dict], path: Path) -> list[str]:
+    """A_s/A_0 and Q_s against node spacing (p = 1 and p = 2, each load), Richardson limits as
+    dashed lines; returns the printed lines of the extrapolation."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ext = extrapolations(rows)
+    loads = sorted({e["load_N"] for e in ext})
+    lines = []
+    if not loads:
+        return ["no finished run: no convergence plot"]
+    fig, axes = plt.subplots(2, len(loads), figsize=(4.6 * len(loads), 6.4), squeeze=False)
+    for j, load in enumerate(loads):
+        for i, q in enumerate(("As_over_A0", "Qs")):
+            ax = axes[i, j]
+            for e in (e for e in ext if e["load_N"] == load and e["quantity"] == q):
+                color = f"C{e['order'] - 1}"
+                ax.plot(e["h"], e["values"], "o-", color=color, label=f"p = {e['order']}")
+                if math.isfinite(e["limit"]):
+                    ax.axhline(e["limit"], color=color, ls="--", lw=0.8,
+                               label=f"p = {e['order']} Richardson {e['limit']:.4g} (rate {e['rate']:.2f})")
+                elif "limit_rate_1_2" in e:
+                    ax.axhspan(*sorted(e["limit_rate_1_2"]), color=color, alpha=0.15,
+                               label=f"p = {e['order']}: limit for rate 1..2")
+            ax.set_xscale("log")
+            ax.invert_xaxis()
+            ax.set_xlabel("node spacing at the rim [um]")
+            ax.set_ylabel({"As_over_A0": "$A_s/A_0$", "Qs": "$Q_s$ [N]"}[q])
+            ax.set_title(f"P = {load:g} N", fontsize=9)
+            ax.legend(fontsize=6)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    for e in ext:
+        vals = ", ".join(f"{v:.5g}" for v in e["values"])
+        tail = (f"rate {e['rate']:.2f}, Richardson {e['limit']:.5g}" if math.isfinite(e["limit"]) else
+                (f"no observed rate; limit {e['limit_rate_1_2'][0]:.5g} (rate 1) .. {e['limit_rate_1_2'][1]:.5g} "
+                 "(rate 2)" if "limit_rate_1_2" in e else "one level"))
+        lines.append(f"P = {e['load_N']:g} N, p = {e['order']}, {e['quantity']} at spacing "
+                     f"{', '.join(f'{h:g}' for h in e['h'])} um: {vals}; {tail}")
+    return lines
+
+
+if __name__ == "__main__":
+    sys.exit(main())

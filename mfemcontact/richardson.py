@@ -1,0 +1,48 @@
+"""Observed convergence rate and Richardson extrapolation of a mesh sequence.
+
+q(h) = q_inf + C h^r: the rate r is the slope (numpy.polyfit) of log|q_i - q_{i+1}|
+against log h_i over successive pairs of the sequence (exact for a constant
+refinement ratio when the model holds); q_inf is the finest value plus its
+last difference continued geometrically, q_n + (q_n - q_{n-1}) / ((h_{n-1}/h_n)^r - 1).
+With two levels the rate cannot be observed: pass the expected ``rate``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def observed_rate(h, q) -> float:
+    """Rate r of q(h) = q_inf + C h^r from three or more levels; NaN if the differences
+    change sign or do not shrink (no observable asymptotic rate)."""
+    h, q = _sequence(h, q)
+    if len(h) < 3:
+        return math.nan
+    dq = np.diff(q)
+    if np.any(dq == 0) or np.any(np.sign(dq) != np.sign(dq[0])):
+        return math.nan
+    # q_i - q_{i+1} = C h_i^r (1 - (h_{i+1}/h_i)^r): a line of slope r in log-log at a fixed ratio
+    slope = np.polyfit(np.log(h[:-1]), np.log(np.abs(dq)), 1)[0]
+    return float(slope) if slope > 0 else math.nan
+
+
+def richardson(h, q, rate: float | None = None) -> tuple[float, float]:
+    """(q_inf, rate): the extrapolated limit and the rate used (observed if ``rate`` is None).
+
+    The error estimate of q_inf is |q_inf - q_finest| (the Richardson correction)."""
+    h, q = _sequence(h, q)
+    r = observed_rate(h, q) if rate is None else float(rate)
+    if len(h) < 2 or not np.isfinite(r) or r <= 0:
+        return math.nan, r
+    ratio = h[-2] / h[-1]
+    return float(q[-1] + (q[-1] - q[-2]) / (ratio ** r - 1.0)), r
+
+
+def _sequence(h, q):
+    h, q = np.asarray(h, float), np.asarray(q, float)
+    keep = np.isfinite(h) & np.isfinite(q)
+    h, q = h[keep], q[keep]
+    order = np.argsort(-h)  # coarse to fine
+    return h[order], q[order]

@@ -1,0 +1,188 @@
+"""The resolution study's pieces: Richardson extrapolation on synthetic sequences, the
+static point interpolated to the release of the last sticking node (synthetic rows and a
+tiny run with the release step cap), and the driver's table (finished rows skipped,
+killed runs resumed, a row written as each run ends)."""
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mfemcontact.output import HISTORY_COLUMNS, read_history, write_table
+from mfemcontact.richardson import observed_rate, richardson
+from mfemcontact.summary import release_point
+
+from conftest import demo_scene_toml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _driver():
+    spec = importlib.util.spec_from_file_location("resolution_study", ROOT / "drivers" / "resolution_study.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["resolution_study"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# -- Richardson ---------------------------------------------------------------------------------
+
+def test_rate_and_limit_of_a_known_sequence():
+    h = np.array([4.0, 2.0, 1.0, 0.5])
+    q = 0.8 + 0.3 * h ** 1.7
+    assert observed_rate(h, q) == pytest.approx(1.7, abs=1e-10)
+    lim, rate = richardson(h[::-1], q[::-1])  # any order of the levels
+    assert rate == pytest.approx(1.7, abs=1e-10) and lim == pytest.approx(0.8, abs=1e-12)
+
+
+def test_two_levels_need_the_rate_and_an_oscillating_sequence_has_none():
+    h = np.array([2.0, 1.0])
+    q = 1.0 - 0.2 * h ** 2
+    assert math.isnan(observed_rate(h, q))
+    assert richardson(h, q, rate=2.0)[0] == pytest.approx(1.0, abs=1e-12)
+    assert richardson(h, q, rate=1.0)[0] != pytest.approx(1.0, abs=1e-3)  # the wrong rate misses it
+    assert math.isnan(richardson([4.0, 2.0, 1.0], [1.0, 1.1, 1.05])[0])
+
+
+# -- the static point ---------------------------------------------------------------------------
+
+def _rows(d, n_stick, Q):
+    base = dict(t=0.0, d=0.0, Q=0.0, A=1.0, n_contact=100, n_stick=100, phase="normal", l_par=1.0, l_perp=1.0,
+                lift=0.0, lay=0.0, dil=0.0, comp=0.0, total=0.0, global_lift=0.0)
+    rows = [base]
+    for di, ni, qi in zip(d, n_stick, Q):
+        rows.append(dict(base, t=di / 1e-4, d=di, Q=qi, A=1.0 - di, n_stick=ni, phase="shear"))
+    return rows
+
+
+def test_release_is_where_the_stick_count_line_reaches_zero():
+    # stick fraction 1 - d/d_s (Cattaneo-Mindlin), d_s = 0.43 mm, sampled every 0.1 mm
+    ds = 0.43e-3
+    d = np.array([0.1, 0.2, 0.3, 0.4, 0.5]) * 1e-3
+    n = np.maximum(0.0, 100 * (1 - d / ds))
+    rows = _rows(d, n, Q=2.0 * d)
+    s = release_point(rows)
+    assert s["d"] == pytest.approx(ds, rel=1e-12)
+    assert (s["d_lo"], s["d_hi"]) == pytest.approx((0.4e-3, 0.5e-3)) and s["d_err"] == pytest.approx(0.05e-3)
+    assert s["Q"] == pytest.approx(2.0 * ds, rel=1e-12) and s["A"] == pytest.approx(1.0 - ds, rel=1e-12)
+
+
+def test_release_falls_back_to_the_midpoint_and_to_the_step_itself():
+    d = np.array([0.1, 0.2, 0.3]) * 1e-3
+    s = release_point(_rows(d, [5, 5, 0], Q=d))  # no falling stick count to extrapolate
+    assert s["d"] == pytest.approx(0.25e-3)
+    s = release_point(_rows(d[:1], [0], Q=d[:1]))  # slipping from the first shear step
+    assert s["d"] == s["d_hi"] == s["d_lo"] == pytest.approx(0.1e-3)
+    assert release_point(_rows(d, [5, 4, 3], Q=d)) is None
+
+
+def test_release_step_cap_brackets_the_static_point(tmp_path):
+    """A tiny run: the capped bracket is at most V dt_release wide and lies inside the
+    uncapped step that crossed the static point (the histories agree before it)."""
+    from mfemcontact.runner import run_contact
+    from mfemcontact.scene import load_scene
+
+    tiny = {"loading.shear_distance": 0.8e-3, "discretisation.rim_element_size": 0.4e-3}
+    out = {}
+    for cap in (0.0, 0.2):
+        p = tmp_path / f"cap{cap}.toml"
+        p.write_text(demo_scene_toml("release", {**tiny, "loading.dt_release": cap}))
+        res = run_contact(load_scene(p), tmp_path / f"out{cap}", progress=False)
+        assert res.status == "ok"
+        out[cap] = release_point(res.history)
+    coarse, fine = out[0.0], out[0.2]
+    assert fine["d_hi"] - fine["d_lo"] <= 1e-4 * 0.2 * (1 + 1e-9)
+    assert coarse["d_hi"] - coarse["d_lo"] > fine["d_hi"] - fine["d_lo"]
+    assert coarse["d_lo"] - 1e-12 <= fine["d_lo"] <= fine["d"] <= fine["d_hi"] <= coarse["d_hi"] + 1e-12
+
+
+# -- the driver's table ---------------------------------------------------------------------------
+
+class FakeRuns:
+    """run_case stand-in: writes a history reaching gross sliding and records its calls;
+    ``kill`` = label of a case whose run is killed (KeyboardInterrupt) before it ends."""
+
+    def __init__(self, kill=None):
+        self.calls, self.kill = [], kill
+
+    def __call__(self, scene, folder, overrides, resume=False):
+        folder = Path(folder)
+        self.calls.append((folder.name, resume))
+        if folder.name == self.kill:
+            self.kill = None
+            raise KeyboardInterrupt
+        folder.mkdir(parents=True, exist_ok=True)
+        h = overrides["discretisation.rim_element_size"]
+        rows = _rows(np.array([0.1, 0.2, 0.3]) * 1e-3, [50, 20, 0], Q=np.array([1.0, 1.5, 1.6]) + h)
+        write_table(folder / "history.csv", rows, HISTORY_COLUMNS)
+        (folder / "run.json").write_text('{"n_contact_nodes": 7}')
+        return dict(status="ok", n_unknowns=int(1e-3 / h), n_steps=len(rows), newton_its=9, wall_s=1.0,
+                    cpu_s=1.5, peak_MB=100.0)
+
+
+def test_table_rows_as_runs_end_finished_skipped_killed_resumed(tmp_path):
+    rs = _driver()
+    todo = [rs.Case(0.27, 1, 26e-6, 0.924e-3), rs.Case(0.27, 1, 13e-6, 0.924e-3)]
+    table, runs = tmp_path / "table.csv", tmp_path / "runs"
+    fake = FakeRuns(kill=todo[1].label)
+    with pytest.raises(KeyboardInterrupt):
+        rs.run_study(todo, table, runs, run_case=fake)
+    rows = read_history(table)  # the first run's row was written before the second was killed
+    assert [r["case"] for r in rows] == [todo[0].label] and rows[0]["status"] == "ok"
+    assert set(rs.COLUMNS) <= set(rows[0]) and rows[0]["n_contact_nodes"] == 7
+    assert rows[0]["As_over_A0"] == pytest.approx(1 - 0.8e-3 / 3)  # release at d = 0.2 + 0.2/3 mm
+    rs.run_study(todo, table, runs, run_case=fake)
+    assert fake.calls[-1] == (todo[1].label, True)  # the killed run again, from its checkpoint
+    assert todo[0].label not in [c for c, _ in fake.calls[2:]]  # the finished row is not run again
+    rows = read_history(table)
+    assert sorted(r["h_rim_um"] for r in rows) == [13, 26] and all(r["status"] == "ok" for r in rows)
+    n = len(fake.calls)
+    rs.run_study(todo, table, runs, run_case=fake, max_unknowns=10,
+                 sizes={c.label: dict(n_unknowns=100) for c in todo})
+    assert len(fake.calls) == n and len(read_history(table)) == 2
+
+
+def test_max_unknowns_skips_the_largest(tmp_path):
+    rs = _driver()
+    todo = [rs.Case(2.12, 2, 100e-6, 1.84e-3), rs.Case(2.12, 2, 50e-6, 1.84e-3)]
+    fake = FakeRuns()
+    rs.run_study(todo, tmp_path / "t.csv", tmp_path / "runs", run_case=fake, max_unknowns=1000,
+                 sizes={todo[0].label: dict(n_unknowns=500), todo[1].label: dict(n_unknowns=5000)})
+    assert [c for c, _ in fake.calls] == [todo[0].label]
+    rows = read_history(tmp_path / "t.csv")
+    assert len(rows) == 1 and rows[0]["node_spacing_um"] == 50 and rows[0]["order"] == 2
+
+
+def test_study_cases_and_their_mesh_settings():
+    rs = _driver()
+    cs = rs.cases([0.27, 2.12])
+    got = {}
+    for c in cs:
+        got.setdefault((c.load, c.order), []).append(round(c.h * 1e6, 3))
+    got = {k: sorted(v) for k, v in got.items()}
+    assert got[(0.27, 1)] == [6.5, 13, 26] and got[(0.27, 2)] == [13, 26, 52]
+    assert got[(2.12, 1)] == [12.5, 25, 50] and got[(2.12, 2)] == [25, 50, 100]
+    for c in cs:  # the graded contact region h 2^L stays within a factor 2 of a_H / 2 or at L = 4
+        L = c.overrides()["discretisation.rim_nc_levels"]
+        assert 1 <= L <= 4 and (abs(math.log2(c.h * 2 ** L / (0.5 * c.aH))) <= 0.5 or L == 4)
+        assert c.overrides()["discretisation.locking"] == ("fbar" if c.order == 1 else "none")
+
+
+def test_convergence_plot_from_a_table(tmp_path):
+    rs = _driver()
+    rows = []
+    for load in (0.27, 2.12):
+        for order in (1, 2):
+            for h in (26.0, 13.0, 6.5):
+                rows.append(dict(load_N=load, model="neohookean", order=order, h_rim_um=h * order,
+                                 node_spacing_um=h, As_over_A0=0.75 + 0.01 * h ** (order + 0.0),
+                                 Qs=0.3 + 0.001 * h, ds=0.4e-3, status="ok"))
+    lines = rs.plot(rows, tmp_path / "c.png")
+    assert (tmp_path / "c.png").stat().st_size > 1000
+    ext = rs.extrapolations(rows)
+    p1 = next(e for e in ext if e["load_N"] == 0.27 and e["order"] == 1 and e["quantity"] == "As_over_A0")
+    assert p1["rate"] == pytest.approx(1.0) and p1["limit"] == pytest.approx(0.75)
+    assert any("Richardson 0.75" in line for line in lines)
