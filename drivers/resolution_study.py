@@ -29,6 +29,9 @@ checkpoint on the next call.  ``results/resolution/table.csv`` gets one row per 
 each run finishes; rows with status "ok" are not run again.  The static point is the
 release of the last sticking node interpolated between the last step with sticking nodes
 and the first without (mfemcontact.summary.release_point); ``ds_err`` is half the bracket.
+With these settings only the twice-coarser cases fit in 24 GB (results/resolution/README.md):
+the refined ball and band are isotropic in 3D; the published resolution needs a band graded
+into the depth (issue 13 item 1), to be put in :meth:`Case.overrides` when it exists.
 The convergence plot ``results/resolution/convergence.png`` (A_s/A_0 and Q_s against the
 node spacing, p = 1 and p = 2, both loads) gives the observed rates and Richardson
 extrapolations (mfemcontact.richardson), also printed.
@@ -210,6 +213,27 @@ def print_size(c: Case, s: dict) -> None:
           + ("" if s.get("fits", True) else "  DOES NOT FIT"), flush=True)
 
 
+SIZE_COLUMNS = ["case", "load_N", "order", "h_rim_um", "node_spacing_um", "rim_nc_levels", "rim_band",
+                "smallest_contact_element_um", "n_contact_nodes", "n_unknowns", "estimated_peak_MB", "predicted",
+                "fits"]
+
+
+def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
+    """The dry-run table (``--dry-run``): one row per case, predicted sizes marked."""
+    from mfemcontact.output import write_table
+
+    rows = []
+    for c in todo:
+        s, o = sizes[c.label], c.overrides()
+        rows.append(dict(case=c.label, load_N=c.load, order=c.order, h_rim_um=round(c.h * 1e6, 3),
+                         node_spacing_um=round(c.node_spacing * 1e6, 3), rim_nc_levels=c.nc_levels,
+                         rim_band=o["discretisation.rim_band"], smallest_contact_element_um=s.get("rim_element_um"),
+                         n_contact_nodes=s["n_contact_nodes"], n_unknowns=s["n_unknowns"],
+                         estimated_peak_MB=s["estimated_peak_MB"], predicted=bool(s.get("predicted")),
+                         fits=bool(s.get("fits", True))))
+    write_table(path, rows, SIZE_COLUMNS)
+
+
 def result_row(case: Case, cost: dict, folder: Path) -> dict:
     """The table row of a finished (or failed) run."""
     from mfemcontact.output import read_history
@@ -285,7 +309,8 @@ def main(argv=None) -> int:
         return 0
     runs = Path(args.runs)
     if args.dry_run:
-        size_table(todo, args.max_build, runs)
+        write_sizes(todo, size_table(todo, args.max_build, runs), out / "sizes.csv")
+        print(f"wrote {out / 'sizes.csv'}")
         return 0
     if not args.table_only:
         left = [c for c in todo if c.key() not in finished(read_table(table))]

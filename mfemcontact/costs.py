@@ -22,8 +22,9 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
              log: bool = True, resume: bool = False) -> dict:
     """Run one shear case in a child process; returns its cost record (also ``out/cost.json``).
 
-    ``resume``: a run killed before the end continues from its checkpoint (``--resume``);
-    wall and CPU time are then those of the last part only."""
+    ``resume``: a run stopped before the end continues from its checkpoint (``--resume``);
+    wall and CPU time then add those of the earlier attempt recorded in cost.json (a run
+    whose parent was killed too left none: then they are the last part's only)."""
     out = Path(out)
     cost_file = out / "cost.json"
     if cost_file.exists() and not force:
@@ -31,6 +32,9 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
         if rec.get("status") == "ok":
             return rec
     out.mkdir(parents=True, exist_ok=True)
+    prior = {}
+    if resume and (out / "checkpoint.npz").exists() and cost_file.exists():
+        prior = json.loads(cost_file.read_text())
     cmd = [sys.executable, str(ROOT / "drivers" / "sphere_shear.py"), "--scene", str(scene), "--out", str(out),
            "--no-progress"] + (["--resume"] if resume else [])
     for k, v in (overrides or {}).items():
@@ -41,8 +45,9 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
         _, status, ru = os.wait4(p.pid, 0)
     wall = time.perf_counter() - t0
     code = os.waitstatus_to_exitcode(status)
-    rec = dict(command=" ".join(cmd), exit_code=code, wall_s=wall, peak_MB=ru.ru_maxrss / 1024.0,
-               cpu_s=ru.ru_utime + ru.ru_stime)
+    rec = dict(command=" ".join(cmd), exit_code=code, wall_s=wall + prior.get("wall_s", 0.0),
+               peak_MB=max(ru.ru_maxrss / 1024.0, prior.get("peak_MB", 0.0)),
+               cpu_s=ru.ru_utime + ru.ru_stime + prior.get("cpu_s", 0.0))
     run_json = out / "run.json"
     if run_json.exists():
         info = json.loads(run_json.read_text())

@@ -186,3 +186,28 @@ def test_convergence_plot_from_a_table(tmp_path):
     p1 = next(e for e in ext if e["load_N"] == 0.27 and e["order"] == 1 and e["quantity"] == "As_over_A0")
     assert p1["rate"] == pytest.approx(1.0) and p1["limit"] == pytest.approx(0.75)
     assert any("Richardson 0.75" in line for line in lines)
+
+
+def test_run_case_resumes_from_the_checkpoint_and_adds_the_earlier_cost(tmp_path):
+    """costs.run_case(resume=True) continues the run of the folder (run.json says where) and its
+    wall/CPU time include the earlier attempt's cost.json."""
+    import json
+    import os
+
+    from mfemcontact.costs import run_case
+
+    os.environ.update(NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1", OMP_NUM_THREADS="1", MPLBACKEND="Agg")
+    p = tmp_path / "tiny.toml"
+    p.write_text(demo_scene_toml("tiny", {"loading.shear_distance": 0.8e-3,
+                                          "discretisation.rim_element_size": 0.4e-3,
+                                          "output.checkpoint": True}))
+    out = tmp_path / "run"
+    first = run_case(p, out, log=False, resume=True)  # no checkpoint yet: a fresh run
+    assert first["status"] == "ok" and "--resume" in first["command"]
+    n = len(read_history(out / "history.csv"))
+    assert (out / "checkpoint.npz").exists()
+    (out / "cost.json").write_text(json.dumps(dict(first, status="killed", wall_s=1000.0, cpu_s=500.0)))
+    again = run_case(p, out, log=False, resume=True)
+    assert again["status"] == "ok" and again["wall_s"] > 1000.0 and again["cpu_s"] > 500.0
+    assert json.loads((out / "run.json").read_text())["resumed_at_step"] == n
+    assert len(read_history(out / "history.csv")) == n
