@@ -26,7 +26,9 @@ the coarse bulk does not grow) and marked "~".
 Each run is a child process (mfemcontact.costs.run_case: wall, CPU time and peak memory
 from the OS) writing into runs/resolution/<case>; a killed run resumes from its
 checkpoint on the next call.  ``results/resolution/table.csv`` gets one row per run as
-each run finishes; rows with status "ok" are not run again.  The static point is the
+each run finishes; rows with status "ok" are not run again.  A run whose rim (the nodes
+that changed contact state up to the static point) left the rim band gets the status
+"rim leaves the band".  The static point is the
 release of the last sticking node interpolated between the last step with sticking nodes
 and the first without (mfemcontact.summary.release_point); ``ds_err`` is half the bracket.
 With these settings only the twice-coarser cases fit in 24 GB (results/resolution/README.md):
@@ -253,11 +255,28 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
         if row["status"] == "ok":
             row["status"] = "no gross sliding"
         return row
+    band = case.overrides()["discretisation.rim_band"]
+    if row["status"] == "ok" and band > 0 and (folder / "surface" / "reference.npz").exists():
+        lo, hi = rim_path(folder, rows)  # the band must hold the rim's path up to the static point
+        if lo < (1 - band) * case.aH or hi > (1 + band) * case.aH:
+            row["status"] = "rim leaves the band"
     A0 = reference_row(rows)["A"]
     row.update(As_over_A0=s["A"] / A0, Qs=s["Q"], ds=s["d"], ds_err=s["d_err"],
                lpar_over_lperp_s=s["l_par"] / s["l_perp"] if s["l_perp"] > 0 else math.nan,
                lift=s["lift"], lay=s["lay"], dil=s["dil"], comp=s["comp"], global_lift=s["global_lift"])
     return row
+
+
+def rim_path(folder: Path, rows: list[dict]) -> tuple[float, float]:
+    """Radii (m) the rim swept up to the static point (drivers/accuracy_cost.py)."""
+    import importlib.util
+
+    mod = sys.modules.get("accuracy_cost")
+    if mod is None:
+        spec = importlib.util.spec_from_file_location("accuracy_cost", ROOT / "drivers" / "accuracy_cost.py")
+        mod = sys.modules["accuracy_cost"] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+    return mod.rim_path(folder, rows)
 
 
 def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | None = None, run_case=None, sizes: dict | None = None) -> list[dict]:
@@ -317,7 +336,9 @@ def main(argv=None) -> int:
         sizes = size_table(left, args.max_build, runs)
         run_study(left, table, runs, args.max_unknowns, sizes=sizes)
     rows = read_table(table)
-    if rows:
+    if not rows:
+        print(f"no rows in {table} yet: no convergence plot")
+    else:
         for line in plot(rows, out / "convergence.png"):
             print(line)
         print(f"wrote {out / 'convergence.png'} ({len(rows)} rows in {table})")

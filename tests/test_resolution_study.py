@@ -97,6 +97,12 @@ def test_release_step_cap_brackets_the_static_point(tmp_path):
     assert fine["d_hi"] - fine["d_lo"] <= 1e-4 * 0.2 * (1 + 1e-9)
     assert coarse["d_hi"] - coarse["d_lo"] > fine["d_hi"] - fine["d_lo"]
     assert coarse["d_lo"] - 1e-12 <= fine["d_lo"] <= fine["d"] <= fine["d_hi"] <= coarse["d_hi"] + 1e-12
+    rs = _driver()  # the driver's row of that run; a Hertz radius 10 x too large puts the rim outside its band
+    aH = load_scene(tmp_path / "cap0.2.toml").hertz_radius
+    for a, status in ((aH, None), (10 * aH, "rim leaves the band")):
+        row = rs.result_row(rs.Case(0.27, 1, 0.4e-3, a), dict(status="ok"), tmp_path / "out0.2")
+        assert row["ds"] == pytest.approx(fine["d"]) and row["Qs"] == pytest.approx(fine["Q"])
+        assert status is None or row["status"] == status
 
 
 # -- the driver's table ---------------------------------------------------------------------------
