@@ -72,12 +72,14 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
 # -- memory estimate before a run -----------------------------------------------------------
 
 # Peak resident memory of a contact run, fitted to the step benchmark (bench/step.py,
-# results/bench/step.csv, 2.12 N scene, p = 1, 12k-450k unknowns): MB = BASE + C n^EXP for
-# the condensed path with single-precision factors; the direct path and p >= 2 (denser
-# rows, more fill) are scaled by the measured ratios.
+# results/bench/step.csv, 2.12 N scene, p = 1, 44k-417k unknowns, numpy.polyfit of
+# log(peak - BASE) on log n): MB = BASE + C n^EXP for the condensed path with
+# single-precision factors; the direct path (1.6-2.0 x the growing part at 44k-115k) and
+# p >= 2 (denser rows, more fill; not yet measured on the sphere: a conservative factor)
+# are scaled.
 MEMORY_BASE_MB = 380.0
-MEMORY_COEFF_MB = 2.3e-4
-MEMORY_EXPONENT = 1.30
+MEMORY_COEFF_MB = 1.66e-3
+MEMORY_EXPONENT = 1.195
 MEMORY_FACTOR = {"condensed": 1.0, "direct": 2.0, "auto": 2.0, "krylov": 1.0}
 MEMORY_ORDER_FACTOR = {1: 1.0, 2: 1.6, 3: 2.2}
 

@@ -219,7 +219,7 @@ def step_bench() -> str:
         out.append(cells)
     text = table(["p", "rim", "unknowns", "Newton its", "factorisations / FGMRES its", "s / iteration",
                   "assembly", "contact", "linear solve", "bookkeeping", "peak GB (kB / unknown)",
-                  "direct, same run [s]", "speed-up", "direct, before [s]"], out)
+                  "direct [s]", "speed-up", "direct, previous table [s]"], out)
     for order in sorted({r["order"] for r in new}):
         sel = [r for r in new if r["order"] == order]
         if len(sel) >= 2 and "total_exponent" in sel[0]:
