@@ -1,4 +1,4 @@
-"""The study at the published mesh resolution and twice finer (issue 13, item 2).
+"""The study at the published mesh resolution and twice finer.
 
 Sample runs:
     python drivers/resolution_study.py --dry-run                 # what each case costs, nothing solved
@@ -33,7 +33,7 @@ release of the last sticking node interpolated between the last step with sticki
 and the first without (mfemcontact.summary.release_point); ``ds_err`` is half the bracket.
 With these settings only the twice-coarser cases fit in 24 GB (results/resolution/README.md):
 the refined ball and band are isotropic in 3D; the published resolution needs a band graded
-into the depth (issue 13 item 1), to be put in :meth:`Case.overrides` when it exists.
+into the depth, to be put in :meth:`Case.overrides` when it exists.
 The convergence plot ``results/resolution/convergence.png`` (A_s/A_0 and Q_s against the
 node spacing, p = 1 and p = 2, both loads) gives the observed rates and Richardson
 extrapolations (mfemcontact.richardson), also printed.

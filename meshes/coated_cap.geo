@@ -1,4 +1,4 @@
-// PDMS cap of SPEC section 1 with a soft coating: the cap (radius R, height h) carries a layer
+// PDMS cap of theory.md section 1 with a soft coating: the cap (radius R, height h) carries a layer
 // of thickness t (physical volume "coating") on a "substrate" (the rest of the cap and the
 // cylinder, radius Rc, height H); bind each to its own [[material]].  Summit at the origin, body
 // in z <= 0, half model y >= 0 when half = 1.  All-hex mesh: tetrahedra of size lc_coat in the

@@ -1,4 +1,4 @@
-// PDMS sample of SPEC section 1 for geometry.type = "gmsh": a cylinder (radius Rc,
+// PDMS sample of theory.md section 1 for geometry.type = "gmsh": a cylinder (radius Rc,
 // height H) topped by a spherical cap (radius of curvature R, height h), summit at the
 // origin, body in z <= 0; half model y >= 0 when half = 1.  All-hex mesh: gmsh meshes
 // tetrahedra of size lc (lc_contact within r_contact of the summit) and splits each into

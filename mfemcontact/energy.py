@@ -4,7 +4,7 @@ Pure functions of two consecutive converged states (no MFEM).  For the
 modelled body, quasi-static equilibrium gives dPsi = f . du summed over the
 loaded dofs: the bottom translation w carries the load P (force control) and
 the contact nodes carry the plate's forces f_i = -A^i t^i (N on the body,
-t = (lambda_T, -lambda_N), SPEC section 3).  Splitting the contact nodes'
+t = (lambda_T, -lambda_N), theory.md section 3).  Splitting the contact nodes'
 motion into the plate's motion and the slip against it,
 
     P dw + f_T . dplate + f_N du_N = dPsi + f_T . (dplate - du_T),
@@ -12,7 +12,7 @@ motion into the plate's motion and the slip against it,
 i.e. bottom work + plate work (+ a normal term that vanishes by
 complementarity: g_N = 0 on nodes in contact, f = 0 on separated ones) = stored
 energy + frictional dissipation (f_T . (dplate - du_T) = A lambda_T . g_T >= 0
-with g_T the slip of the step, SPEC section 5).  Over one increment the works use
+with g_T the slip of the step, theory.md section 5).  Over one increment the works use
 the trapezoidal rule on the forces at both ends (error O(du^3) per step where
 the path is smooth); the backward-Euler dissipation (end-of-step forces, the
 return map's own) is returned too, it is >= 0 node by node for Tresca.

@@ -1190,6 +1190,19 @@ class ReusedFactorSolver:
         self._factor = None
         self._pattern = None
 
+    def _new_factor(self, A):
+        """A new PARDISO handle for the pattern of A (the old factors freed)."""
+        self.release()
+        self._factor = PardisoFactor(A.indptr, A.indices, A.shape[0], self.precision)
+        self._pattern = (A.indptr.copy(), A.indices.copy())
+
+    def _factorise(self, A) -> float:
+        """Factorise A with the kept handle; returns the seconds it took."""
+        ts = time.perf_counter()
+        self._factor.factorise(A.data)
+        self.factorisations += 1
+        return time.perf_counter() - ts
+
     def _fgmres(self, A, b, maxiter):
         mfem = _get_mfem()
         n = A.shape[0]
@@ -1219,44 +1232,32 @@ class ReusedFactorSolver:
                 and self._pattern[0].shape == A.indptr.shape and self._pattern[1].shape == A.indices.shape
                 and np.array_equal(self._pattern[0], A.indptr) and np.array_equal(self._pattern[1], A.indices))
         if not same:
-            self.release()
             if self.threads is not None:
                 _new_pardiso_handle(11).libmkl.MKL_Set_Num_Threads(int(self.threads))
-            self._factor = PardisoFactor(A.indptr, A.indices, A.shape[0], self.precision)
-            self._pattern = (A.indptr.copy(), A.indices.copy())
+            self._new_factor(A)
         t_setup = 0.0
         refactored = False
         if not self._factor.analysed or self._refresh:
-            ts = time.perf_counter()
-            self._factor.factorise(A.data)
-            t_setup = time.perf_counter() - ts
+            t_setup += self._factorise(A)
             refactored = True
-            self.factorisations += 1
             self._refresh = False
-        ts = time.perf_counter()
         x, its, conv = self._fgmres(A, b, self.max_iterations)
         total_its = its
-        if not conv and not refactored:
-            ts2 = time.perf_counter()
-            self._factor.factorise(A.data)
-            t_setup += time.perf_counter() - ts2
+        for fallback in ("refactorise", "double precision"):
+            if conv:
+                break
+            if fallback == "refactorise" and refactored:
+                continue
+            if fallback == "double precision":
+                if self.precision != "single":
+                    break
+                self.precision = "double"  # fresh float32 factors were not enough: for good
+                self._new_factor(A)
+            t_setup += self._factorise(A)
             refactored = True
-            self.factorisations += 1
             x, its, conv = self._fgmres(A, b, self.max_iterations)
             total_its += its
-        if not conv and self.precision == "single":
-            ts2 = time.perf_counter()
-            self.precision = "double"  # fresh float32 factors were not enough: for good
-            self.release()
-            self._factor = PardisoFactor(A.indptr, A.indices, A.shape[0], self.precision)
-            self._pattern = (A.indptr.copy(), A.indices.copy())
-            self._factor.factorise(A.data)
-            t_setup += time.perf_counter() - ts2
-            refactored = True
-            self.factorisations += 1
-            x, its, conv = self._fgmres(A, b, self.max_iterations)
-            total_its += its
-        elif its > self.refresh_iterations:
+        if conv and its > self.refresh_iterations and not refactored:
             self._refresh = True
         t_solve = time.perf_counter() - t0 - t_setup
         res = _relres(A, x, b)

@@ -150,3 +150,29 @@ def test_static_problem_reduced_tangent_equals_the_restricted_tangent(rng):
     K_ref = K_ref[prob.free][:, prob.free]
     np.testing.assert_allclose(r, r_ref[prob.free], rtol=0, atol=1e-12 * np.abs(r_ref).max())
     assert abs(K - K_ref).max() <= 1e-12 * abs(K_ref).max()
+
+
+def test_kept_factorisation_is_reused_and_refreshed(rng):
+    """ReusedFactorSolver on slowly changing matrices of one pattern: one factorisation serves
+    several solves, every answer meets the tolerance on the true residual; a large change
+    needs more FGMRES iterations and triggers a refresh."""
+    from mfemcontact.linalg import ReusedFactorSolver
+
+    n = 400
+    base = sp.random(n, n, density=0.02, random_state=1, format="csr") + 20.0 * sp.identity(n, format="csr")
+    base = (base + base.T).tocsr()
+    base.sort_indices()
+    S = ReusedFactorSolver(refresh_iterations=4, max_iterations=30)
+    for k in range(5):
+        A = base.copy()
+        A.data = A.data * (1.0 + 1e-3 * k * rng.uniform(size=A.nnz))
+        b = rng.standard_normal(n)
+        x = S.solve(A, b)
+        assert np.linalg.norm(A @ x - b) <= 1e-9 * np.linalg.norm(b)
+    assert S.factorisations == 1
+    A = base.copy()
+    A.data = A.data * (1.0 + 0.9 * rng.uniform(size=A.nnz))  # a large change
+    x = S.solve(A, rng.standard_normal(n))
+    assert S.stats.iterations > 4 or S.factorisations == 2
+    S.solve(A, rng.standard_normal(n))
+    assert S.factorisations == 2
