@@ -64,8 +64,9 @@ def assert_same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
         assert np.array_equal(np.isnan(x), np.isnan(y)), k
         ok = ~np.isnan(x)
         scale = np.max(np.abs(x[ok]), initial=0.0)
-        if k == "Q_y":  # zero by symmetry up to round-off (thread counts differ): against Q
-            scale = max(scale, np.max(np.abs([r["Q"] for r in ra]), initial=0.0))
+        if k in ("Q", "Q_y"):  # round-off around zero (Q_y by symmetry, Q before the shear;
+            # the iterative solver and thread counts differ): against the force scale P
+            scale = max(scale, np.max(np.abs([r["Q"] for r in ra] + [r["P"] for r in ra]), initial=0.0))
         # area fractions (order 0.1) that may stay at round-off level in a tiny case
         atol = 1e-12 if k in ("lift", "lay", "dil", "comp", "total", "global_lift") else 0.0
         assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= rtol * scale + atol, k
