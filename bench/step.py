@@ -6,23 +6,26 @@ first shear steps on meshes whose rim element is a_H / f (hanging-node
 refinement, so the unknowns grow like f^3 in the refined ball).  Every call is
 timed in place (wrappers around the instance methods, no change to the code):
 
-- assembly: the hyperelastic residual and tangent (``ElasticBody.internal``);
+- assembly: the element kernel, residual and tangent (``BatchedHyperelasticity._run``);
 - contact: gaps, tributary areas and their derivatives, the Alart-Curnier laws
   (``ContactProblem._contact``);
-- linear solve: the linear solver of the scene (PARDISO by default);
-- bookkeeping: the rest of ``linearise``/``residual`` (block matrix assembly
-  with scipy.sparse, restriction to the free dofs) and of Newton.
+- linear solve: the scene's linear solver, with the condensed right-hand side and
+  the recovery of the multipliers (``condensed``, the default) or PARDISO on the full
+  block system (``direct``);
+- bookkeeping: the rest of ``linearise``/``residual`` (the Newton matrix from the
+  element values) and of Newton.
 
-Prints per size the seconds per Newton iteration of each part and its share,
-and the growth exponent b of t = c n^b fitted over the sizes (numpy.polyfit on
-log-log).  Writes results/bench/step.csv.
+Every (size, solver, order) runs in its own child process, so its peak memory
+(``peak_MB``) is its own.  Prints per size the seconds per Newton iteration of each
+part, the peak memory, a line ``speedup vs direct: X.XX`` (direct / condensed,
+measured one after the other), and the growth exponent b of t = c n^b of each part
+over the sizes (numpy.polyfit on log-log).  Writes results/bench/step.csv.
 
-    python bench/step.py --quick            # a_H/8, a_H/12: about a minute
-    python bench/step.py                    # a_H/12, 16, 24 (~10 min on 2 cores)
-    python bench/step.py --factors 32 --merge  # add a size to the committed table
-
-Peak memory (``peak_MB_so_far``) is the process high-water mark, so it is that
-of the largest size measured so far when the factors increase.
+    python bench/step.py --quick                 # a_H/8, a_H/12, both solvers: about 2 min
+    python bench/step.py                         # a_H/8 ... a_H/32, direct up to a_H/32
+    python bench/step.py --factors 8 16 24 32 40 --direct-max 24   # the committed table
+    python bench/step.py --factors 48 --solvers condensed --merge   # add a size to it
+    python bench/step.py --orders 2 --factors 4 8 --merge           # p = 2
 """
 
 from __future__ import annotations
