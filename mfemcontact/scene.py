@@ -364,30 +364,21 @@ class Geometry(_Section):
                                  f"must be at least the cap base radius sqrt(2Rh - h^2) = "
                                  f"{self.cap_base_radius!r} m (R = geometry.cap_radius, "
                                  "h = geometry.cap_height)")
-        if self.type == "mesh_file":
+        if self.type in ("mesh_file", "gmsh"):
+            what, suffixes = (("an existing mesh file", MESH_SUFFIXES) if self.type == "mesh_file"
+                              else ("a .geo script or .msh mesh", GMSH_SUFFIXES))
             if not self.file:
                 raise InputError("geometry.file", self.file,
-                                 "required for geometry.type = 'mesh_file': path of an "
-                                 "existing mesh file")
+                                 f"required for geometry.type = {self.type!r}: path of {what}")
             suffix = os.path.splitext(self.file)[1].lower()
-            if suffix not in MESH_SUFFIXES:
+            if suffix not in suffixes:
                 raise InputError("geometry.file", self.file,
-                                 "expected a mesh file ending in " + ", ".join(MESH_SUFFIXES))
+                                 f"expected a {'mesh' if self.type == 'mesh_file' else 'gmsh'} file "
+                                 "ending in " + ", ".join(suffixes))
             if not os.path.isfile(self.file):
                 raise InputError("geometry.file", self.file,
                                  "no such file (relative paths are relative to the scene file)")
         if self.type == "gmsh":
-            if not self.file:
-                raise InputError("geometry.file", self.file,
-                                 "required for geometry.type = 'gmsh': a .geo script or .msh "
-                                 "mesh")
-            suffix = os.path.splitext(self.file)[1].lower()
-            if suffix not in GMSH_SUFFIXES:
-                raise InputError("geometry.file", self.file,
-                                 "expected a gmsh file ending in " + ", ".join(GMSH_SUFFIXES))
-            if not os.path.isfile(self.file):
-                raise InputError("geometry.file", self.file,
-                                 "no such file (relative paths are relative to the scene file)")
             if suffix == ".geo":
                 from .geo_safety import check_geo_safe
                 check_geo_safe(self.file)
