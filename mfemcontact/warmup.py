@@ -1,6 +1,6 @@
 """Compile the numba kernels once, so that the first run after an install does not wait.
 
-The material, element and contact-area kernels are numba functions cached on disk
+The material, element, contact-area and condensed-system kernels are numba functions cached on disk
 (``cache=True``). The first run after an install compiles them (about 25 s on 2 cores)
 before its first step. ``python -m mfemcontact.warmup`` (``make install`` runs it) does
 that once: it runs a tiny frictional normal-loading contact problem (p = 1, F-bar, coarse
@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 #: modules with cached numba kernels
-CACHED_MODULES = ("materials", "assembly", "contact")
+CACHED_MODULES = ("materials", "assembly", "contact", "condensed")
 
 
 def cache_is_warm() -> bool:
