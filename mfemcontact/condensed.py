@@ -137,14 +137,9 @@ def _scatter_list(face_nodes, face_dofs, lump_indptr, lump_rows, lump_w, Q_indpt
     return k, missing
 
 
-@nb.njit(cache=True, parallel=True)
-def _fill(G_indptr, G_cols, G_w, K_data, c_pos, c_node, c_comp, c_src, c_w, t, dAf, out):
-    """Reduced data = G K_data (+ the area term; serial, entries collide)."""
-    for r in nb.prange(G_indptr.shape[0] - 1):
-        s = 0.0
-        for k in range(G_indptr[r], G_indptr[r + 1]):
-            s += G_w[k] * K_data[G_cols[k]]
-        out[r] = s
+@nb.njit(cache=True)
+def _add_area_term(c_pos, c_node, c_comp, c_src, c_w, t, dAf, out):
+    """out[pos] += w t[node, comp] dAf.flat[src] (serial: entries collide)."""
     for k in range(c_pos.shape[0]):
         out[c_pos[k]] += c_w[k] * t[c_node[k], c_comp[k]] * dAf[c_src[k]]
 
@@ -175,20 +170,10 @@ def _replace_rows(indptr, indices, data, rix, row_len, E, G, A, orig):
                     if rix[p, c2] >= 0:
                         v -= E[p, c, c2] * orig[p, c2, k]
                 new[c, k] = v
-            s = indptr[r]
             for c2 in range(3):
                 r2 = rix[p, c2]
-                if r2 < 0 or G[p, c, c2] == 0.0:
-                    continue
-                # the column of the node's own dof r2 in this row
-                lo, hi = 0, L
-                while lo < hi:
-                    mid = (lo + hi) // 2
-                    if indices[s + mid] < r2:
-                        lo = mid + 1
-                    else:
-                        hi = mid
-                new[c, lo] += A[p] * G[p, c, c2]
+                if r2 >= 0 and G[p, c, c2] != 0.0:  # at the column of the node's own dof r2
+                    new[c, _find(indptr, indices, r, r2) - indptr[r]] += A[p] * G[p, c, c2]
         for c in range(3):
             r = rix[p, c]
             if r >= 0:
@@ -219,13 +204,13 @@ class ReducedMatrix:
     """The tangent Q^T K Q on the unknowns, filled from the vdof tangent's values in place.
 
     ``Q`` (vdofs x unknowns, scipy CSR) maps the unknowns to the vdofs (the hanging-node
-    prolongation, the Dirichlet restriction, a rigid translation).  The pattern (plus
-    ``extra`` entries, a COO pair of rows and cols) and the map G from the values of the
-    vdof tangent (pattern ``hyper.indptr``/``hyper.indices``) to the reduced values are
-    built once: ``fill(K_data, out)`` is one parallel sparse product, no sparse structure.
+    prolongation, the Dirichlet restriction, a rigid translation).  The pattern and the map
+    G from the values of the vdof tangent (pattern ``hyper.indptr``/``hyper.indices``) to the
+    reduced values are built once: ``fill(K_data)`` is one parallel sparse product, no
+    sparse structure.
     """
 
-    def __init__(self, hyper, Q: sp.csr_matrix, extra=None):
+    def __init__(self, hyper, Q: sp.csr_matrix):
         Q = Q.tocsr()
         Q.sort_indices()
         self.Q = Q
@@ -235,8 +220,6 @@ class ReducedMatrix:
         Qb = sp.csr_matrix((np.ones(Q.nnz, dtype=np.float32), Q.indices, Q.indptr), shape=Q.shape)
         pat = (Qb.T.tocsr() @ S1 @ Qb).tocsr()
         del S1, Qb
-        if extra is not None and len(extra[0]):
-            pat = (pat + sp.csr_matrix((np.ones(len(extra[0]), dtype=np.float32), extra), shape=pat.shape)).tocsr()
         pat.sum_duplicates()
         pat.sort_indices()
         idx_t = np.int64 if pat.nnz >= 2**31 else np.int32
@@ -259,9 +242,6 @@ class ReducedMatrix:
                     self.G_indptr, self.G_cols, self.G_w, True)
         self._template = None
 
-    def memory_bytes(self) -> int:
-        return int(sum(a.nbytes for a in (self.indptr, self.indices, self._indptr_out, self._indices_out,
-                                          self.G_indptr, self.G_cols, self.G_w)))
 
     def fill(self, K_data) -> np.ndarray:
         """Reduced values Q^T K Q from the vdof tangent's values (a new array)."""
@@ -286,15 +266,10 @@ class CondensedJacobian:
     reduced solution.
     """
 
-    def __init__(self, system: "CondensedSystem", data, E, G, A, orig):
+    def __init__(self, system: "CondensedSystem", data, E, A, orig):
         self.system = system
         self.matrix = system.matrix_with(data)
-        self.E, self.G, self.A, self.orig = E, G, A, orig
-
-    @property
-    def shape(self):
-        n = self.system.prob.size
-        return (n, n)
+        self.E, self.A, self.orig = E, A, orig
 
     def _laws(self, r):
         """(R_u on reduced dofs, C (n_c, 3) in comps x, y, z) from the full residual r."""
@@ -346,8 +321,7 @@ class CondensedSystem:
         hyper = body.hyper
         Q = prob.M_full.tocsr()
         Q.sort_indices()
-        n_red = Q.shape[1]
-        self.n = n_red
+        self.n = Q.shape[1]
         # reduced dof of every component of every contact node (-1: held fixed)
         rix = -np.ones((prob.n_c, 3), dtype=np.int64)
         for c in range(3):
@@ -373,28 +347,14 @@ class CondensedSystem:
             rix[:, :2] = -1  # no tangential law: those rows stay momentum rows
         self.rix = rix
         self.A0 = prob.A0
-        # -- reduced pattern: Q^T S Q plus the area term ------------------------------
+        # -- reduced pattern: Q^T S Q -------------------------------------------------
         lump = s.lump if s.lump is not None else sp.identity(s.n, format="csr")
         lumpT = lump.T.tocsr()  # rows: surface nodes (all), cols: contact nodes
         lumpT.sort_indices()
-        # area-term pattern: row rix[p, c] x every reduced column of the face dofs
-        nf, m = s.face_dofs.shape
-        rr, cc = [], []
-        Qr = Q.indptr
-        cols_face = []
-        for f in range(nf):
-            v = (3 * s.face_dofs[f][:, None] + np.arange(3)[None, :]).ravel()
-            cols_face.append(np.concatenate([Q.indices[Qr[k]:Qr[k + 1]] for k in v]))
-        for f in range(nf):
-            for i in range(m):
-                q = s.face_nodes[f, i]
-                for p in lumpT.indices[lumpT.indptr[q]:lumpT.indptr[q + 1]]:
-                    for c in range(3):
-                        if rix[p, c] >= 0:
-                            rr.append(np.full(cols_face[f].size, rix[p, c]))
-                            cc.append(cols_face[f])
-        extra = (np.concatenate(rr), np.concatenate(cc)) if rr else None
-        self.reduced = red = ReducedMatrix(hyper, Q, extra)
+        # the area term t dA/du needs no entries of its own: node p and a node b of a face
+        # around p share an element, and for a hanging face node q with master p the row of p
+        # in Q^T K Q holds the row of q (the scatter list below checks every entry)
+        self.reduced = red = ReducedMatrix(hyper, Q)
         self.indptr, self.indices, self.nnz = red.indptr, red.indices, red.nnz
         # the rows of one contact node must share their columns
         lens = np.diff(self.indptr)
@@ -423,9 +383,6 @@ class CondensedSystem:
         _scatter_list(*args, self.c_pos, self.c_node, self.c_comp, self.c_src, self.c_w, True)
         self.L_max = int(self.row_len.max()) if prob.n_c else 0
 
-    def memory_bytes(self) -> int:
-        arrays = (self.c_pos, self.c_node, self.c_comp, self.c_src, self.c_w)
-        return self.reduced.memory_bytes() + int(sum(a.nbytes for a in arrays))
 
     def matrix_with(self, data) -> sp.csr_matrix:
         return self.reduced.matrix_with(data)
@@ -433,10 +390,8 @@ class CondensedSystem:
     def jacobian(self, K_data, t, dAf, E, G, A) -> CondensedJacobian:
         """Condensed Newton matrix from the vdof tangent data, tractions t (n_c, 3), dA/dx of the
         faces (flat), the law derivatives E, G (n_c, 3, 3) and the current areas A (n_c)."""
-        data = np.empty(self.nnz)
-        red = self.reduced
-        _fill(red.G_indptr, red.G_cols, red.G_w, K_data, self.c_pos, self.c_node, self.c_comp,
-              self.c_src, self.c_w, t, dAf, data)
+        data = self.reduced.fill(K_data)
+        _add_area_term(self.c_pos, self.c_node, self.c_comp, self.c_src, self.c_w, t, dAf, data)
         orig = np.empty((self.prob.n_c, 3, self.L_max))
         _replace_rows(self.indptr, self.indices, data, self.rix, self.row_len, E, G, A, orig)
-        return CondensedJacobian(self, data, E, G, A, orig)
+        return CondensedJacobian(self, data, E, A, orig)

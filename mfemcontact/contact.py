@@ -174,25 +174,8 @@ class ContactSurface:
         self._cols = (3 * dofs[:, None, :, None] + np.arange(3)[None, None, None, :])
         self._cols = np.broadcast_to(self._cols, (nf, m, m, 3)).ravel()
 
-    def areas_and_face_derivatives(self, x_nodes_full: np.ndarray):
-        """(A (n,) m^2, dA_f^i/dx_b of every face (nf, m, m, 3)): the raw face-local derivative,
-        before the sum over faces and the lumping of hanging nodes (no sparse matrix)."""
-        xf = np.ascontiguousarray(x_nodes_full[self.face_dofs])
-        nf, m = self.face_dofs.shape
-        Af = np.empty((nf, m))
-        dAf = np.empty((nf, m, m, 3))
-        face_areas(xf, self.dN, self.weights, True, Af, dAf)
-        A = np.bincount(self.face_nodes.ravel(), weights=Af.ravel(), minlength=self.n_all)
-        if self.lump is not None:
-            A = self.lump @ A
-        return A, dAf
-
-    def areas(self, x_nodes_full: np.ndarray, derivative: bool = False):
-        """Tributary areas A^i (m^2) of the contact nodes at current coordinates.
-
-        ``x_nodes_full``: current coordinates of all scalar dofs, (ndofs, 3).
-        With ``derivative`` also returns dA/du as a sparse (n, n_vdofs) matrix.
-        """
+    def _face_areas(self, x_nodes_full: np.ndarray, derivative: bool):
+        """(A (n,) m^2, dA_f^i/dx_b of every face (nf, m, m, 3) or None)."""
         xf = np.ascontiguousarray(x_nodes_full[self.face_dofs])
         nf, m = self.face_dofs.shape
         Af = np.empty((nf, m))
@@ -201,6 +184,20 @@ class ContactSurface:
         A = np.bincount(self.face_nodes.ravel(), weights=Af.ravel(), minlength=self.n_all)
         if self.lump is not None:
             A = self.lump @ A
+        return A, (dAf if derivative else None)
+
+    def areas_and_face_derivatives(self, x_nodes_full: np.ndarray):
+        """(A (n,) m^2, dA_f^i/dx_b of every face (nf, m, m, 3)): the raw face-local derivative,
+        before the sum over faces and the lumping of hanging nodes (no sparse matrix)."""
+        return self._face_areas(x_nodes_full, True)
+
+    def areas(self, x_nodes_full: np.ndarray, derivative: bool = False):
+        """Tributary areas A^i (m^2) of the contact nodes at current coordinates.
+
+        ``x_nodes_full``: current coordinates of all scalar dofs, (ndofs, 3).
+        With ``derivative`` also returns dA/du as a sparse (n, n_vdofs) matrix.
+        """
+        A, dAf = self._face_areas(x_nodes_full, derivative)
         if not derivative:
             return A
         n_vdofs = x_nodes_full.shape[0] * 3

@@ -1141,7 +1141,6 @@ class PardisoFactor:
     def release(self) -> None:
         if self.a is not None:
             try:
-                self._ps.set_phase(-1)
                 self._call(-1)
             except Exception:  # pragma: no cover
                 pass
@@ -1195,6 +1194,8 @@ class ReusedFactorSolver:
         self.release()
         self._factor = PardisoFactor(A.indptr, A.indices, A.shape[0], self.precision)
         self._pattern = (A.indptr.copy(), A.indices.copy())
+        if self.threads is not None:
+            self._factor._ps.libmkl.MKL_Set_Num_Threads(int(self.threads))
 
     def _factorise(self, A) -> float:
         """Factorise A with the kept handle; returns the seconds it took."""
@@ -1232,8 +1233,6 @@ class ReusedFactorSolver:
                 and self._pattern[0].shape == A.indptr.shape and self._pattern[1].shape == A.indices.shape
                 and np.array_equal(self._pattern[0], A.indptr) and np.array_equal(self._pattern[1], A.indices))
         if not same:
-            if self.threads is not None:
-                _new_pardiso_handle(11).libmkl.MKL_Set_Num_Threads(int(self.threads))
             self._new_factor(A)
         t_setup = 0.0
         refactored = False
