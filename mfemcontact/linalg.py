@@ -1158,7 +1158,8 @@ class ReusedFactorSolver:
 
     - when FGMRES needed more than ``refresh_iterations`` iterations (the factors are
       refreshed for the next solve; this one has converged), or
-    - when it did not converge in ``max_iterations`` (refactorise and solve again).
+    - when it did not converge in ``max_iterations`` (default 2.5 x ``refresh_iterations``;
+      refactorise and solve again).
 
     A new pattern starts afresh (new analysis).  ``precision="single"`` (default)
     factorises in float32: half the memory and factorisation time; if FGMRES does not
@@ -1169,11 +1170,12 @@ class ReusedFactorSolver:
 
     kind = "reuse"
 
-    def __init__(self, rtol: float = 1e-10, refresh_iterations: int = 20, max_iterations: int = 50,
+    def __init__(self, rtol: float = 1e-10, refresh_iterations: int = 20, max_iterations: int | None = None,
                  precision: str = "single", kdim: int = 50, threads: int | None = None, **_ignored):
         self.rtol = float(rtol)
         self.refresh_iterations = int(refresh_iterations)
-        self.max_iterations = int(max_iterations)
+        # default: 2.5 x the refresh threshold (docs/linear_solvers.md)
+        self.max_iterations = int(max_iterations) if max_iterations else int(2.5 * self.refresh_iterations)
         self.precision = precision
         self.kdim = int(kdim)
         self.threads = threads

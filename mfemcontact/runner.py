@@ -14,8 +14,8 @@ contact, no tangential multipliers without friction.
 from __future__ import annotations
 
 import json
-import sys
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +25,7 @@ import numpy as np
 
 from . import meshing, newton
 from .body import ElasticBody, StaticProblem
+from .costs import memory_check
 from .contact import RigidPlane
 from .errors import InputError
 from .fields import VTUSeries
@@ -359,8 +360,6 @@ def _history_rows(path: Path) -> list[dict]:
 
 def _say_if_compiling(progress: bool) -> None:
     """Tell the user why the first run after an install waits before its first step."""
-    import sys
-
     from .warmup import cache_is_warm
 
     if progress and not cache_is_warm():
@@ -413,8 +412,6 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     prob = build_contact_problem(scene)
     opts = newton_options(scene)
     L = scene.loading
-    from .costs import memory_check
-
     size = memory_check(scene, prob)  # refuses, with its estimate, a run that will not fit
     if progress:
         print(f"mesh: {size['n_unknowns']} unknowns, {size['n_contact_nodes']} contact nodes, smallest "
