@@ -11,17 +11,22 @@ coarser than, equal to and twice finer than the published ones (26 / 13 / 6.5 um
 0.27 N, 50 / 25 / 12.5 um at 2.12 N; at another load scaled with a_H from 0.27 N),
 and p = 2 at twice those element sizes (the same node spacing).  Mesh settings
 (:func:`Case.overrides`): ``rim_element_size`` = h; ``rim_nc_levels`` = L with the
-graded contact region at h 2^L ~ a_H / 2 (L <= 4, the scene's limit); the rim band
-``rim_band`` (0.45 a_H at 0.27 N, where the trailing edge lifts nodes down to 0.63 a_H,
-0.35 a_H otherwise) at h and the rest of the 1.4 a_H ball at 2 h; ``loading.dt_release``
+graded contact region at h 2^L ~ a_H / 2 (L <= 6); the levels confined to a surface
+layer graded into the depth (``rim_depth_layers`` = 2: two layers of h under the surface,
+then one of each coarser size, :func:`mfemcontact.meshing.refine_surface_layer`); the rim
+band ``rim_band`` (0.45 a_H at 0.27 N, where the trailing edge lifts nodes down to 0.63 a_H,
+0.35 a_H otherwise) at h and the rest of the 1.3 a_H disc at 2 h; ``loading.dt_release``
 caps the step near gross sliding so that d_s is bracketed within 0.01 mm (see below).
+``--depth-layers 4`` runs the same cases with twice the depth of each level (labels
+``_d4``, kept out of the convergence plot): the check that the depth grading does not
+carry the answer.
 
 Before running, each case is built and sized (``mfemcontact.costs.memory_check``): rim
 element size, candidate contact nodes, unknowns, estimated peak memory; ``--dry-run``
 prints only that table.  A case whose twice-coarser sibling already has more than
 ``--max-build`` unknowns is not built (that would itself take GBs): its unknowns are
-predicted as 8 times the sibling's (the refined volume scales as h^-3; an upper bound,
-the coarse bulk does not grow) and marked "~".
+predicted as 4 times the sibling's (the refined surface layer, a fixed number of elements
+deep, scales as h^-2) and marked "~".
 
 Each run is a child process (mfemcontact.costs.run_case: wall, CPU time and peak memory
 from the OS) writing into runs/resolution/<case>; a killed run resumes from its
@@ -31,9 +36,9 @@ that changed contact state up to the static point) left the rim band gets the st
 "rim leaves the band".  The static point is the
 release of the last sticking node interpolated between the last step with sticking nodes
 and the first without (mfemcontact.summary.release_point); ``ds_err`` is half the bracket.
-With these settings only the twice-coarser cases fit in 24 GB (results/resolution/README.md):
-the refined ball and band are isotropic in 3D; the published resolution needs a band graded
-into the depth, to be put in :meth:`Case.overrides` when it exists.
+With the surface layer the refined volume scales as h^-2: the published resolution is
+about 150k unknowns (p = 1), twice finer about 550k (12 GB); p = 2 at twice finer (about
+1M unknowns, 40 GB estimated) does not fit in 24 GB (results/resolution/sizes.csv).
 The convergence plot ``results/resolution/convergence.png`` (A_s/A_0 and Q_s against the
 node spacing, p = 1 and p = 2, both loads) gives the observed rates and Richardson
 extrapolations (mfemcontact.richardson), also printed.
@@ -54,12 +59,13 @@ sys.path.insert(0, str(ROOT))
 
 COLUMNS = ["load_N", "model", "order", "h_rim_um", "node_spacing_um", "n_unknowns", "n_contact_nodes",
            "As_over_A0", "Qs", "ds", "lpar_over_lperp_s", "lift", "lay", "dil", "comp", "global_lift", "steps",
-           "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case"]
+           "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case", "depth_layers"]
 #: p = 1 rim element sizes (m): twice coarser than, equal to, twice finer than the published ones
 P1_SIZES = {0.27: (26e-6, 13e-6, 6.5e-6), 2.12: (50e-6, 25e-6, 12.5e-6)}
 BAND = {0.27: 0.45}     # rim_band half-width / a_H; 0.35 at the other loads
 DEFAULT_BAND = 0.35
-MAX_NC_LEVELS = 4       # the scene's interval for rim_nc_levels
+MAX_NC_LEVELS = 6       # hanging-node levels: base contact region at h 2^L ~ a_H / 2
+DEPTH_LAYERS = 2        # rim_depth_layers: each level about two of its elements deep
 DT_RELEASE = 0.05       # s: step cap near gross sliding (V dt = 5 um at 0.1 mm/s)
 MODEL = "neohookean"
 
@@ -70,16 +76,19 @@ def study_scene(load: float) -> Path:
 
 @dataclass(frozen=True)
 class Case:
-    """One run: load (N), element order, rim element size h (m), Hertz radius a_H (m)."""
+    """One run: load (N), element order, rim element size h (m), Hertz radius a_H (m), and the
+    layers of rim-size elements under the surface (``rim_depth_layers``)."""
 
     load: float
     order: int
     h: float
     aH: float
+    depth: int = DEPTH_LAYERS
 
     @property
     def label(self) -> str:
-        return f"P{self.load:g}_p{self.order}_h{self.h * 1e6:g}um"
+        tail = "" if self.depth == DEPTH_LAYERS else f"_d{self.depth}"
+        return f"P{self.load:g}_p{self.order}_h{self.h * 1e6:g}um{tail}"
 
     @property
     def node_spacing(self) -> float:
@@ -92,6 +101,7 @@ class Case:
     def overrides(self) -> dict:
         over = {"discretisation.rim_element_size": self.h, "discretisation.rim_nc_levels": self.nc_levels,
                 "discretisation.rim_band": BAND.get(self.load, DEFAULT_BAND),
+                "discretisation.rim_depth_layers": self.depth,
                 "discretisation.order": self.order,
                 "discretisation.locking": "fbar" if self.order == 1 else "none"}
         if DT_RELEASE:
@@ -99,10 +109,10 @@ class Case:
         return over
 
     def key(self) -> tuple:
-        return (round(self.load, 6), MODEL, self.order, round(self.h * 1e6, 3))
+        return (round(self.load, 6), MODEL, self.order, round(self.h * 1e6, 3), self.depth)
 
 
-def cases(loads) -> list[Case]:
+def cases(loads, depth: int = DEPTH_LAYERS) -> list[Case]:
     """p = 1 at the three sizes, p = 2 at twice each, per load (coarse to fine)."""
     from mfemcontact.scene import load_scene
 
@@ -112,12 +122,15 @@ def cases(loads) -> list[Case]:
         aH = load_scene(study_scene(load)).hertz_radius
         sizes = P1_SIZES.get(load) or tuple(h * aH / a_ref for h in P1_SIZES[0.27])
         for order in (1, 2):
-            out += [Case(load, order, round(h * order * 1e8) * 1e-8, aH) for h in sizes]
+            out += [Case(load, order, round(h * order * 1e8) * 1e-8, aH, depth) for h in sizes]
     return out
 
 
 def row_key(r: dict) -> tuple:
-    return (round(float(r["load_N"]), 6), str(r["model"]), int(float(r["order"])), round(float(r["h_rim_um"]), 3))
+    depth = r.get("depth_layers")
+    depth = DEPTH_LAYERS if depth in (None, "") or (isinstance(depth, float) and math.isnan(depth)) else int(float(depth))
+    return (round(float(r["load_N"]), 6), str(r["model"]), int(float(r["order"])), round(float(r["h_rim_um"]), 3),
+            depth)
 
 
 def read_table(path: Path) -> list[dict]:
@@ -154,11 +167,11 @@ def size_case(case: Case) -> dict:
 
 
 def predicted(case: Case, coarser: dict) -> dict:
-    """Sizes of a case not built: 8 x the unknowns and 4 x the contact nodes of the twice-coarser
-    one (an upper bound: the refined volume scales as h^-3, the coarse bulk does not grow)."""
+    """Sizes of a case not built: 4 x the unknowns and the contact nodes of the twice-coarser one
+    (the refined surface layer, a fixed number of elements deep, scales as h^-2)."""
     from mfemcontact.costs import available_mb, estimate_peak_mb
 
-    n = 8 * int(coarser["n_unknowns"])
+    n = 4 * int(coarser["n_unknowns"])
     est = estimate_peak_mb(n, case.order, "condensed")
     return dict(n_unknowns=n, n_contact_nodes=4 * int(coarser["n_contact_nodes"]), rim_element_um=math.nan,
                 estimated_peak_MB=est, predicted=True, fits=est <= 0.9 * available_mb())
@@ -173,11 +186,11 @@ def size_table(todo: list[Case], max_build: int, runs: Path | None = None) -> di
     (not printed) first.  Built sizes are kept in runs/<case>/size.json."""
     sizes = {}
     chosen = {c.label for c in todo}
-    chain = sorted({s for c in todo for s in cases([c.load]) if s.order == c.order and s.h >= c.h - 1e-12},
+    chain = sorted({s for c in todo for s in cases([c.load], c.depth) if s.order == c.order and s.h >= c.h - 1e-12},
                    key=lambda c: (c.load, c.order, -c.h))
     for c in chain:
         cache = runs / c.label / "size.json" if runs else None
-        coarser = sizes.get(Case(c.load, c.order, round(2 * c.h * 1e8) * 1e-8, c.aH).label)
+        coarser = sizes.get(Case(c.load, c.order, round(2 * c.h * 1e8) * 1e-8, c.aH, c.depth).label)
         if cache is not None and cache.exists():
             sizes[c.label] = json.loads(cache.read_text())
         elif coarser is not None and (coarser.get("predicted") or coarser["n_unknowns"] > max_build):
@@ -199,7 +212,8 @@ def size_in_child(case: Case) -> dict:
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "size.json"
-        cmd = [sys.executable, __file__, "--loads", f"{case.load:g}", "--cases", case.label, "--size-json", str(path)]
+        cmd = [sys.executable, __file__, "--loads", f"{case.load:g}", "--cases", case.label, "--size-json", str(path),
+               "--depth-layers", str(case.depth)]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0 or not path.exists():
             raise RuntimeError(f"sizing {case.label} failed: {done.stderr.strip().splitlines()[-1:]}")
@@ -244,7 +258,8 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
     row = dict(load_N=case.load, model=MODEL, order=case.order, h_rim_um=round(case.h * 1e6, 3),
                node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),
                steps=cost.get("n_steps"), newton_its=cost.get("newton_its"), wall_s=cost.get("wall_s"),
-               cpu_s=cost.get("cpu_s"), peak_MB=cost.get("peak_MB"), status=cost.get("status"), case=case.label)
+               cpu_s=cost.get("cpu_s"), peak_MB=cost.get("peak_MB"), status=cost.get("status"), case=case.label,
+               depth_layers=case.depth)
     run_json = folder / "run.json"
     if run_json.exists():
         row["n_contact_nodes"] = json.loads(run_json.read_text()).get("n_contact_nodes")
@@ -310,15 +325,18 @@ def main(argv=None) -> int:
     ap.add_argument("--dry-run", action="store_true", help="print each case's size and memory estimate only")
     ap.add_argument("--table-only", action="store_true", help="plot and extrapolate from the table only")
     ap.add_argument("--max-unknowns", type=int, help="skip cases with more unknowns")
+    ap.add_argument("--depth-layers", type=int, default=DEPTH_LAYERS,
+                    help=f"rim_depth_layers of the cases (default {DEPTH_LAYERS}; other values are the check "
+                         "of the depth grading, labelled _d<N>, not in the convergence plot)")
     ap.add_argument("--size-json", help=argparse.SUPPRESS)  # internal: size one case into this file
-    ap.add_argument("--max-build", type=int, default=100_000,
+    ap.add_argument("--max-build", type=int, default=600_000,
                     help="do not build a case whose twice-coarser sibling has more unknowns (predict it)")
     ap.add_argument("--runs", default=str(ROOT / "runs" / "resolution"))
     ap.add_argument("--out", default=str(ROOT / "results" / "resolution"))
     args = ap.parse_args(argv)
-    todo = [c for c in cases(args.loads) if not args.cases or c.label in args.cases]
+    todo = [c for c in cases(args.loads, args.depth_layers) if not args.cases or c.label in args.cases]
     if args.cases and len(todo) < len(args.cases):
-        known = ", ".join(c.label for c in cases(args.loads))
+        known = ", ".join(c.label for c in cases(args.loads, args.depth_layers))
         print(f"error: --cases: unknown label among {args.cases}; allowed: {known}", file=sys.stderr)
         return 2
     out = Path(args.out)
@@ -352,7 +370,7 @@ def extrapolations(rows: list[dict]) -> list[dict]:
     from mfemcontact.richardson import richardson
 
     out = []
-    ok = [r for r in rows if r.get("status") == "ok"]
+    ok = [r for r in rows if r.get("status") == "ok" and row_key(r)[4] == DEPTH_LAYERS]
     for load in sorted({float(r["load_N"]) for r in ok}):
         for order in sorted({int(float(r["order"])) for r in ok if float(r["load_N"]) == load}):
             rr = sorted((r for r in ok if float(r["load_N"]) == load and int(float(r["order"])) == order),

@@ -890,6 +890,55 @@ def refine_towards_circle(mesh, radius: float, size: float, band: float, graded:
     return passes
 
 
+def refine_surface_layer(mesh, size: float, levels: int, region: float, depth_layers: int,
+                         band: tuple[float, float] | None = None, geometry=None) -> list[int]:
+    """Hanging-node refinement (in place) of the top surface near the axis, graded into the depth.
+
+    Pass k = 1..``levels`` bisects (isotropically, at most one level between
+    neighbours) every element meeting the zone Z_k: its corners reach the
+    cylinder rho <= ``region`` and its shallowest corner lies less than
+    (``depth_layers`` - 1/2) s_k below the top surface (depth = top_height(rho) - z),
+    with s_k = ``size`` 2^(levels - k) the size the pass makes.  The last pass
+    meets, instead of the cylinder, the band ``band`` = (rho_in, rho_out) (cut
+    at ``region``) when given.  The zones are nested, so the elements of Z_k
+    end exactly k levels below the graded base mesh (base size ``size``
+    2^levels): ``depth_layers`` (rounded up to even) layers of the finest size
+    under the surface, then half as many of each coarser size, so that below
+    the finest layer an element's size is about 2 / ``depth_layers`` times its
+    depth.  The refined volume grows as the refined area (h^-2), where the
+    refined ball of :func:`refine_near` grows as its volume (h^-3).  Boundary nodes are
+    snapped to the exact geometry after every pass.  Returns the number of
+    elements marked in each pass.
+    """
+    size = _positive("size", size)
+    region = _positive("region", region)
+    if int(depth_layers) < 1:
+        raise InputError("depth_layers", depth_layers, "an integer >= 1")
+    geom = geometry if geometry is not None else mesh_geometry(mesh)
+    if geom is None or not hasattr(geom, "top_height"):
+        raise InputError("geometry", geom, "a body with a top surface (sphere cap)")
+    mesh.EnsureNCMesh()
+    marked_per_pass = []
+    for k in range(1, int(levels) + 1):
+        s_k = size * 2.0 ** (int(levels) - k)
+        mesh.NodesUpdated()
+        C = _element_corners(mesh)
+        rho = np.hypot(C[..., 0], C[..., 1])
+        depth = (geom.top_height(rho) - C[..., 2]).min(axis=1)
+        lo, hi = rho.min(axis=1), rho.max(axis=1)
+        inside = lo <= region
+        if band is not None and k == int(levels):
+            inside &= (hi >= band[0]) & (lo <= min(band[1], region))
+        marked = np.flatnonzero(inside & (depth < (int(depth_layers) - 0.5) * s_k))
+        marked_per_pass.append(int(marked.size))
+        if marked.size == 0:
+            break
+        mesh.GeneralRefinement(mfem.intArray([int(i) for i in marked]), 1, 1)
+        snap_to_geometry(mesh, geom)
+    mesh.NodesUpdated()
+    return marked_per_pass
+
+
 # --------------------------------------------------------------------------
 # quality, measures
 # --------------------------------------------------------------------------

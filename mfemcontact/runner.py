@@ -158,7 +158,13 @@ def build_mesh(scene) -> "mfem.Mesh":
         if region:
             params["contact_region_radius"] = region
         mesh = meshing.cached_mesh("sphere_cap", **params)
-        if nc_levels:
+        if nc_levels and d.rim_depth_layers > 0:
+            # the same levels confined to a surface layer graded into the depth
+            a = scene.hertz_radius
+            band = (a * (1.0 - d.rim_band), a * (1.0 + d.rim_band)) if d.rim_band > 0 else None
+            meshing.refine_surface_layer(mesh, d.rim_element_size, nc_levels, region,
+                                         d.rim_depth_layers, band=band)
+        elif nc_levels:
             # nc_levels hanging-node bisections of every element meeting the ball of radius
             # rim_refine_factor * a_H around the summit: rim_element_size * 2^L -> rim_element_size;
             # with a rim band, the ball stops one level earlier and the band gets the last one

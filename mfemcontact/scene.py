@@ -692,7 +692,7 @@ class Discretisation(_Section):
                                "rim_element_size * 2^levels and refined to rim_element_size "
                                "within (rim_refine_factor - 1) r of its edge); 0 = graded mesh "
                                "only", type="int",
-                               interval="[0, 4]", used=lambda s: s.rim_radius is not None
+                               interval="[0, 8]", used=lambda s: s.rim_radius is not None
                                and s.discretisation.rim_element_size > 0)
     rim_band: float = _spec(0.0, "sphere: half-width / a_H of a band around the Hertz rim circle "
                             "(rho = a_H on the summit plane) refined with hanging nodes to "
@@ -703,6 +703,16 @@ class Discretisation(_Section):
                             used=lambda s: s.geometry.type == "sphere_cap"
                             and s.discretisation.rim_nc_levels > 0
                             and s.discretisation.rim_element_size > 0)
+    rim_depth_layers: int = _spec(0, "sphere: hanging-node levels confined to a surface layer "
+                                  "graded into the depth: this many layers (rounded up to even) "
+                                  "of rim_element_size under the surface, then half as many of "
+                                  "each coarser size (meshing.refine_surface_layer); the last "
+                                  "level only in the rim band when rim_band > 0; 0 = every level "
+                                  "refines the whole rim_refine_factor * a_H ball", type="int",
+                                  interval="[0, 16]",
+                                  used=lambda s: s.geometry.type == "sphere_cap"
+                                  and s.discretisation.rim_nc_levels > 0
+                                  and s.discretisation.rim_element_size > 0)
     rim_following: bool = _spec(False, "adaptive refinement following the moving contact rim",
                                 type="bool", used=_kind("contact"))
     quadrature_order: int = _spec(0, "order of the volume quadrature; 0 = automatic (exact "

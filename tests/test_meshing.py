@@ -343,6 +343,91 @@ def test_refine_near_nonconforming(order):
     assert np.abs(np.linalg.norm(X[allcap] - g.sphere_center, axis=1) / g.cap_radius - 1).max() < 1e-3
 
 
+def _layered_cap(levels, depth_layers, band=None, size=0.1e-3, region=1.2e-3):
+    m = M.sphere_cap_mesh(element_size=3e-3, contact_element_size=size * 2 ** levels,
+                          contact_region_radius=region)
+    marked = M.refine_surface_layer(m, size, levels, region, depth_layers, band=band)
+    return m, marked
+
+
+def _columns(m, rho0):
+    """Sizes and depths (top corner) of the elements whose corners straddle rho = rho0 on y ~ 0."""
+    g = M.mesh_geometry(m)
+    C = M._element_corners(m)
+    rho = np.hypot(C[..., 0], C[..., 1])
+    hit = (rho.min(axis=1) <= rho0) & (rho.max(axis=1) >= rho0) & (C[..., 1].min(axis=1) <= 1e-12)
+    depth = (g.top_height(rho) - C[..., 2]).min(axis=1)
+    return M.element_sizes(m)[hit], depth[hit]
+
+
+@pytest.mark.parametrize("depth_layers", [2, 4])
+def test_surface_layer_graded_into_the_depth(depth_layers):
+    """Each level is depth_layers of its elements deep: at the rim the finest elements stop at
+    depth_layers x size, the next ones at about twice that, and the bulk under the layer keeps
+    the base size; the geometry stays exact (cap nodes on the sphere, positive Jacobians)."""
+    size, levels = 0.1e-3, 2
+    m, marked = _layered_cap(levels, depth_layers, size=size)
+    assert len(marked) == levels and min(marked) > 0 and m.Nonconforming()
+    h, depth = _columns(m, 0.6e-3)
+    fine = h <= 1.5 * size
+    assert fine.any()
+    # the finest elements are the top depth_layers layers, none deeper
+    assert depth[fine].max() < (depth_layers - 0.5) * size + 1e-9
+    assert depth[fine].max() > (depth_layers - 1.5) * size
+    # below 2 x depth_layers x (2 size) nothing is refined: the base size (4 size) again
+    deep = depth > 2.0 * depth_layers * 2 * size + 1e-9
+    assert deep.any() and h[deep].min() > 3.0 * size
+    assert M.mesh_quality(m)["min_detJ"] > 0
+    g = M.mesh_geometry(m)
+    _, X = node_coords(m)
+    cap = np.intersect1d(bdr_dofs(m, M.CONTACT), master_dofs(m))
+    np.testing.assert_allclose(np.linalg.norm(X[cap] - g.sphere_center, axis=1), g.cap_radius, rtol=1e-13)
+
+
+def test_surface_layer_grows_as_the_area_not_the_volume():
+    """One more level (half the size) multiplies the refined elements by about 4 (a surface
+    layer of fixed depth in elements), where the refined ball of refine_near multiplies by 8."""
+    region = 1.2e-3
+    ne = []
+    for levels in (2, 3):
+        base = M.sphere_cap_mesh(element_size=3e-3, contact_element_size=0.4e-3,
+                                 contact_region_radius=region)
+        n0 = base.GetNE()
+        M.refine_surface_layer(base, 0.4e-3 / 2 ** levels, levels, region, 2)
+        ne.append(base.GetNE() - n0)
+    assert 3.0 < ne[1] / ne[0] < 5.5
+    ball = []
+    for passes in (2, 3):
+        base = M.sphere_cap_mesh(element_size=3e-3, contact_element_size=0.4e-3,
+                                 contact_region_radius=region)
+        n0 = base.GetNE()
+        M.refine_near(base, [0.0, 0.0, 0.0], region, 1e-9, max_passes=passes)
+        ball.append(base.GetNE() - n0)
+    assert ball[1] / ball[0] > 6.0
+
+
+def test_surface_layer_band_last_level_only():
+    """With a band, the last level refines only the band: no finest element away from it."""
+    size, levels, band = 0.1e-3, 2, (0.5e-3, 0.8e-3)
+    m, _ = _layered_cap(levels, 2, band=band, size=size)
+    C = M._element_corners(m)
+    rho = np.hypot(C[..., 0], C[..., 1])
+    fine = M.element_sizes(m) <= 1.5 * size
+    assert fine.any()
+    # a finest element either meets the band or is a 2:1 transition neighbour of one
+    assert rho.min(axis=1)[fine].min() >= band[0] - 4 * size
+    assert rho.max(axis=1)[fine].max() <= band[1] + 4 * size
+    assert (_columns(m, 0.2e-3)[0] > 1.5 * size).all()
+
+
+def test_surface_layer_input_errors():
+    m = M.sphere_cap_mesh(element_size=3e-3)
+    with pytest.raises(InputError, match="depth_layers"):
+        M.refine_surface_layer(m, 1e-4, 2, 1e-3, 0)
+    with pytest.raises(InputError, match="size"):
+        M.refine_surface_layer(m, -1e-4, 2, 1e-3, 2)
+
+
 # ---------------------------------------------------------------- cache
 
 

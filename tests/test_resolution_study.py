@@ -171,10 +171,16 @@ def test_study_cases_and_their_mesh_settings():
     got = {k: sorted(v) for k, v in got.items()}
     assert got[(0.27, 1)] == [6.5, 13, 26] and got[(0.27, 2)] == [13, 26, 52]
     assert got[(2.12, 1)] == [12.5, 25, 50] and got[(2.12, 2)] == [25, 50, 100]
-    for c in cs:  # the graded contact region h 2^L stays within a factor 2 of a_H / 2 or at L = 4
+    for c in cs:  # the graded contact region h 2^L stays within a factor 2 of a_H / 2
         L = c.overrides()["discretisation.rim_nc_levels"]
-        assert 1 <= L <= 4 and (abs(math.log2(c.h * 2 ** L / (0.5 * c.aH))) <= 0.5 or L == 4)
+        assert 1 <= L <= rs.MAX_NC_LEVELS and abs(math.log2(c.h * 2 ** L / (0.5 * c.aH))) <= 0.5
         assert c.overrides()["discretisation.locking"] == ("fbar" if c.order == 1 else "none")
+        assert c.overrides()["discretisation.rim_depth_layers"] == rs.DEPTH_LAYERS
+    # the check of the depth grading: its own labels and table keys
+    deep = rs.cases([0.27], depth=4)[0]
+    assert deep.label.endswith("_d4") and deep.key() != cs[0].key()
+    assert deep.overrides()["discretisation.rim_depth_layers"] == 4
+    assert rs.row_key(dict(load_N=0.27, model="neohookean", order=1, h_rim_um=26)) == cs[0].key()
 
 
 def test_convergence_plot_from_a_table(tmp_path):
