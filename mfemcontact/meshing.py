@@ -890,53 +890,98 @@ def refine_towards_circle(mesh, radius: float, size: float, band: float, graded:
     return passes
 
 
+@dataclass(frozen=True)
+class SurfaceLayer:
+    """Target refinement levels of a surface layer graded into the depth (lengths in m).
+
+    Level k = 1..``levels`` is wanted on the zone Z_k: the elements whose corners
+    reach the cylinder rho <= ``region`` and whose shallowest corner lies less
+    than (``depth_layers`` - 1/2) s_k below the top surface (depth =
+    top_height(rho) - z), with s_k = ``size`` 2^(levels - k) the size level k
+    makes from a base of ``size`` 2^levels.  The last level is wanted, instead
+    of the whole cylinder, on the band ``band`` = (rho_in, rho_out) (cut at
+    ``region``) when given.  The zones are nested, so an element's target level
+    is the number of zones it meets: ``depth_layers`` (rounded up to even)
+    layers of the finest size under the surface, then half as many of each
+    coarser size (below the finest layer an element's size is about
+    2 / ``depth_layers`` times its depth).  The refined volume grows as the
+    refined area (h^-2), where the refined ball of :func:`refine_near` grows as
+    its volume (h^-3).
+    """
+
+    size: float
+    levels: int
+    region: float
+    depth_layers: int
+    band: tuple[float, float] | None = None
+
+    def __post_init__(self):
+        _positive("size", self.size)
+        _positive("region", self.region)
+        if int(self.depth_layers) < 1:
+            raise InputError("depth_layers", self.depth_layers, "an integer >= 1")
+
+    def zone(self, k: int, corners: np.ndarray, geometry, band=None) -> np.ndarray:
+        """Elements (corners (NE, 8, 3)) meeting Z_k; ``band`` replaces the cylinder if given."""
+        s_k = self.size * 2.0 ** (int(self.levels) - k)
+        rho = np.hypot(corners[..., 0], corners[..., 1])
+        depth = (geometry.top_height(rho) - corners[..., 2]).min(axis=1)
+        lo, hi = rho.min(axis=1), rho.max(axis=1)
+        inside = lo <= self.region
+        if band is not None:
+            inside &= (hi >= band[0]) & (lo <= min(band[1], self.region))
+        return inside & (depth < (int(self.depth_layers) - 0.5) * s_k)
+
+    def target_levels(self, corners: np.ndarray, geometry) -> np.ndarray:
+        """Wanted level of each element (0 = the base mesh)."""
+        L = int(self.levels)
+        t = np.zeros(len(corners), dtype=np.int64)
+        for k in range(1, L + 1):
+            t += self.zone(k, corners, geometry, self.band if k == L else None)
+        return t
+
+
+def element_levels(mesh) -> np.ndarray:
+    """Refinement level of each element below its root in the base mesh (0 if conforming)."""
+    nc = mesh.ncmesh
+    if nc is None:
+        return np.zeros(mesh.GetNE(), dtype=np.int64)
+    return np.array([nc.GetElementDepth(i) for i in range(mesh.GetNE())], dtype=np.int64)
+
+
+def refine_to_levels(mesh, target: Callable, geometry=None, max_passes: int = 16) -> list[int]:
+    """Hanging-node refinement (in place) until every element reaches ``target(corners)``.
+
+    Each pass bisects (isotropically, at most one level between neighbours) the
+    elements whose level (:func:`element_levels`) is below the target of the
+    element, and snaps the boundary nodes to the exact geometry.  Returns the
+    number of elements marked in each pass.
+    """
+    geom = geometry if geometry is not None else mesh_geometry(mesh)
+    mesh.EnsureNCMesh()
+    marked_per_pass = []
+    for _ in range(max_passes):
+        mesh.NodesUpdated()
+        marked = np.flatnonzero(element_levels(mesh) < target(_element_corners(mesh)))
+        if marked.size == 0:
+            break
+        marked_per_pass.append(int(marked.size))
+        mesh.GeneralRefinement(mfem.intArray([int(i) for i in marked]), 1, 1)
+        if geom is not None:
+            snap_to_geometry(mesh, geom)
+    mesh.NodesUpdated()
+    return marked_per_pass
+
+
 def refine_surface_layer(mesh, size: float, levels: int, region: float, depth_layers: int,
                          band: tuple[float, float] | None = None, geometry=None) -> list[int]:
-    """Hanging-node refinement (in place) of the top surface near the axis, graded into the depth.
-
-    Pass k = 1..``levels`` bisects (isotropically, at most one level between
-    neighbours) every element meeting the zone Z_k: its corners reach the
-    cylinder rho <= ``region`` and its shallowest corner lies less than
-    (``depth_layers`` - 1/2) s_k below the top surface (depth = top_height(rho) - z),
-    with s_k = ``size`` 2^(levels - k) the size the pass makes.  The last pass
-    meets, instead of the cylinder, the band ``band`` = (rho_in, rho_out) (cut
-    at ``region``) when given.  The zones are nested, so the elements of Z_k
-    end exactly k levels below the graded base mesh (base size ``size``
-    2^levels): ``depth_layers`` (rounded up to even) layers of the finest size
-    under the surface, then half as many of each coarser size, so that below
-    the finest layer an element's size is about 2 / ``depth_layers`` times its
-    depth.  The refined volume grows as the refined area (h^-2), where the
-    refined ball of :func:`refine_near` grows as its volume (h^-3).  Boundary nodes are
-    snapped to the exact geometry after every pass.  Returns the number of
-    elements marked in each pass.
-    """
-    size = _positive("size", size)
-    region = _positive("region", region)
-    if int(depth_layers) < 1:
-        raise InputError("depth_layers", depth_layers, "an integer >= 1")
+    """Hanging-node refinement (in place) to the :class:`SurfaceLayer` of these parameters,
+    from a base mesh of ``size`` 2^levels near the axis; returns the elements marked per pass."""
+    rule = SurfaceLayer(size, int(levels), region, int(depth_layers), band)
     geom = geometry if geometry is not None else mesh_geometry(mesh)
     if geom is None or not hasattr(geom, "top_height"):
         raise InputError("geometry", geom, "a body with a top surface (sphere cap)")
-    mesh.EnsureNCMesh()
-    marked_per_pass = []
-    for k in range(1, int(levels) + 1):
-        s_k = size * 2.0 ** (int(levels) - k)
-        mesh.NodesUpdated()
-        C = _element_corners(mesh)
-        rho = np.hypot(C[..., 0], C[..., 1])
-        depth = (geom.top_height(rho) - C[..., 2]).min(axis=1)
-        lo, hi = rho.min(axis=1), rho.max(axis=1)
-        inside = lo <= region
-        if band is not None and k == int(levels):
-            inside &= (hi >= band[0]) & (lo <= min(band[1], region))
-        marked = np.flatnonzero(inside & (depth < (int(depth_layers) - 0.5) * s_k))
-        marked_per_pass.append(int(marked.size))
-        if marked.size == 0:
-            break
-        mesh.GeneralRefinement(mfem.intArray([int(i) for i in marked]), 1, 1)
-        snap_to_geometry(mesh, geom)
-    mesh.NodesUpdated()
-    return marked_per_pass
+    return refine_to_levels(mesh, lambda C: rule.target_levels(C, geom), geom)
 
 
 # --------------------------------------------------------------------------
