@@ -949,13 +949,15 @@ def element_levels(mesh) -> np.ndarray:
     return np.array([nc.GetElementDepth(i) for i in range(mesh.GetNE())], dtype=np.int64)
 
 
-def refine_to_levels(mesh, target: Callable, geometry=None, max_passes: int = 16) -> list[int]:
+def refine_to_levels(mesh, target: Callable, geometry=None, max_passes: int = 16,
+                     after_pass: Callable | None = None) -> list[int]:
     """Hanging-node refinement (in place) until every element reaches ``target(corners)``.
 
     Each pass bisects (isotropically, at most one level between neighbours) the
     elements whose level (:func:`element_levels`) is below the target of the
-    element, and snaps the boundary nodes to the exact geometry.  Returns the
-    number of elements marked in each pass.
+    element, calls ``after_pass()`` (fields that follow the mesh update there), and
+    snaps the boundary nodes to the exact geometry.  Returns the number of elements
+    marked in each pass.
     """
     geom = geometry if geometry is not None else mesh_geometry(mesh)
     mesh.EnsureNCMesh()
@@ -967,6 +969,8 @@ def refine_to_levels(mesh, target: Callable, geometry=None, max_passes: int = 16
             break
         marked_per_pass.append(int(marked.size))
         mesh.GeneralRefinement(mfem.intArray([int(i) for i in marked]), 1, 1)
+        if after_pass is not None:
+            after_pass()
         if geom is not None:
             snap_to_geometry(mesh, geom)
     mesh.NodesUpdated()

@@ -232,13 +232,14 @@ def newton_options(scene) -> newton.NewtonOptions:
                                 watchdog=s.watchdog if scene.needs_contact else 0)
 
 
-def build_contact_problem(scene) -> ContactProblem:
-    """The contact problem of a scene: body, plane, friction law, only the unknowns it needs."""
+def build_contact_problem(scene, mesh=None) -> ContactProblem:
+    """The contact problem of a scene: body, plane, friction law, only the unknowns it needs;
+    on ``mesh`` when given (an adapted mesh), else on the scene's mesh."""
     if scene.discretisation.rim_following:
         raise InputError("discretisation.rim_following", True,
                          "false (rim-following adaptive refinement is not implemented; use "
                          "static refinement: rim_element_size, rim_nc_levels)")
-    mesh = build_mesh(scene)
+    mesh = build_mesh(scene) if mesh is None else mesh
     body = make_body(scene, mesh)
     e = scene.effects
     law = FrictionLaw(e.friction) if scene.needs_friction else FrictionLaw.FRICTIONLESS

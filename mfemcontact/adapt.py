@@ -1,0 +1,246 @@
+"""Adaptive hanging-node refinement between steps: where the mesh must be fine, and the
+committed state carried onto the adapted mesh (theory.md section 3.3).
+
+Where (the indicator, from a converged state):
+
+- the contact front: faces of the candidate contact surface whose nodes disagree on
+  contact (the rim) or, among nodes in contact, on stick and slip (the stick/slip front);
+- the normal-traction jump: faces over which lambda_N changes by more than
+  ``traction_jump`` times its largest magnitude;
+- the bulk: MFEM's Zienkiewicz-Zhu estimator (``ZienkiewiczZhuEstimator`` with the
+  flux of ``ElasticityIntegrator``, lambda = 0, mu = 1: the smoothed-strain error of
+  the displacement): elements above ``bulk_fraction`` times the largest error.
+
+The flagged faces and elements are widened to every element whose corners come
+within ``margin`` (m) of them, laterally, because the rim moves between adaptions.
+The target level of an element (:class:`FrontRule`) is the static surface layer's
+(:class:`mfemcontact.meshing.SurfaceLayer`) plus one on the front zone, near the
+surface (the same depth rule as the layer's finest level).  Elements below their
+target are bisected (``Mesh.GeneralRefinement``), groups of siblings all above it
+are merged (``Mesh.DerefineByError``), never below the static layer.
+
+The state (:func:`adapt`): every field the next step needs is a nodal field of the
+H1 vector space (the displacement, the tractions (lambda_T, lambda_N), the contact
+flag, and any caller field such as the displacement and tractions at d = 0) held as
+MFEM ``GridFunction``s that follow each refinement and derefinement
+(``FiniteElementSpace.Update``, ``GridFunction.Update``): a new node gets the
+interpolation of its parent element (exact for fields the coarse space represents),
+a merged element keeps the values at its remaining nodes.  The contact flag of a new
+node is its interpolated normal traction < 0.
+
+May import: meshing, fem, contact/problem (through the problem it is given), errors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import mfem.ser as mfem
+
+from .errors import InputError
+from .fem import vector_space
+from .friction import STATE_OPEN, STATE_STICK
+from .meshing import (SurfaceLayer, _element_corners, element_levels, mesh_geometry,
+                      refine_to_levels, snap_to_geometry)
+
+
+# ------------------------------------------------------------------------ indicator
+
+
+def front_faces(face_nodes: np.ndarray, node_state: np.ndarray) -> np.ndarray:
+    """Faces (indices into the surface's faces) whose nodes disagree on contact or on stick/slip.
+
+    ``face_nodes``: (nf, m) surface-node indices; ``node_state``: friction state of every
+    surface node (STATE_OPEN, STATE_STICK, ...)."""
+    s = node_state[face_nodes]
+    contact = s != STATE_OPEN
+    stick = s == STATE_STICK
+    mixed_contact = contact.any(axis=1) & ~contact.all(axis=1)
+    mixed_stick = stick.any(axis=1) & (contact & ~stick).any(axis=1)
+    return np.flatnonzero(mixed_contact | mixed_stick)
+
+
+def surface_node_states(surface, state: np.ndarray) -> np.ndarray:
+    """The friction state of every surface node (``surface.face_nodes`` numbering) from that
+    of the contact nodes: a hanging node takes the state of its heaviest master."""
+    if surface.lump is None:
+        return np.asarray(state)
+    master = np.asarray(surface.lump.argmax(axis=0)).ravel()
+    return np.asarray(state)[master]
+
+
+def front_points(prob, node_state: np.ndarray) -> np.ndarray:
+    """Reference coordinates (k, 3) of the surface nodes of the front faces (m)."""
+    s = prob.surface
+    faces = front_faces(s.face_nodes, surface_node_states(s, node_state))
+    return prob.body.X[s.all_nodes[np.unique(s.face_nodes[faces])]]
+
+
+def traction_jump_faces(face_nodes: np.ndarray, lam_N: np.ndarray, jump: float) -> np.ndarray:
+    """Faces over which lambda_N varies by more than ``jump`` times max |lambda_N|."""
+    scale = float(np.max(np.abs(lam_N))) if lam_N.size else 0.0
+    if scale == 0.0:
+        return np.zeros(0, dtype=np.int64)
+    v = lam_N[face_nodes]
+    return np.flatnonzero(v.max(axis=1) - v.min(axis=1) > jump * scale)
+
+
+def bulk_errors(fes: "mfem.FiniteElementSpace", u_vdofs: np.ndarray) -> np.ndarray:
+    """Zienkiewicz-Zhu error of each element (MFEM), for the strain of the displacement."""
+    u = mfem.GridFunction(fes)
+    u.Assign(np.ascontiguousarray(u_vdofs, dtype=float))
+    zero, one = mfem.ConstantCoefficient(0.0), mfem.ConstantCoefficient(1.0)
+    integ = mfem.ElasticityIntegrator(zero, one)
+    mesh = fes.GetMesh()
+    order = fes.GetMaxElementOrder()
+    fec = mfem.H1_FECollection(order, mesh.Dimension())
+    flux = mfem.FiniteElementSpace(mesh, fec, 6)
+    est = mfem.ZienkiewiczZhuEstimator(integ, u, flux, False)
+    return np.array(est.GetLocalErrors().GetDataArray(), copy=True)
+
+
+# ------------------------------------------------------------------------ target levels
+
+
+@dataclass(frozen=True)
+class FrontRule:
+    """Target levels: the static ``layer`` plus ``extra`` levels within ``margin`` (m,
+    laterally) of the points ``front`` (k, 3) and less than (depth_layers - 1/2) times the
+    finest size below the surface; lengths in m."""
+
+    layer: SurfaceLayer
+    front: np.ndarray
+    margin: float
+    extra: int = 1
+
+    def target_levels(self, corners: np.ndarray, geometry) -> np.ndarray:
+        t = self.layer.target_levels(corners, geometry)
+        if len(self.front) == 0 or self.extra <= 0:
+            return t
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(np.asarray(self.front)[:, :2])
+        centre = corners.mean(axis=1)[:, :2]
+        half = 0.5 * np.linalg.norm(corners.max(axis=1)[:, :2] - corners.min(axis=1)[:, :2], axis=1)
+        d, _ = tree.query(centre)
+        near = d - half <= self.margin
+        rho = np.hypot(corners[..., 0], corners[..., 1])
+        depth = (geometry.top_height(rho) - corners[..., 2]).min(axis=1)
+        finest = self.layer.size / 2.0 ** self.extra
+        shallow = depth < (int(self.layer.depth_layers) - 0.5) * finest * 2.0 ** (self.extra - 1)
+        return t + self.extra * (near & shallow)
+
+
+# ------------------------------------------------------------------------ transfer
+
+
+class NodalFields:
+    """Nodal fields (vdof arrays of the H1 vector space of ``order``) that follow the
+    refinements and derefinements of ``mesh`` (one MFEM GridFunction each)."""
+
+    def __init__(self, mesh: "mfem.Mesh", order: int, fields: dict[str, np.ndarray]):
+        self.fec, self.fes = vector_space(mesh, order)
+        self.gf = {}
+        for name, values in fields.items():
+            values = np.ascontiguousarray(values, dtype=float).ravel()
+            if values.size != self.fes.GetVSize():
+                raise InputError(f"fields[{name!r}]", values.size,
+                                 f"{self.fes.GetVSize()} values (one per vdof)")
+            g = mfem.GridFunction(self.fes)
+            g.Assign(values)
+            self.gf[name] = g
+
+    def update(self) -> None:
+        """Follow the last change of the mesh (call after every refinement or derefinement)."""
+        self.fes.Update()
+        for g in self.gf.values():
+            g.Update()
+        self.fes.UpdatesFinished()
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return np.array(self.gf[name].GetDataArray(), copy=True)
+
+
+def adapt_mesh(mesh: "mfem.Mesh", target: Callable, fields: NodalFields, geometry=None,
+               coarsen: bool = True) -> dict:
+    """Refine the elements below ``target(corners)`` and merge sibling groups all above it,
+    the ``fields`` following every change; boundary nodes snapped to the exact geometry.
+    Returns {"refined": marks per pass, "derefined": bool, "elements": NE}."""
+    geom = geometry if geometry is not None else mesh_geometry(mesh)
+    derefined = False
+    if coarsen and mesh.ncmesh is not None:
+        mesh.NodesUpdated()
+        keep = (element_levels(mesh) <= target(_element_corners(mesh))).astype(float)
+        # op 2 = max over the children: a group merges only if none of its elements is kept
+        derefined = bool(mesh.DerefineByError(mfem.Vector(keep), 0.5, 1, 2))
+        if derefined:
+            fields.update()
+            if geom is not None:
+                snap_to_geometry(mesh, geom)
+    refined = refine_to_levels(mesh, target, geom, after_pass=fields.update)
+    return {"refined": refined, "derefined": derefined, "elements": mesh.GetNE()}
+
+
+def _surface_to_vdofs(prob, values: np.ndarray) -> np.ndarray:
+    """Per-contact-node values (n_c, k <= 3) as a conforming vdof array: component j of
+    node i at its vdof j, zero elsewhere, hanging surface nodes interpolated (P)."""
+    body = prob.body
+    R = body.true_to_vdof_index()
+    t_of_v = np.full(body.n_vdofs, -1, dtype=np.int64)
+    t_of_v[R] = np.arange(R.size)
+    values = np.asarray(values, dtype=float).reshape(prob.n_c, -1)
+    vd = prob.surface.vdofs[:, :values.shape[1]]
+    true = np.zeros(body.n_true)
+    true[t_of_v[vd]] = values
+    return body.prolong(true)
+
+
+def adapt(prob, state, node_state: np.ndarray, target_of: Callable, rebuild: Callable,
+          true_fields: dict | None = None, surface_fields: dict | None = None,
+          coarsen: bool = True):
+    """Adapt ``prob``'s mesh in place and carry the committed ``state`` onto it.
+
+    ``target_of(prob, node_state)`` returns the target-level function of the corners
+    (e.g. a :class:`FrontRule`'s ``target_levels`` bound to the geometry);
+    ``rebuild(mesh)`` builds the contact problem of the adapted mesh.
+    ``true_fields``: true-dof arrays (e.g. the displacement at d = 0); ``surface_fields``:
+    per-contact-node arrays (n_c, k <= 3) (e.g. lambda_N at d = 0).  Returns
+    (new problem with the transferred state, {name: transferred field}, adapt_mesh info).
+    The old problem must not be used afterwards (its mesh changed)."""
+    from .problem import ContactState
+
+    body, mesh = prob.body, prob.body.mesh
+    fields = {"u": body.prolong(state.u),
+              "lam": _surface_to_vdofs(prob, np.column_stack([state.lam_T, state.lam_N]))}
+    for k, v in (true_fields or {}).items():
+        fields["t:" + k] = body.prolong(np.asarray(v, float))
+    shapes = {}
+    for k, v in (surface_fields or {}).items():
+        v = np.asarray(v, float)
+        shapes[k] = v.shape[1:] if v.ndim > 1 else ()
+        fields["s:" + k] = _surface_to_vdofs(prob, v)
+    target = target_of(prob, node_state)
+    carried = NodalFields(mesh, body.order, fields)
+    info = adapt_mesh(mesh, target, carried, coarsen=coarsen)
+    new = rebuild(mesh)
+    nb = new.body
+    if nb.n_vdofs != carried.fes.GetVSize():
+        raise RuntimeError("the rebuilt body's space differs from the transfer space")
+    R = nb.true_to_vdof_index()
+    vd = new.surface.vdofs
+    lam = carried["lam"]
+    lam_N = lam[vd[:, 2]]
+    new.state = ContactState(u=carried["u"][R], w=state.w, lam_N=lam_N,
+                             lam_T=np.column_stack([lam[vd[:, 0]], lam[vd[:, 1]]]),
+                             in_contact=lam_N < -1e-9 * max(float(np.abs(lam_N).max(initial=0.0)), 1e-300),
+                             t=state.t, plate=state.plate.copy())
+    out = {}
+    for k in (true_fields or {}):
+        out[k] = carried["t:" + k][R]
+    for k, shape in shapes.items():
+        v = carried["s:" + k]
+        n = int(np.prod(shape)) if shape else 1
+        out[k] = np.column_stack([v[vd[:, j]] for j in range(n)]).reshape((new.n_c,) + shape)
+    return new, out, info

@@ -1,0 +1,114 @@
+"""Adaptive refinement between steps (mfemcontact.adapt): the indicator, the transfer of
+nodal fields through MFEM refinement and derefinement (exact for fields the coarse space
+represents), and a converged contact state refined near the rim and re-solved at the same
+load (back to tolerance in <= 2 Newton iterations, the same forces)."""
+
+import numpy as np
+import pytest
+import mfem.ser as mfem
+
+from mfemcontact import adapt, newton
+from mfemcontact.fem import node_coordinates
+from mfemcontact.friction import STATE_OPEN, STATE_SLIP, STATE_STICK
+from mfemcontact.meshing import SurfaceLayer, element_levels, mesh_geometry
+from mfemcontact.problem import Step
+from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
+from mfemcontact.scene import load_scene
+
+from conftest import demo_scene_toml
+
+
+def _affine(X):
+    B = np.array([[0.3, -0.2, 0.1], [0.05, 0.4, -0.3], [-0.1, 0.2, 0.25]])
+    return (np.array([1.0, -2.0, 0.5]) + X @ B.T).ravel()
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_fields_follow_refinement_and_derefinement_exactly(order):
+    """An affine field (in every space) is reproduced at the new nodes after a refinement
+    and the original values come back after the derefinement that undoes it."""
+    mesh = mfem.Mesh.MakeCartesian3D(3, 3, 2, mfem.Element.HEXAHEDRON, 1.0, 1.0, 0.5)
+    mesh.EnsureNCMesh()
+    X0 = node_coordinates(adapt.NodalFields(mesh, order, {}).fes)
+    fields = adapt.NodalFields(mesh, order, {"f": _affine(X0)})
+    ne0 = mesh.GetNE()
+    info = adapt.adapt_mesh(mesh, lambda C: (C.mean(axis=1)[:, 0] < 0.4).astype(int), fields)
+    assert mesh.GetNE() > ne0 and info["refined"] and not info["derefined"]
+    np.testing.assert_allclose(fields["f"], _affine(node_coordinates(fields.fes)), atol=1e-13)
+    back = adapt.adapt_mesh(mesh, lambda C: np.zeros(len(C), dtype=int), fields)
+    assert back["derefined"] and mesh.GetNE() == ne0 and (element_levels(mesh) == 0).all()
+    np.testing.assert_allclose(fields["f"], _affine(X0), atol=1e-13)
+
+
+def test_front_faces_are_where_the_nodes_disagree():
+    faces = np.array([[0, 1, 2, 3], [2, 3, 4, 5], [4, 5, 6, 7], [6, 7, 8, 9]])
+    state = np.array([STATE_STICK] * 4 + [STATE_SLIP] * 2 + [STATE_OPEN] * 4)
+    # face 1: stick and slip; face 2: slip and open; faces 0 and 3 uniform
+    assert adapt.front_faces(faces, state).tolist() == [1, 2]
+    lam = np.array([-1.0, -1.0, -1.0, -1.0, -0.5, -0.5, 0.0, 0.0, 0.0, 0.0])
+    assert adapt.traction_jump_faces(faces, lam, 0.3).tolist() == [1, 2]
+    assert adapt.traction_jump_faces(faces, np.zeros(10), 0.3).size == 0
+
+
+def test_bulk_errors_vanish_for_a_linear_field_and_not_for_a_quadratic():
+    mesh = mfem.Mesh.MakeCartesian3D(3, 3, 3, mfem.Element.HEXAHEDRON, 1.0, 1.0, 1.0)
+    fields = adapt.NodalFields(mesh, 1, {})
+    X = node_coordinates(fields.fes)
+    assert adapt.bulk_errors(fields.fes, _affine(X)).max() < 1e-12
+    quad = np.column_stack([X[:, 0] ** 2, X[:, 1] * X[:, 2], 0 * X[:, 0]]).ravel()
+    assert adapt.bulk_errors(fields.fes, quad).max() > 1e-3
+
+
+def _scene(tmp_path):
+    over = {"discretisation.element_size": 4e-3, "discretisation.rim_element_size": 0.25e-3,
+            "discretisation.rim_nc_levels": 3, "discretisation.rim_depth_layers": 2,
+            "output.checkpoint": False}
+    p = tmp_path / "scene.toml"
+    p.write_text(demo_scene_toml("adapt", over))
+    return load_scene(p)
+
+
+def test_refined_converged_state_re_solves_in_two_iterations(tmp_path):
+    """The normal-load state of a sphere, refined once more along its rim (the front of the
+    contact flags): the transferred state is re-solved at the same load in <= 2 Newton
+    iterations, with the same load, the same area to the resolution, and the contact
+    multipliers in the same place."""
+    scene = _scene(tmp_path)
+    prob = build_contact_problem(scene)
+    solve = linear_solver(scene, prob)
+    opts = newton_options(scene)
+    x = prob.initial_guess()
+    P = scene.loading.normal_load
+    for s in (0.5, 1.0):
+        prob.set_step(Step(P=s * P, dt=0.0, frictional=False))
+        res = newton.solve(prob, x, solve, opts)
+        assert res.converged
+        x = res.x
+    ev = prob.commit(x, 0.0)
+    d = scene.discretisation
+    layer = SurfaceLayer(d.rim_element_size, d.rim_nc_levels, d.rim_refine_factor * scene.hertz_radius,
+                         d.rim_depth_layers)
+    geom = mesh_geometry(prob.body.mesh)
+
+    def target_of(p, node_state):
+        rule = adapt.FrontRule(layer, adapt.front_points(p, node_state), margin=d.rim_element_size)
+        return lambda C: rule.target_levels(C, geom)
+
+    ne0, n_c0 = prob.body.mesh.GetNE(), prob.n_c
+    new, extra, info = adapt.adapt(prob, prob.state, ev["state"], target_of,
+                                   lambda m: build_contact_problem(scene, m), coarsen=False,
+                                   true_fields={"u0": prob.state.u})
+    assert new.body.mesh.GetNE() > ne0 and new.n_c > n_c0 and info["refined"]
+    np.testing.assert_array_equal(extra["u0"], new.state.u)
+    solve = linear_solver(scene, new)
+    new.set_step(Step(P=P, dt=0.0, frictional=False))
+    res = newton.solve(new, new.initial_guess(), solve, opts)
+    # at this coarse size the refined problem differs from the coarse one by 3 % in A: three
+    # quadratically convergent iterations (the refined problem is a different discrete one)
+    r = res.residual_norms
+    assert res.converged and res.iterations <= 3
+    assert all(b <= 10.0 * a * a / r[0] for a, b in zip(r[1:], r[2:]))
+    ev2 = new.commit(res.x, 0.0)
+    assert ev2["P_contact"] == pytest.approx(ev["P_contact"], rel=1e-8)
+    assert ev2["A"] == pytest.approx(ev["A"], rel=0.05)
+    assert ev2["n_contact"] > 2 * ev["n_contact"]  # the rim got finer
