@@ -5,10 +5,12 @@ Sample runs:
     python drivers/stability_matrix.py --cases hard_experiment large_steps   # updates their table rows
     python drivers/stability_matrix.py --rim-factor 4      # coarser (faster) meshes
     python drivers/stability_matrix.py --write-scenes      # refresh scenes/stability/*.toml
+    python drivers/stability_matrix.py --cases hard_experiment_fine nu_0.4999_fine   # published rim size
 
 Every case is the sphere/plane shear run of drivers/sphere_shear.py (same boundary
 conditions) from a study scene with a few fields changed (CASES below); the rim
-element is a_H / rim-factor of the case's own Hertz radius.  A case passes when it
+element is a_H / rim-factor of the case's own Hertz radius (the ``_fine`` cases: a_H / 74, the
+published rim size, on the resolution study's surface layer graded into the depth).  A case passes when it
 reaches gross sliding, its history has no NaN, the smallest element-centre J is
 positive, and the last row is on Q = sigma A within 1 %.  The table lists: passed,
 steps, cut-backs, Newton iterations (total, max per step), wall time, Q/(sigma A) at
@@ -44,6 +46,13 @@ CASES = {
                                "solver.newton_max_iterations": 6},
                         "large steps with a Newton cap of 6: steps fail, the stepper cuts back and recovers"),
 }
+#: the hard cases at the published rim size of their load (a_H / 74, as 25 um is at 2.12 N), on the
+#: surface layer of the resolution study (rim_depth_layers = 2, band 0.35 a_H, L levels to ~a_H/2,
+#: the release step cap); name -> (case, a_H / rim element size)
+FINE = {"hard_experiment_fine": ("hard_experiment", 74.0), "nu_0.4999_fine": ("nu_0.4999", 74.0)}
+for _fine, (_case, _factor) in FINE.items():
+    CASES[_fine] = (CASES[_case][0], CASES[_case][1],
+                    f"{_case} at the published rim size a_H/{_factor:g} (surface layer)")
 COLUMNS = ["case", "passed", "steps", "cutbacks", "newton_its", "max_its_per_step", "wall_s", "Q_over_sigmaA",
            "min_J", "d_gross_mm", "reason", "stresses"]
 
@@ -53,10 +62,15 @@ def case_scene(name: str, rim_factor: float):
 
     base, overrides, _ = CASES[name]
     scene = load_scene(ROOT / base).with_overrides(overrides)
+    rim_factor = FINE[name][1] if name in FINE else rim_factor
     h = scene.hertz_radius / rim_factor
     h *= 2 if scene.discretisation.order == 2 else 1  # same node spacing at p = 2
-    return scene.with_overrides({"discretisation.rim_element_size": float(f"{h:.3g}"),
-                                 "scene.name": f"stability_{name}"})
+    over = {"discretisation.rim_element_size": float(f"{h:.3g}"), "scene.name": f"stability_{name}"}
+    if name in FINE:
+        over.update({"discretisation.rim_nc_levels": int(min(6, round(math.log2(0.5 * rim_factor)))),
+                     "discretisation.rim_depth_layers": 2, "discretisation.rim_band": 0.35,
+                     "loading.dt_release": 0.05})
+    return scene.with_overrides(over)
 
 
 def check(scene, res) -> dict:
@@ -103,7 +117,7 @@ def run_case(name: str, out: Path, rim_factor: float) -> dict:
     scene = case_scene(name, rim_factor)
     t0 = time.perf_counter()
     try:
-        res = run_contact(scene, out / name, progress=False)
+        res = run_contact(scene, out / name, progress=False, resume=True)  # a killed run continues
         rec = check(scene, res)
     except Exception as exc:  # recorded, the matrix goes on
         rec = dict(passed=False, reason=f"{type(exc).__name__}: {exc}")

@@ -27,7 +27,7 @@ def test_hard_case_on_a_coarse_mesh(name, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(sm.CASES))
+@pytest.mark.parametrize("name", [c for c in sm.CASES if c not in sm.FINE])
 def test_stability_matrix_case(name, tmp_path):
     rec = sm.run_case(name, tmp_path, rim_factor=6.0)
     assert rec["passed"], rec["reason"]
