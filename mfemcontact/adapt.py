@@ -20,13 +20,14 @@ target are bisected (``Mesh.GeneralRefinement``), groups of siblings all above i
 are merged (``Mesh.DerefineByError``), never below the static layer.
 
 The state (:func:`adapt`): every field the next step needs is a nodal field of the
-H1 vector space (the displacement, the tractions (lambda_T, lambda_N), the contact
-flag, and any caller field such as the displacement and tractions at d = 0) held as
+H1 vector space (the displacement, the tractions (lambda_T, lambda_N), and any
+caller field such as the displacement at d = 0, the reference of the mechanism split) held as
 MFEM ``GridFunction``s that follow each refinement and derefinement
 (``FiniteElementSpace.Update``, ``GridFunction.Update``): a new node gets the
 interpolation of its parent element (exact for fields the coarse space represents),
 a merged element keeps the values at its remaining nodes.  The contact flag of a new
-node is its interpolated normal traction < 0.
+node is its interpolated normal traction < 0; its d = 0 reference is
+:func:`reference_on`.
 
 May import: meshing, fem, contact/problem (through the problem it is given), errors.
 """
@@ -244,3 +245,74 @@ def adapt(prob, state, node_state: np.ndarray, target_of: Callable, rebuild: Cal
         n = int(np.prod(shape)) if shape else 1
         out[k] = np.column_stack([v[vd[:, j]] for j in range(n)]).reshape((new.n_c,) + shape)
     return new, out, info
+
+
+# ------------------------------------------------------------------------ a run's adaption
+
+
+@dataclass(frozen=True)
+class AdaptSettings:
+    """The scene's adaptive-refinement settings (``discretisation.amr_*``; lengths in m).
+
+    ``margin``: flagged points widen to elements within this many finest element sizes;
+    ``traction_jump``: fraction of max |lambda_N| (0 = off); ``bulk_fraction``: fraction of
+    the largest Zienkiewicz-Zhu error (0 = off); ``coarsen``: merge where the front left."""
+
+    size: float
+    levels: int
+    region: float
+    depth_layers: int
+    margin: float = 2.0
+    traction_jump: float = 0.0
+    bulk_fraction: float = 0.0
+    coarsen: bool = True
+
+    @classmethod
+    def of_scene(cls, scene) -> "AdaptSettings":
+        d = scene.discretisation
+        return cls(size=d.rim_element_size, levels=d.rim_nc_levels,
+                   region=d.rim_refine_factor * scene.rim_radius,
+                   depth_layers=max(1, getattr(d, "rim_depth_layers", 2) or 2),
+                   margin=getattr(d, "amr_margin", 2.0), traction_jump=getattr(d, "amr_traction_jump", 0.0),
+                   bulk_fraction=getattr(d, "amr_bulk_fraction", 0.0), coarsen=getattr(d, "amr_coarsen", True))
+
+    @property
+    def base(self) -> SurfaceLayer:
+        """The static part: the surface layer one level short of the finest (size 2 h)."""
+        return SurfaceLayer(2.0 * self.size, max(0, self.levels - 1), self.region, self.depth_layers)
+
+    def flagged_points(self, prob, node_state, u_vdofs=None) -> np.ndarray:
+        """Reference points (k, 3) the finest level must cover: the contact front, the
+        traction jumps and the elements of large bulk error (m)."""
+        pts = [front_points(prob, node_state)]
+        s = prob.surface
+        if self.traction_jump > 0:
+            lam_all = np.asarray(prob.state.lam_N)
+            if s.lump is not None:
+                lam_all = s.lump.T @ lam_all
+            faces = traction_jump_faces(s.face_nodes, lam_all, self.traction_jump)
+            pts.append(prob.body.X[s.all_nodes[np.unique(s.face_nodes[faces])]])
+        if self.bulk_fraction > 0 and u_vdofs is not None:
+            err = bulk_errors(prob.body.fes, u_vdofs)
+            big = np.flatnonzero(err > self.bulk_fraction * err.max())
+            pts.append(_element_corners(prob.body.mesh)[big].mean(axis=1))
+        return np.concatenate(pts) if pts else np.zeros((0, 3))
+
+    def target(self, prob, node_state, u_vdofs=None) -> Callable:
+        geom = mesh_geometry(prob.body.mesh)
+        rule = FrontRule(self.base, self.flagged_points(prob, node_state, u_vdofs),
+                         margin=self.margin * self.size, extra=1)
+        return lambda C: rule.target_levels(C, geom)
+
+
+def reference_on(prob, u0_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mechanism split's reference on ``prob``'s mesh from the transferred displacement at
+    d = 0: (contact at d = 0: the gap at X + u_0 closed, g_N <= 0; tributary areas A_0^i at
+    X + u_0).  A new node inside the contact zone comes out at or below the plane (the
+    snapped reference lies on the exact surface, above the chord); one between a contact
+    node and an open one lies above it unless the gap there is smaller than h^2 / (8 R)."""
+    u0 = prob.body.prolong(np.asarray(u0_true, float)).reshape(-1, 3)
+    x0 = prob.body.X + u0
+    A0 = prob.surface.areas(x0)
+    g0 = prob.plane.gap(x0[prob.surface.nodes, 2])
+    return g0 <= 1e-12 * max(float(np.abs(u0[:, 2]).max(initial=0.0)), 1e-300), A0

@@ -10,6 +10,7 @@ import mfem.ser as mfem
 from mfemcontact import adapt, newton
 from mfemcontact.fem import node_coordinates
 from mfemcontact.friction import STATE_OPEN, STATE_SLIP, STATE_STICK
+from mfemcontact.mechanisms import mechanism_split
 from mfemcontact.meshing import SurfaceLayer, element_levels, mesh_geometry
 from mfemcontact.problem import Step
 from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
@@ -97,7 +98,9 @@ def test_refined_converged_state_re_solves_in_two_iterations(tmp_path):
     ne0, n_c0 = prob.body.mesh.GetNE(), prob.n_c
     new, extra, info = adapt.adapt(prob, prob.state, ev["state"], target_of,
                                    lambda m: build_contact_problem(scene, m), coarsen=False,
-                                   true_fields={"u0": prob.state.u})
+                                   true_fields={"u0": prob.state.u},
+                                   surface_fields={"lamN0": prob.state.lam_N})
+    np.testing.assert_allclose(extra["lamN0"], new.state.lam_N, rtol=0, atol=0)
     assert new.body.mesh.GetNE() > ne0 and new.n_c > n_c0 and info["refined"]
     np.testing.assert_array_equal(extra["u0"], new.state.u)
     solve = linear_solver(scene, new)
@@ -111,4 +114,34 @@ def test_refined_converged_state_re_solves_in_two_iterations(tmp_path):
     ev2 = new.commit(res.x, 0.0)
     assert ev2["P_contact"] == pytest.approx(ev["P_contact"], rel=1e-8)
     assert ev2["A"] == pytest.approx(ev["A"], rel=0.05)
+    assert new.state.in_contact.sum() >= ev["n_contact"]
     assert ev2["n_contact"] > 2 * ev["n_contact"]  # the rim got finer
+    # the mechanism split's reference on the new mesh: an exact partition of the area change,
+    # and (the state is the d = 0 state) the reference area is the area of the re-solved state
+    in0, A0 = adapt.reference_on(new, extra["u0"])
+    split = mechanism_split(in0, A0, ev2["active"], ev2["areas"])
+    parts = split["lift"] + split["lay"] + split["dil"] + split["comp"]
+    assert parts == pytest.approx(split["total"], abs=1e-12)
+    # measured: 266 nodes in contact at d = 0 against 268 after the re-solve, total 0.6 %
+    assert abs(split["total"]) < 0.02 and abs(in0.sum() - ev2["n_contact"]) <= 0.05 * ev2["n_contact"]
+
+
+def test_settings_target_the_front_one_level_finer_than_the_layer(tmp_path):
+    """AdaptSettings: the static part is the layer one level short (2 h); the finest level
+    h appears only within the margin of the flagged points, near the surface."""
+    scene = _scene(tmp_path)
+    prob = build_contact_problem(scene)
+    st = adapt.AdaptSettings.of_scene(scene)
+    assert st.base.size == pytest.approx(2 * st.size) and st.base.levels == st.levels - 1
+    geom = mesh_geometry(prob.body.mesh)
+    from mfemcontact.meshing import _element_corners
+
+    C = _element_corners(prob.body.mesh)
+    front = np.array([[0.8e-3, 0.0, 0.0]])
+    rule = adapt.FrontRule(st.base, front, margin=st.margin * st.size)
+    t = rule.target_levels(C, geom)
+    base = st.base.target_levels(C, geom)
+    up = np.flatnonzero(t > base)
+    assert up.size and (t - base).max() == 1
+    centre = C.mean(axis=1)
+    assert np.hypot(centre[up, 0] - 0.8e-3, centre[up, 1]).max() < st.margin * st.size + 2 * st.base.size
