@@ -368,25 +368,203 @@ def _say_if_compiling(progress: bool) -> None:
               file=sys.stderr, flush=True)
 
 
-def _try_step(prob, x, step: Step, solve, opts, ctl: StepController, where: str):
-    """One Newton solve of the increment ``step`` from the committed state.
+@dataclass
+class Increment:
+    """One proposed step of a phase: the load the Newton solve is for and where it leads."""
 
-    Returns the converged NewtonResult, or None after cutting the step back
-    (``ctl.rejected``, which raises SteppingError when it cannot cut further).
+    step: Step      # the load: P [N], dt [s], plate position [m]
+    size: float     # the controller's step (load fraction in the normal loading, dt [s] in shear)
+    t: float        # time after the step [s]
+    d: float        # plate travel after the step [m]
+    dt: float       # time increment [s] (0 in the normal loading)
+    where: str      # names the step when it cannot be cut back further
+
+
+@dataclass
+class RunState:
+    """The loop variables of a contact run (every one of them goes into the checkpoint)."""
+
+    x: np.ndarray              # unknowns [u, lambda_N, lambda_T, w] of the last committed step
+    ctl: StepController        # step control of the current phase
+    phase: str = "normal"      # "normal" or "shear"
+    s: float = 0.0             # load fraction of the normal loading
+    t: float = 0.0             # time of the shear [s]
+    d_gross: float | None = None  # plate travel at the onset of gross sliding [m]
+    stopped: bool = False      # the stop after gross sliding was reached
+
+
+class NormalLoading:
+    """Phase 1: force-controlled normal loading to P, load fraction s from 0 to 1 (theory.md section 5)."""
+
+    name = "normal"
+
+    def __init__(self, scene):
+        self.scene, self.P = scene, scene.loading.normal_load
+        self.frictional = scene.loading.approach == "stick"
+
+    def controller(self) -> StepController:
+        return _controller(self.scene, 1.0 / self.scene.loading.normal_steps, 1e-6, 1.0)
+
+    def progress(self, state: RunState, enabled: bool) -> StepProgress:
+        return StepProgress(1.0, state.s, "normal load", "{l_bar}{bar}| {n:.3f}/{total:.0f}", enabled)
+
+    def done(self, state: RunState) -> bool:
+        return state.s >= 1.0 - 1e-12
+
+    def propose(self, state: RunState) -> Increment:
+        h = min(state.ctl.h, 1.0 - state.s)
+        P = (state.s + h) * self.P
+        return Increment(Step(P=P, dt=0.0, frictional=self.frictional), h, 0.0, 0.0, 0.0,
+                         f"normal loading at P = {P:.4g} N")
+
+    def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
+        return False
+
+    def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
+        state.s += inc.size
+        if self.done(state):
+            rec.reference_state(ev)
+
+    def line(self, state: RunState, inc: Increment, ev: dict, its: int) -> tuple[float, str]:
+        return inc.size, (f"normal load {state.s:.3f}/1: P = {state.s * self.P:.4g} N, "
+                          f"{its} Newton its, {ev['n_contact']} contact nodes")
+
+
+class Shear:
+    """Phase 2: the plane moves at V with P constant, until gross sliding and the stop after it."""
+
+    name = "shear"
+
+    def __init__(self, scene):
+        self.scene, self.L = scene, scene.loading
+        self.V = self.L.shear_velocity
+        self.t_end = self.L.shear_distance / self.V
+        self.releasing = False  # dt_release: steps capped from the step that released the last stick node
+
+    def controller(self) -> StepController:
+        return _controller(self.scene, self.L.dt_initial, self.L.dt_min, self.L.dt_max)
+
+    def progress(self, state: RunState, enabled: bool) -> StepProgress:
+        return StepProgress(self.L.shear_distance * 1e3, self.V * state.t * 1e3, "shear d [mm]",
+                            "{l_bar}{bar}| {n:.3f}/{total:.3f}", enabled)
+
+    def done(self, state: RunState) -> bool:
+        return state.stopped or state.t >= self.t_end * (1 - 1e-12)
+
+    def propose(self, state: RunState) -> Increment:
+        L, V = self.L, self.V
+        dt = min(state.ctl.h, self.t_end - state.t)
+        if state.d_gross is not None:
+            dt = min(dt, (state.d_gross + L.stop_after_gross_sliding) / V - state.t)
+        if self.releasing and state.d_gross is None:
+            dt = min(dt, L.dt_release)
+        t = state.t + dt
+        return Increment(Step(P=L.normal_load, dt=dt, plate=(V * t, 0.0), frictional=True), dt, t, V * t,
+                         dt, f"shear at d = {V * t * 1e3:.4g} mm (dt = {dt:.3g} s)")
+
+    def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
+        """A converged step that releases the last sticking nodes is redone at dt_release."""
+        L = self.L
+        if L.dt_release > 0 and state.d_gross is None and not self.releasing \
+                and inc.dt > L.dt_release * (1 + 1e-9):
+            trial = prob.evaluate(res.x)
+            if trial["n_contact"] > 0 and trial["n_stick"] == 0:
+                self.releasing = True
+                return True
+        return False
+
+    def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
+        state.t = inc.t
+        if state.d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
+            state.d_gross = inc.d
+        elif state.d_gross is not None and \
+                inc.d >= state.d_gross + self.L.stop_after_gross_sliding * (1 - 1e-9):
+            state.stopped = True
+
+    def line(self, state: RunState, inc: Increment, ev: dict, its: int) -> tuple[float, str]:
+        return self.V * inc.dt * 1e3, (f"shear d = {inc.d * 1e3:.4g} mm: Q = {ev['Q']:.4g} N, "
+                                       f"A = {ev['A'] * 1e6:.4g} mm^2, {its} Newton its, "
+                                       f"stick/slip {ev['n_stick']}/{ev['n_slip']}")
+
+
+class Stepper:
+    """Advances a contact run one step of any phase: solve at the phase's next load; on
+    failure cut back (:meth:`StepController.rejected`, which raises SteppingError when it
+    cannot); on success commit, record the history row and write the checkpoint.
+
+    ``after_commit`` is the place for what changes the committed state before it is
+    checkpointed (adaptive refinement: adapt the mesh, transfer, re-equilibrate); today
+    it does nothing.
     """
-    prob.set_step(step)
-    res = newton.solve(prob, x, solve, opts)
-    if not res.converged:
-        ctl.rejected(where, res.reason)
-        return None
-    return res
+
+    def __init__(self, scene, prob: ContactProblem, solve, opts, rec: ContactRecorder,
+                 state: RunState, ck_path: Path):
+        from . import checkpoint as ckpt
+
+        self.scene, self.prob, self.solve, self.opts = scene, prob, solve, opts
+        self.rec, self.state, self.ck_path = rec, state, ck_path
+        self.ck_scene = dict(scene_hash=ckpt.scene_hash(scene),
+                             scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
+        self.ck_time, self.ck_count = 0.0, 0
+
+    def run(self, phase, progress: bool) -> None:
+        """Step ``phase`` until it is done."""
+        bar = phase.progress(self.state, progress)
+        while not phase.done(self.state):
+            done = self.advance(phase)
+            if done is not None:
+                bar.update(*phase.line(self.state, *done))
+        bar.close()
+
+    def advance(self, phase):
+        """One step of ``phase``: (increment, evaluation, Newton iterations) when it was
+        committed, None when it was cut back or is to be redone."""
+        st, prob = self.state, self.prob
+        inc = phase.propose(st)
+        prob.set_step(inc.step)
+        res = newton.solve(prob, st.x, self.solve, self.opts)
+        if not res.converged:
+            st.ctl.rejected(inc.where, res.reason)
+            return None
+        if phase.redo(prob, res, inc, st):
+            return None
+        st.x = res.x
+        ev = prob.commit(st.x, inc.t)
+        phase.committed(st, inc, ev, self.rec)
+        self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks)
+        st.ctl.accepted(res.iterations)
+        self.after_commit(phase, inc, ev)
+        self.save()
+        return inc, ev, res.iterations
+
+    def after_commit(self, phase, inc: Increment, ev: dict) -> None:
+        """Hook after a committed and recorded step, before its checkpoint (adaptive refinement)."""
+
+    def save(self) -> None:
+        """The checkpoint of the step just committed (after its history row)."""
+        from . import checkpoint as ckpt
+
+        if not self.scene.output.checkpoint:
+            return
+        st, rec = self.state, self.rec
+        t0 = time.perf_counter()
+        rec.writer.sync()
+        data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x,
+                    phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
+                    n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,
+                    **ckpt.state_entries(self.prob.state), **ckpt.controller_entries(st.ctl),
+                    **rec.checkpoint_entries())
+        ckpt.write(self.ck_path, data)
+        self.ck_time += time.perf_counter() - t0
+        self.ck_count += 1
 
 
 def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = True,
                 on_step=None) -> Result:
     """Normal loading to P (force control), then shear at V until gross sliding and beyond.
 
-    Checkpoints (:mod:`mfemcontact.checkpoint`): with ``output.checkpoint`` every committed
+    Both phases advance through one :class:`Stepper`.  Checkpoints
+    (:mod:`mfemcontact.checkpoint`): with ``output.checkpoint`` every committed
     step writes its history row, then ``out/checkpoint.npz``.  ``resume=True`` continues
     from that file when it exists (``InputError`` if it belongs to another scene): the
     history is cut back to the checkpoint's rows and continued, and the rest of the run is
@@ -424,13 +602,10 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                 n_elements=prob.body.mesh.GetNE(), rho_N=prob.rho_N, rho_T=prob.rho_T)
     solve = linear_solver(scene, prob)
     result = Result(info=info, problem=prob)
-    frictional_approach = L.approach == "stick"
-    shear = L.shear_distance > 0 and scene.needs_friction
-    # loop variables (all of them go into the checkpoint)
-    phase, s, t, d_gross, stopped = "normal", 0.0, 0.0, None, False
+    normal = NormalLoading(scene)
+    shear = Shear(scene) if L.shear_distance > 0 and scene.needs_friction else None
     if ck is None:
-        x = prob.initial_guess()
-        ctl = _controller(scene, 1.0 / L.normal_steps, 1e-6, 1.0)
+        state = RunState(x=prob.initial_guess(), ctl=normal.controller())
         rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step)
     else:
         if int(ck["n_unknowns"]) != prob.size:
@@ -447,92 +622,20 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step, append=True)
         rec.restore(ck)
         prob.state = ckpt.contact_state(ck)
-        x = np.array(ck["x"], dtype=float)
-        ctl = ckpt.controller(ck)
-        phase, s, t, stopped = str(ck["phase"]), float(ck["s"]), float(ck["t"]), bool(ck["stopped"])
-        d_gross = None if ck["d_gross"] is None else float(ck["d_gross"])
+        state = RunState(x=np.array(ck["x"], dtype=float), ctl=ckpt.controller(ck), phase=str(ck["phase"]),
+                         s=float(ck["s"]), t=float(ck["t"]), stopped=bool(ck["stopped"]),
+                         d_gross=None if ck["d_gross"] is None else float(ck["d_gross"]))
         info["resumed_at_step"] = n_rows
     write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
-    ck_time, ck_count = 0.0, 0
-    ck_scene = dict(scene_hash=ckpt.scene_hash(scene),
-                    scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
-
-    def save() -> None:
-        """The checkpoint of the step just committed (after its history row)."""
-        nonlocal ck_time, ck_count
-        if not scene.output.checkpoint:
-            return
-        t0 = time.perf_counter()
-        rec.writer.sync()
-        data = dict(format=ckpt.FORMAT, **ck_scene, n_unknowns=prob.size, x=x, phase=phase, s=s, t=t, d_gross=d_gross,
-                    stopped=stopped, n_rows=len(result.history),
-                    wall_time=time.perf_counter() - rec.t_start,
-                    **ckpt.state_entries(prob.state), **ckpt.controller_entries(ctl),
-                    **rec.checkpoint_entries())
-        ckpt.write(ck_path, data)
-        ck_time += time.perf_counter() - t0
-        ck_count += 1
-
+    stepper = Stepper(scene, prob, solve, opts, rec, state, ck_path)
     try:
-        # -- phase 1: normal loading (force control) ------------------------------------
-        if phase == "normal":
-            bar = StepProgress(1.0, s, "normal load", "{l_bar}{bar}| {n:.3f}/{total:.0f}", progress)
-            while s < 1.0 - 1e-12:
-                h = min(ctl.h, 1.0 - s)
-                res = _try_step(prob, x, Step(P=(s + h) * L.normal_load, dt=0.0, frictional=frictional_approach),
-                                solve, opts, ctl, f"normal loading at P = {(s + h) * L.normal_load:.4g} N")
-                if res is None:
-                    continue
-                s += h
-                x = res.x
-                ev = prob.commit(x, 0.0)
-                if s >= 1.0 - 1e-12:
-                    rec.reference_state(ev)
-                rec.record(ev, 0.0, 0.0, res.iterations, "normal", 0.0, ctl.cutbacks)
-                ctl.accepted(res.iterations)
-                bar.update(h, f"normal load {s:.3f}/1: P = {s * L.normal_load:.4g} N, "
-                              f"{res.iterations} Newton its, {ev['n_contact']} contact nodes")
-                save()
-            bar.close()
-            if shear:
-                phase, ctl = "shear", _controller(scene, L.dt_initial, L.dt_min, L.dt_max)
-        # -- phase 2: shear at constant P ---------------------------------------------
-        if shear:
-            V = L.shear_velocity
-            t_end = L.shear_distance / V
-            releasing = False  # dt_release: steps capped from the step that released the last stick node
-            bar = StepProgress(L.shear_distance * 1e3, V * t * 1e3, "shear d [mm]",
-                               "{l_bar}{bar}| {n:.3f}/{total:.3f}", progress)
-            while not stopped and t < t_end * (1 - 1e-12):
-                dt = min(ctl.h, t_end - t)
-                if d_gross is not None:
-                    dt = min(dt, (d_gross + L.stop_after_gross_sliding) / V - t)
-                if releasing and d_gross is None:
-                    dt = min(dt, L.dt_release)
-                res = _try_step(prob, x, Step(P=L.normal_load, dt=dt, plate=(V * (t + dt), 0.0), frictional=True),
-                                solve, opts, ctl, f"shear at d = {V * (t + dt) * 1e3:.4g} mm (dt = {dt:.3g} s)")
-                if res is None:
-                    continue
-                if L.dt_release > 0 and d_gross is None and not releasing and dt > L.dt_release * (1 + 1e-9):
-                    trial = prob.evaluate(res.x)
-                    if trial["n_contact"] > 0 and trial["n_stick"] == 0:
-                        releasing = True  # the last sticking nodes release within this step: redo it finer
-                        continue
-                t += dt
-                x = res.x
-                ev = prob.commit(x, t)
-                rec.record(ev, t, V * t, res.iterations, "shear", dt, ctl.cutbacks)
-                ctl.accepted(res.iterations)
-                bar.update(V * dt * 1e3, f"shear d = {V * t * 1e3:.4g} mm: Q = {ev['Q']:.4g} N, "
-                                         f"A = {ev['A'] * 1e6:.4g} mm^2, {res.iterations} Newton its, "
-                                         f"stick/slip {ev['n_stick']}/{ev['n_slip']}")
-                if d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
-                    d_gross = V * t
-                elif d_gross is not None and V * t >= d_gross + L.stop_after_gross_sliding * (1 - 1e-9):
-                    stopped = True
-                save()
-            bar.close()
-            info["d_gross_sliding"] = d_gross
+        if state.phase == "normal":
+            stepper.run(normal, progress)
+            if shear is not None:
+                state.phase, state.ctl = "shear", shear.controller()
+        if shear is not None:
+            stepper.run(shear, progress)
+            info["d_gross_sliding"] = state.d_gross
     except SteppingError as exc:
         result.status = f"failed: {exc}"
     finally:
@@ -545,8 +648,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
             info["static_point"] = {key: result.history[k][key] for key in
                                     ("d", "Q", "A", "l_par", "l_perp", "lift", "lay", "dil", "comp",
                                      "total", "global_lift")}
-    if ck_count:
-        info.update(checkpoints=ck_count, checkpoint_time=ck_time)
+    if stepper.ck_count:
+        info.update(checkpoints=stepper.ck_count, checkpoint_time=stepper.ck_time)
     info.update(wall_time=time.perf_counter() - rec.t_start, n_steps=len(result.history),
                 status=result.status)
     write_run_json(out_dir, scene.to_dict(), info)
