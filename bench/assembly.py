@@ -149,10 +149,10 @@ def run_case(order: int, n: int, reps: int, director_max_dofs: int, director_ele
     import numpy as np
     import mfem.ser as mfem
 
-    from mfemcontact.assembly import BatchedHyperelasticity
-    from mfemcontact.fem import integration_rule, node_coordinates, vector_space
-    from mfemcontact.integrator import HyperelasticIntegrator
-    from mfemcontact.materials import MaterialLaw
+    from mfemcontact.fem.assembly import BatchedHyperelasticity
+    from mfemcontact.fem.spaces import integration_rule, node_coordinates, vector_space
+    from mfemcontact.fem.integrator import HyperelasticIntegrator
+    from mfemcontact.physics.materials import MaterialLaw
 
     resettable = reset_peak()
     mesh = mfem.Mesh.MakeCartesian3D(n, n, n, mfem.Element.HEXAHEDRON, 1.0, 1.0, 1.0)

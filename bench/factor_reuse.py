@@ -32,10 +32,10 @@ sys.path.insert(0, str(ROOT))
 
 
 def record(factor: int, order: int = 1):
-    from mfemcontact import newton
-    from mfemcontact.problem import Step
+    from mfemcontact.solvers import newton
+    from mfemcontact.problems.contact_problem import Step
     from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
     scene = scene.replace(discretisation__rim_element_size=scene.hertz_radius / factor,
@@ -67,8 +67,8 @@ def main(argv=None) -> int:
     ap.add_argument("--factor", type=int, default=16)
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "factor_reuse.csv"))
     args = ap.parse_args(argv)
-    from mfemcontact.linalg import PardisoFactor, ReusedFactorSolver
-    from mfemcontact.output import write_table
+    from mfemcontact.solvers.linalg import PardisoFactor, ReusedFactorSolver
+    from mfemcontact.io.output import write_table
 
     seq = record(args.factor)
     A0 = seq[0][0]

@@ -37,7 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mfemcontact import linalg as L  # noqa: E402
+from mfemcontact.solvers import linalg as L  # noqa: E402
 
 SOLVERS = {
     "direct": ("direct", {}),

@@ -55,10 +55,10 @@ class Timers(dict):
 
 
 def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: int = 2) -> dict:
-    from mfemcontact import newton
-    from mfemcontact.problem import Step
+    from mfemcontact.solvers import newton
+    from mfemcontact.problems.contact_problem import Step
     from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
     h = scene.hertz_radius / factor
@@ -179,7 +179,7 @@ def main(argv=None) -> int:
                 elif base is not None:
                     print(f"speedup vs {kind}: {r['total_s_per_it'] / base['total_s_per_it']:.2f}", flush=True)
     if args.merge and Path(args.out).exists():
-        from mfemcontact.output import read_history
+        from mfemcontact.io.output import read_history
 
         key = lambda r: (int(r["factor"]), str(r["solver"]), int(r["order"]))  # noqa: E731
         new = {key(r) for r in rows}
@@ -200,7 +200,7 @@ def main(argv=None) -> int:
                     r[f"{p}_exponent"] = b
                 line.append(f"{p} {b:.2f}")
             print(f"growth exponents, {kind} p = {order}: " + ", ".join(line))
-    from mfemcontact.output import write_table
+    from mfemcontact.io.output import write_table
 
     cols = list(dict.fromkeys(k for r in rows for k in r))
     out = write_table(Path(args.out), rows, cols)

@@ -53,7 +53,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from mfemcontact.summary import static_point  # noqa: E402
+from mfemcontact.io.summary import static_point  # noqa: E402
 
 RIM_BAND = 0.35  # half-width / a_H of the rim band (discretisation.rim_band)
 COLUMNS = ["load_N", "case", "order", "rim_factor", "rim_band", "dt_max", "solver", "watchdog", "n_unknowns", "steps",
@@ -177,9 +177,9 @@ def main(argv=None) -> int:
     ap.add_argument("--table-only", action="store_true")
     args = ap.parse_args(argv)
     from mfemcontact.costs import run_case
-    from mfemcontact.output import read_history, write_table
-    from mfemcontact.scene import load_scene
-    from mfemcontact.summary import summary_row
+    from mfemcontact.io.output import read_history, write_table
+    from mfemcontact.io.scene import load_scene
+    from mfemcontact.io.summary import summary_row
 
     runs, out = Path(args.runs), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

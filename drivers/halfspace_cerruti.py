@@ -95,7 +95,7 @@ def parse(argv=None):
 
 
 def scene_for(model: str, args):
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     base = load_scene(ROOT / "scenes" / SCENES[model])
     r = base.geometry.load_radius
@@ -161,7 +161,7 @@ def plot_profiles(results, out: Path, nu: float) -> Path:
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
-    from mfemcontact.analytic import cerruti_disc_surface_uz
+    from mfemcontact.physics.analytic import cerruti_disc_surface_uz
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.4), sharey=True)
     xs = np.linspace(-3, 3, 601)
@@ -291,7 +291,7 @@ def write_readme(results, out: Path, argv, wall: float) -> Path:
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse(argv)
-    from mfemcontact import halfspace
+    from mfemcontact.problems import halfspace
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -36,9 +36,9 @@ def main(argv=None) -> int:
     ap.add_argument("--table-only", action="store_true")
     args = ap.parse_args(argv)
     from mfemcontact.costs import run_case
-    from mfemcontact.output import read_history, write_table
-    from mfemcontact.scene import load_scene
-    from mfemcontact.summary import summary_row
+    from mfemcontact.io.output import read_history, write_table
+    from mfemcontact.io.scene import load_scene
+    from mfemcontact.io.summary import summary_row
 
     out, runs = Path(args.out), Path(args.runs)
     out.mkdir(parents=True, exist_ok=True)

@@ -104,7 +104,7 @@ class Case:
 
 def cases(loads) -> list[Case]:
     """p = 1 at the three sizes, p = 2 at twice each, per load (coarse to fine)."""
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     out = []
     a_ref = load_scene(study_scene(0.27)).hertz_radius
@@ -121,14 +121,14 @@ def row_key(r: dict) -> tuple:
 
 
 def read_table(path: Path) -> list[dict]:
-    from mfemcontact.output import read_history
+    from mfemcontact.io.output import read_history
 
     return read_history(path) if Path(path).exists() else []
 
 
 def upsert(path: Path, row: dict) -> list[dict]:
     """Write ``row`` into the table (replacing the row of the same case); returns the table."""
-    from mfemcontact.output import write_table
+    from mfemcontact.io.output import write_table
 
     rows = [r for r in read_table(path) if row_key(r) != row_key(row)] + [row]
     rows.sort(key=row_key)
@@ -144,7 +144,7 @@ def size_case(case: Case) -> dict:
     """Build the case's problem and size it (costs.memory_check, which never refuses here); no solve."""
     from mfemcontact.costs import available_mb, memory_check
     from mfemcontact.runner import build_contact_problem
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     scene = load_scene(study_scene(case.load)).with_overrides(case.overrides())
     prob = build_contact_problem(scene)
@@ -222,7 +222,7 @@ SIZE_COLUMNS = ["case", "load_N", "order", "h_rim_um", "node_spacing_um", "rim_n
 
 def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
     """The dry-run table (``--dry-run``): one row per case, predicted sizes marked."""
-    from mfemcontact.output import write_table
+    from mfemcontact.io.output import write_table
 
     rows = []
     for c in todo:
@@ -238,8 +238,8 @@ def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
 
 def result_row(case: Case, cost: dict, folder: Path) -> dict:
     """The table row of a finished (or failed) run."""
-    from mfemcontact.output import read_history
-    from mfemcontact.summary import reference_row, release_point
+    from mfemcontact.io.output import read_history
+    from mfemcontact.io.summary import reference_row, release_point
 
     row = dict(load_N=case.load, model=MODEL, order=case.order, h_rim_um=round(case.h * 1e6, 3),
                node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),

@@ -36,9 +36,9 @@ def main(argv=None) -> int:
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
 
-    from mfemcontact.plots import save_figure
+    from mfemcontact.io.plots import save_figure
     from mfemcontact.runner import build_contact_problem
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     scene = load_scene(ROOT / "scenes" / f"sphere_shear_P{args.load:g}_neohookean.toml")
     aH = scene.hertz_radius

@@ -46,10 +46,10 @@ def scene_path(load: float, model: str) -> Path:
 def run(scene, out: Path, progress: bool = True, resume: bool = False):
     """Run one shear case (``resume``: from out/checkpoint.npz) and draw its figures; returns
     (Result, summary row)."""
-    from mfemcontact import plots
-    from mfemcontact.fields import VTUSeries
+    from mfemcontact.io import plots
+    from mfemcontact.fem.fields import VTUSeries
     from mfemcontact.runner import run_contact
-    from mfemcontact.summary import static_point, summary_row
+    from mfemcontact.io.summary import static_point, summary_row
 
     out = Path(out)
     res = run_contact(scene, out, resume=resume, progress=progress)
@@ -69,7 +69,7 @@ def run(scene, out: Path, progress: bool = True, resume: bool = False):
         body = res.problem.body
         plots.plot_stress_slices(body, res.static_u, out, title=f"{title}: Cauchy stress at d = d_s")
         VTUSeries(out, body).write(k + 1, rows[k]["t"], res.static_u)
-        from mfemcontact.render import offscreen_problem, render_run
+        from mfemcontact.io.render import offscreen_problem, render_run
 
         problem = offscreen_problem()
         if problem is None:
@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz if there is one")
     args = ap.parse_args(argv)
     from mfemcontact.errors import InputError
-    from mfemcontact.scene import format_options, load_scene, parse_override
+    from mfemcontact.io.scene import format_options, load_scene, parse_override
 
     try:
         if args.scene:

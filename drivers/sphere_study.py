@@ -33,7 +33,7 @@ def case_dir(out: Path, load: float, model: str) -> Path:
 
 def finished(folder: Path, scene) -> bool:
     """run.json says ok, for the same scene (a changed scene file runs the case again)."""
-    from mfemcontact.checkpoint import same_scene
+    from mfemcontact.io.checkpoint import same_scene
 
     p = folder / "run.json"
     if not p.exists():
@@ -45,7 +45,7 @@ def finished(folder: Path, scene) -> bool:
 def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False) -> None:
     import sphere_shear
 
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     for k, (load, model) in enumerate(cases):
         if k % size != rank:
@@ -68,8 +68,8 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
 
 
 def write_summary(cases, out: Path, summary: Path) -> list[dict]:
-    from mfemcontact.output import read_history, write_table
-    from mfemcontact.summary import SUMMARY_COLUMNS, summary_row
+    from mfemcontact.io.output import read_history, write_table
+    from mfemcontact.io.summary import SUMMARY_COLUMNS, summary_row
 
     rows = []
     for load, model in cases:
@@ -87,8 +87,8 @@ def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from mfemcontact.output import read_history
-    from mfemcontact.plots import save_figure
+    from mfemcontact.io.output import read_history
+    from mfemcontact.io.plots import save_figure
 
     paths = []
     styles = {"neo-hookean": "-", "mooney-rivlin": "--", "linear": ":"}

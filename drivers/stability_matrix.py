@@ -49,7 +49,7 @@ COLUMNS = ["case", "passed", "steps", "cutbacks", "newton_its", "max_its_per_ste
 
 
 def case_scene(name: str, rim_factor: float):
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     base, overrides, _ = CASES[name]
     scene = load_scene(ROOT / base).with_overrides(overrides)
@@ -63,8 +63,8 @@ def check(scene, res) -> dict:
     """The pass criteria of a finished run."""
     import numpy as np
 
-    from mfemcontact.fields import element_centre_F
-    from mfemcontact.summary import static_point
+    from mfemcontact.fem.fields import element_centre_F
+    from mfemcontact.io.summary import static_point
 
     rows = res.history
     sigma = scene.effects.shear_strength
@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     ap.add_argument("--write-scenes", action="store_true", help="write scenes/stability/<case>.toml and exit")
     args = ap.parse_args(argv)
     if args.write_scenes:
-        from mfemcontact.scene import scene_to_toml
+        from mfemcontact.io.scene import scene_to_toml
 
         folder = ROOT / "scenes" / "stability"
         folder.mkdir(parents=True, exist_ok=True)
@@ -129,7 +129,7 @@ def main(argv=None) -> int:
             (folder / f"{name}.toml").write_text(text)
         print(f"wrote {len(args.cases)} scenes to {folder}")
         return 0
-    from mfemcontact.output import write_table
+    from mfemcontact.io.output import write_table
 
     print(f"cases {args.cases}; rim element a_H/{args.rim_factor:g}; runs in {args.out}")
     rows = []

@@ -20,7 +20,7 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .errors import InputError  # noqa: F401
 
-_LAZY = {"run_contact": "runner", "load_scene": "scene"}
+_LAZY = {"run_contact": "runner", "load_scene": "io.scene"}
 __all__ = ["InputError", "load_scene", "run_contact"]
 
 

@@ -70,7 +70,7 @@ def _attr(module: str, attr: str, command: str):
 
 
 def _overrides(args) -> dict[str, Any]:
-    from .scene import _keyspec, parse_override
+    from .io.scene import _keyspec, parse_override
 
     out: dict[str, Any] = {}
     for text in getattr(args, "set", None) or []:
@@ -83,13 +83,13 @@ def _overrides(args) -> dict[str, Any]:
 
 
 def _load(path: str, args):
-    from .scene import load_scene
+    from .io.scene import load_scene
 
     return load_scene(path, overrides=_overrides(args))
 
 
 def _print_scene(scene, as_toml: bool = False) -> None:
-    from .scene import format_options, scene_to_toml
+    from .io.scene import format_options, scene_to_toml
 
     print(scene_to_toml(scene, comments=True) if as_toml else format_options(scene))
     for w in scene.warnings():
@@ -156,7 +156,7 @@ IDENTIFY_MU_SCENE = Path(__file__).resolve().parents[1] / "scenes" / "identify_m
 
 
 def _cmd_identify_mu(args) -> int:
-    from .scene import default_scene
+    from .io.scene import default_scene
 
     load = _positive("--load", args.load, "N")
     area = _positive("--area", args.area, "m^2")
@@ -256,7 +256,7 @@ def _cmd_identify_sigma(args) -> int:
 
 
 def _cmd_schema(args) -> int:
-    from .scene import default_scene, schema_markdown, scene_to_toml
+    from .io.scene import default_scene, schema_markdown, scene_to_toml
 
     if args.kind:
         print(scene_to_toml(default_scene(args.kind), comments=True), end="")
@@ -266,7 +266,7 @@ def _cmd_schema(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    from .render import offscreen_problem, render_run
+    from .io.render import offscreen_problem, render_run
 
     run_dir = Path(args.run_dir)
     if not (run_dir / "history.csv").is_file():
@@ -382,7 +382,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kind", choices=("contact", "halfspace", "block"))
     p.set_defaults(func=_cmd_schema)
 
-    from .fields import STRESS_COMPONENTS
+    from .fem.fields import STRESS_COMPONENTS
 
     p = sub.add_parser("render", help="3D picture of a run near the contact (pyvista)",
                        description="Render the deformed body of a finished run near the "

@@ -57,7 +57,7 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
         rec["status"] = f"failed (exit {code})"
     hist = out / "history.csv"
     if hist.exists():
-        from .output import read_history
+        from .io.output import read_history
 
         rows = read_history(hist)
         rec["newton_its"] = int(sum(r["newton_its"] for r in rows))

@@ -122,7 +122,7 @@ def hertz_mu_estimate(scene, load: float, area: float) -> float | None:
 
     Uses :func:`mfemcontact.analytic.hertz_contact_radius` with the scene's nu and R.
     """
-    from .analytic import hertz_contact_radius
+    from .physics.analytic import hertz_contact_radius
 
     if scene.geometry.type != "sphere_cap":
         return None

@@ -23,19 +23,20 @@ from pathlib import Path
 import mfem.ser as mfem
 import numpy as np
 
-from . import meshing, newton
-from .body import ElasticBody, StaticProblem
+from .fem import meshing
+from .solvers import newton
+from .fem.body import ElasticBody, StaticProblem
 from .costs import memory_check
-from .contact import RigidPlane
+from .problems.surface import RigidPlane
 from .errors import InputError
-from .fields import VTUSeries
-from .friction import FrictionLaw
-from .materials import MaterialLaw
-from .mechanisms import MECHANISMS, contact_sizes, mechanism_split, surface_adjacency
-from .output import HistoryWriter, SurfaceSnapshots, write_run_json
-from .problem import ContactProblem, Step
-from .progress import StepProgress
-from .stepping import StepController, SteppingError
+from .fem.fields import VTUSeries
+from .physics.friction import FrictionLaw
+from .physics.materials import MaterialLaw
+from .physics.mechanisms import MECHANISMS, contact_sizes, mechanism_split, surface_adjacency
+from .io.output import HistoryWriter, SurfaceSnapshots, write_run_json
+from .problems.contact_problem import ContactProblem, Step
+from .io.progress import StepProgress
+from .solvers.stepping import StepController, SteppingError
 
 
 @dataclass
@@ -70,7 +71,7 @@ def material_laws(scene, mesh):
     one-material path).  Otherwise every ``regions`` name must be a physical volume
     of the gmsh body and every physical volume must have a material.
     """
-    from .gmsh_body import mesh_regions
+    from .fem.gmsh_body import mesh_regions
 
     mats = scene.materials
     laws = tuple(law_of(m) for m in mats)
@@ -116,7 +117,7 @@ def _gmsh_mesh(scene) -> "mfem.Mesh":
     are no larger than rim_element_size (at most rim_nc_levels passes, or
     GMSH_RIM_PASSES if 0), the new contact nodes projected onto the model's surface.
     """
-    from .gmsh_body import open_body
+    from .fem.gmsh_body import open_body
 
     g, d = scene.geometry, scene.discretisation
     # "contact" is the candidate contact surface, or the displaced top face of a block
@@ -191,8 +192,8 @@ def linear_solver(scene, problem=None):
     (:class:`mfemcontact.linalg.ReusedFactorSolver`); ``solve`` then expands the reduced
     solution to the full increment, so Newton sees the same step as with ``direct``.
     """
-    from .condensed import CondensedJacobian
-    from .linalg import make_linear_solver, rigid_body_modes
+    from .solvers.condensed import CondensedJacobian
+    from .solvers.linalg import make_linear_solver, rigid_body_modes
 
     kind = scene.solver.linear_solver
     opts = {}
@@ -348,7 +349,7 @@ _INT_COLUMNS = ("n_contact", "n_stick", "n_slip", "newton_its", "cutbacks")
 
 def _history_rows(path: Path) -> list[dict]:
     """History rows read back from a file, the integer columns as ints."""
-    from .output import read_history
+    from .io.output import read_history
 
     rows = read_history(path)
     for r in rows:
@@ -499,7 +500,7 @@ class Stepper:
 
     def __init__(self, scene, prob: ContactProblem, solve, opts, rec: ContactRecorder,
                  state: RunState, ck_path: Path):
-        from . import checkpoint as ckpt
+        from .io import checkpoint as ckpt
 
         self.scene, self.prob, self.solve, self.opts = scene, prob, solve, opts
         self.rec, self.state, self.ck_path = rec, state, ck_path
@@ -542,7 +543,7 @@ class Stepper:
 
     def save(self) -> None:
         """The checkpoint of the step just committed (after its history row)."""
-        from . import checkpoint as ckpt
+        from .io import checkpoint as ckpt
 
         if not self.scene.output.checkpoint:
             return
@@ -572,8 +573,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     the run starts afresh.  The checkpoint is kept when the run ends, so resuming a
     finished run only rewrites run.json.
     """
-    from . import checkpoint as ckpt
-    from .output import truncate_history
+    from .io import checkpoint as ckpt
+    from .io.output import truncate_history
 
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -642,7 +643,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         rec.close()
     result.static_u = rec.static_u
     if result.history:
-        from .summary import static_point
+        from .io.summary import static_point
         k = static_point(result.history)
         if k is not None:
             info["static_point"] = {key: result.history[k][key] for key in
@@ -720,7 +721,7 @@ def run_scene(scene, out_dir, resume: bool = False, progress: bool = True) -> in
     elif scene.kind == "block":
         res = run_block(scene, out_dir, resume=resume, progress=progress)
     elif scene.kind == "halfspace":
-        from .halfspace import run as run_halfspace
+        from .problems.halfspace import run as run_halfspace
         res = run_halfspace(scene, out_dir)
     else:  # pragma: no cover - validated by the scene
         raise InputError("scene.kind", scene.kind, "contact | halfspace | block")

@@ -78,7 +78,7 @@ class Case:
 
     def load(self):
         """The validated scene (``InputError`` for a bad file or override)."""
-        from .scene import load_scene
+        from .io.scene import load_scene
 
         return load_scene(self.scene, overrides=self.overrides)
 
@@ -212,7 +212,7 @@ def _run_info(folder: Path) -> dict | None:
 
 def finished(case: Case, folder: Path) -> bool:
     """run.json says ok, for the same scene as the case's."""
-    from .checkpoint import same_scene
+    from .io.checkpoint import same_scene
 
     info = _run_info(folder)
     if not info or info.get("status") != "ok" or "scene" not in info:
@@ -233,7 +233,7 @@ def _row(case: Case, status: str, action: str, info: dict | None, wall: float, r
 
 def run_case(case: Case, out: Path, rank: int = 0, force: bool = False, log=print) -> dict:
     """Run (or skip, or resume) one case in ``out/<case>``; never raises for a failing case."""
-    from . import checkpoint
+    from .io import checkpoint
 
     folder = Path(out) / case.name
     t0 = time.perf_counter()
@@ -262,7 +262,7 @@ def run_case(case: Case, out: Path, rank: int = 0, force: bool = False, log=prin
         code = run_scene(scene, folder, resume=resume, progress=False)
         info = _run_info(folder)
         if info is None:  # kinds whose runner writes no run.json (halfspace): the sweep does
-            from .output import write_run_json
+            from .io.output import write_run_json
 
             info = dict(status="ok" if code == 0 else f"failed: exit code {code}",
                         wall_time=time.perf_counter() - t0)

@@ -17,8 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
-#: modules with cached numba kernels
-CACHED_MODULES = ("materials", "assembly", "contact", "condensed")
+#: modules with cached numba kernels (paths in the package, without .py)
+CACHED_MODULES = ("physics/materials", "fem/assembly", "problems/surface", "solvers/condensed")
 
 
 def cache_is_warm() -> bool:
@@ -30,22 +30,22 @@ def cache_is_warm() -> bool:
     """
     here = Path(__file__).resolve().parent
     root = os.environ.get("NUMBA_CACHE_DIR")
-    # numba's user cache: NUMBA_CACHE_DIR/<the source folder's absolute path>
-    folders = [Path(root) / str(here).lstrip(os.sep)] if root else [here / "__pycache__"]
-    names = set()
-    for folder in folders:
-        if folder.is_dir():
-            names.update(f.name for f in folder.glob("*.nbi"))
-    return all(any(n.startswith(m + ".") for n in names) for m in CACHED_MODULES)
+    for m in CACHED_MODULES:
+        source = here / m
+        # numba's user cache: NUMBA_CACHE_DIR/<the source folder's absolute path>
+        folder = Path(root) / str(source.parent).lstrip(os.sep) if root else source.parent / "__pycache__"
+        if not (folder.is_dir() and any(folder.glob(f"{source.name}.*.nbi"))):
+            return False
+    return True
 
 
 def warm() -> float:
     """Compile (or load) every cached kernel; returns the wall time in s."""
     import numpy as np
 
-    from .fields import cauchy_stress, element_centre_F
+    from .fem.fields import cauchy_stress, element_centre_F
     from .runner import material_law, run_contact
-    from .scene import default_scene
+    from .io.scene import default_scene
 
     t0 = time.perf_counter()
     scene = default_scene("contact").with_overrides({

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from mfemcontact import analytic as A
+from mfemcontact.physics import analytic as A
 
 G0 = 0.6e6  # Pa
 NUS = [0.0, 0.3, 0.49]

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from conftest import distorted_box
 
-from mfemcontact.assembly import BatchedHyperelasticity
-from mfemcontact.fem import conforming_prolongation, integration_rule, node_coordinates, to_scipy, vector_space
-from mfemcontact.integrator import HyperelasticIntegrator
-from mfemcontact.materials import MaterialLaw
+from mfemcontact.fem.assembly import BatchedHyperelasticity
+from mfemcontact.fem.spaces import conforming_prolongation, integration_rule, node_coordinates, to_scipy, vector_space
+from mfemcontact.fem.integrator import HyperelasticIntegrator
+from mfemcontact.physics.materials import MaterialLaw
 
 MU, KAPPA = 1.3, 25.0
 LAWS = {

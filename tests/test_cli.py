@@ -13,7 +13,7 @@ import pytest
 
 from mfemcontact import cli
 from mfemcontact.errors import InputError
-from mfemcontact.scene import load_scene, scene_from_dict
+from mfemcontact.io.scene import load_scene, scene_from_dict
 
 DATA = Path(__file__).parent / "data"
 ROOT = Path(__file__).parent.parent

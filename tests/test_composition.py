@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from mfemcontact.output import read_history
+from mfemcontact.io.output import read_history
 from mfemcontact.runner import build_contact_problem, run_block
-from mfemcontact.scene import scene_from_dict
+from mfemcontact.io.scene import scene_from_dict
 
 COARSE = {"element_size": 4e-3, "rim_element_size": 1e-3}
 

@@ -17,11 +17,11 @@ import pypardiso
 import pytest
 import scipy.sparse as sp
 
-from mfemcontact import newton
-from mfemcontact.friction import STATE_SLIP, STATE_STICK
-from mfemcontact.problem import Step
+from mfemcontact.solvers import newton
+from mfemcontact.physics.friction import STATE_SLIP, STATE_STICK
+from mfemcontact.problems.contact_problem import Step
 from mfemcontact.runner import build_contact_problem, linear_solver, newton_options, run_contact
-from mfemcontact.scene import load_scene
+from mfemcontact.io.scene import load_scene
 
 from conftest import assert_same_history, demo_scene_toml
 
@@ -134,8 +134,8 @@ def test_static_problem_reduced_tangent_equals_the_restricted_tangent(rng):
     dofs, also on a hanging-node mesh."""
     import mfem.ser as mfem
 
-    from mfemcontact.body import ElasticBody, StaticProblem
-    from mfemcontact.materials import MaterialLaw
+    from mfemcontact.fem.body import ElasticBody, StaticProblem
+    from mfemcontact.physics.materials import MaterialLaw
 
     mesh = mfem.Mesh.MakeCartesian3D(3, 3, 2, mfem.Element.HEXAHEDRON, 1.0, 1.0, 1.0)
     mesh.EnsureNCMesh()
@@ -156,7 +156,7 @@ def test_kept_factorisation_is_reused_and_refreshed(rng):
     """ReusedFactorSolver on slowly changing matrices of one pattern: one factorisation serves
     several solves, every answer meets the tolerance on the true residual; a large change
     needs more FGMRES iterations and triggers a refresh."""
-    from mfemcontact.linalg import ReusedFactorSolver
+    from mfemcontact.solvers.linalg import ReusedFactorSolver
 
     n = 400
     base = sp.random(n, n, density=0.02, random_state=1, format="csr") + 20.0 * sp.identity(n, format="csr")

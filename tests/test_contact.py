@@ -4,13 +4,13 @@ import mfem.ser as mfem
 import numpy as np
 import pytest
 
-from mfemcontact import newton
-from mfemcontact.body import ElasticBody, direct_solve
-from mfemcontact.contact import ContactSurface, RigidPlane
-from mfemcontact.friction import STATE_DECAY, STATE_SLIP, STATE_STICK, FrictionLaw
-from mfemcontact.materials import MaterialLaw
-from mfemcontact.meshing import sphere_cap_mesh
-from mfemcontact.problem import ContactProblem, Step
+from mfemcontact.solvers import newton
+from mfemcontact.fem.body import ElasticBody, direct_solve
+from mfemcontact.problems.surface import ContactSurface, RigidPlane
+from mfemcontact.physics.friction import STATE_DECAY, STATE_SLIP, STATE_STICK, FrictionLaw
+from mfemcontact.physics.materials import MaterialLaw
+from mfemcontact.fem.meshing import sphere_cap_mesh
+from mfemcontact.problems.contact_problem import ContactProblem, Step
 
 MU = 0.6e6
 LAW = MaterialLaw.neo_hookean(MU, 50 * MU)

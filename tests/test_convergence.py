@@ -4,10 +4,10 @@ import mfem.ser as mfem
 import numpy as np
 import pytest
 
-from mfemcontact import newton
-from mfemcontact.body import ElasticBody, StaticProblem, direct_solve
-from mfemcontact.fem import integration_rule, quadrature_data, reference_shapes
-from mfemcontact.materials import MaterialLaw, evaluate
+from mfemcontact.solvers import newton
+from mfemcontact.fem.body import ElasticBody, StaticProblem, direct_solve
+from mfemcontact.fem.spaces import integration_rule, quadrature_data, reference_shapes
+from mfemcontact.physics.materials import MaterialLaw, evaluate
 
 A = 0.1  # amplitude: |Grad u| up to pi A ~ 0.31 (finite strain)
 LAW = MaterialLaw.neo_hookean(1.0, 3.0)

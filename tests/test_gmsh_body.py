@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mfemcontact import gmsh_body, meshing
-from mfemcontact.body import ElasticBody, StaticProblem
+from mfemcontact.fem import gmsh_body, meshing
+from mfemcontact.fem.body import ElasticBody, StaticProblem
 from mfemcontact.errors import InputError
-from mfemcontact.materials import MaterialLaw
-from mfemcontact.scene import load_scene
-from mfemcontact.body import direct_solve
+from mfemcontact.physics.materials import MaterialLaw
+from mfemcontact.io.scene import load_scene
+from mfemcontact.fem.body import direct_solve
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -302,7 +302,7 @@ def test_rim_refinement_puts_new_nodes_on_the_exact_surface():
     """Hanging-node refinement near the summit of an order-1 gmsh cap: with the gmsh model as
     the exact surface every (non-hanging) contact node stays on the sphere |x - c| = R; the
     hanging nodes follow their coarse neighbours (watertight), as on the built-in cap."""
-    from mfemcontact.fem import to_scipy
+    from mfemcontact.fem.spaces import to_scipy
 
     geo = ROOT / "meshes" / "pdms_cap.geo"
     with gmsh_body.open_body(geo, COARSE_CAP) as b:
@@ -323,7 +323,7 @@ def test_rim_refinement_puts_new_nodes_on_the_exact_surface():
 def test_multi_material_scene_round_trip_and_overrides(tmp_path):
     import tomllib
 
-    from mfemcontact.scene import scene_from_dict
+    from mfemcontact.io.scene import scene_from_dict
 
     mats = ('[[material]]\nmodel = "linear"\nE = 1e6\nnu = 0.3\nregions = ["soft"]\n'
             '[[material]]\nmodel = "linear"\nE = 1e7\nnu = 0.3\nregions = ["stiff"]\n')

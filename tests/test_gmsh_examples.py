@@ -5,9 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mfemcontact import analytic, runner
+from mfemcontact.physics import analytic
+from mfemcontact import runner
 from mfemcontact.identify import pressure_moment_area
-from mfemcontact.scene import load_scene
+from mfemcontact.io.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 NORMAL_ONLY = {"loading.shear_distance": 0.0, "output.checkpoint": False}

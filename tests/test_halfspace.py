@@ -21,13 +21,13 @@ import math
 import numpy as np
 import pytest
 
-from mfemcontact import halfspace
-from mfemcontact.analytic import cerruti_disc_surface_uz
-from mfemcontact.body import ElasticBody
-from mfemcontact.materials import MaterialLaw
-from mfemcontact.meshing import halfspace_cylinder_mesh
-from mfemcontact.scene import scene_from_dict
-from mfemcontact.traction import SurfaceTraction, follower_density
+from mfemcontact.problems import halfspace
+from mfemcontact.physics.analytic import cerruti_disc_surface_uz
+from mfemcontact.fem.body import ElasticBody
+from mfemcontact.physics.materials import MaterialLaw
+from mfemcontact.fem.meshing import halfspace_cylinder_mesh
+from mfemcontact.io.scene import scene_from_dict
+from mfemcontact.problems.traction import SurfaceTraction, follower_density
 
 R = 1e-3
 
@@ -220,7 +220,7 @@ def study_linear(**over):
     """The linear study scene (p = 3, edge refinement), level 0.1, with overrides."""
     from pathlib import Path
 
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     base = load_scene(Path(__file__).resolve().parents[1] / LINEAR_SCENE)
     over = {"loading.traction_ratios": [0.1], **over}

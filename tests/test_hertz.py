@@ -12,13 +12,14 @@ linear in P; fitting w = alpha P^(2/3) + c P gives alpha, Hertz's coefficient
 import numpy as np
 import pytest
 
-from mfemcontact import analytic, newton
-from mfemcontact.body import ElasticBody, direct_solve
-from mfemcontact.contact import RigidPlane
-from mfemcontact.friction import FrictionLaw
-from mfemcontact.materials import MaterialLaw
-from mfemcontact.meshing import sphere_cap_mesh
-from mfemcontact.problem import ContactProblem, Step
+from mfemcontact.physics import analytic
+from mfemcontact.solvers import newton
+from mfemcontact.fem.body import ElasticBody, direct_solve
+from mfemcontact.problems.surface import RigidPlane
+from mfemcontact.physics.friction import FrictionLaw
+from mfemcontact.physics.materials import MaterialLaw
+from mfemcontact.fem.meshing import sphere_cap_mesh
+from mfemcontact.problems.contact_problem import ContactProblem, Step
 
 E, NU, R = 1.8e6, 0.49, 9.42e-3
 MU, KAPPA = E / (2 * (1 + NU)), E / (3 * (1 - 2 * NU))

@@ -18,7 +18,7 @@ import pytest
 
 from mfemcontact import cli, identify
 from mfemcontact.errors import InputError
-from mfemcontact.scene import default_scene, load_scene
+from mfemcontact.io.scene import default_scene, load_scene
 
 ROOT = Path(__file__).parent.parent
 MU_TRUE, NU, LOAD = 0.6e6, 0.49, 0.27

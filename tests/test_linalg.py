@@ -8,7 +8,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mfemcontact import InputError
-from mfemcontact import linalg as L
+from mfemcontact.solvers import linalg as L
 
 NX = 12  # 12 x 12 x 6 Q1 hexes: 3549 DOFs (3.1k free after clamping the bottom)
 

@@ -24,9 +24,9 @@ import mfem.ser as mfem
 import numpy as np
 import pytest
 
-from mfemcontact import newton
-from mfemcontact.body import ElasticBody, StaticProblem, direct_solve
-from mfemcontact.materials import MaterialLaw
+from mfemcontact.solvers import newton
+from mfemcontact.fem.body import ElasticBody, StaticProblem, direct_solve
+from mfemcontact.physics.materials import MaterialLaw
 
 MU, NU = 1.0, 0.4999
 KAPPA = 2 * MU * (1 + NU) / (3 * (1 - 2 * NU))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mfemcontact.materials import MaterialLaw, evaluate, linear_elastic_tensor
+from mfemcontact.physics.materials import MaterialLaw, evaluate, linear_elastic_tensor
 
 MU, KAPPA = 0.6e6, 30e6
 LAWS = {

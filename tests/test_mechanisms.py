@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from mfemcontact.fields import cauchy_stress
-from mfemcontact.materials import MaterialLaw
-from mfemcontact.mechanisms import contact_sizes, main_region, mechanism_split, surface_adjacency
-from mfemcontact.summary import static_point, summary_row
+from mfemcontact.fem.fields import cauchy_stress
+from mfemcontact.physics.materials import MaterialLaw
+from mfemcontact.physics.mechanisms import contact_sizes, main_region, mechanism_split, surface_adjacency
+from mfemcontact.io.summary import static_point, summary_row
 
 
 def test_split_is_a_partition_of_the_area_change():

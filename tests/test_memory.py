@@ -7,9 +7,9 @@ import pytest
 
 from mfemcontact import costs
 from mfemcontact.errors import InputError
-from mfemcontact.output import read_history
+from mfemcontact.io.output import read_history
 from mfemcontact.runner import run_contact
-from mfemcontact.scene import load_scene
+from mfemcontact.io.scene import load_scene
 
 from conftest import demo_scene_toml
 

@@ -7,7 +7,7 @@ import pytest
 import mfem.ser as mfem
 
 from mfemcontact import InputError
-from mfemcontact import meshing as M
+from mfemcontact.fem import meshing as M
 
 
 # ---------------------------------------------------------------- helpers

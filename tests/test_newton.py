@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from mfemcontact import newton
+from mfemcontact.solvers import newton
 
 
 class Rosenbrock:

@@ -5,11 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mfemcontact import cli, meshing
-from mfemcontact.body import ElasticBody
-from mfemcontact.fields import VTUSeries
-from mfemcontact.materials import MaterialLaw
-from mfemcontact.render import offscreen_problem, render_fields, render_run
+from mfemcontact import cli
+from mfemcontact.fem import meshing
+from mfemcontact.fem.body import ElasticBody
+from mfemcontact.fem.fields import VTUSeries
+from mfemcontact.physics.materials import MaterialLaw
+from mfemcontact.io.render import offscreen_problem, render_fields, render_run
 
 PROBLEM = offscreen_problem()
 pytestmark = pytest.mark.skipif(PROBLEM is not None, reason=f"no offscreen rendering: {PROBLEM}")
@@ -68,7 +69,7 @@ def test_render_run_default_is_the_static_point(tmp_path):
     rows = ["t,d,phase,n_stick,n_contact", "1,0,normal,0,5", "2,1e-4,shear,3,5",
             "3,2e-4,shear,0,5"]
     (out / "history.csv").write_text("\n".join(rows) + "\n")
-    from mfemcontact.render import static_step
+    from mfemcontact.io.render import static_step
 
     k = static_step(out)
     (out / "fields" / "step_0002.vtu").rename(out / "fields" / f"step_{k:04d}.vtu")

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mfemcontact.output import HISTORY_COLUMNS, read_history, write_table
+from mfemcontact.io.output import HISTORY_COLUMNS, read_history, write_table
 from mfemcontact.richardson import observed_rate, richardson
-from mfemcontact.summary import release_point
+from mfemcontact.io.summary import release_point
 
 from conftest import demo_scene_toml
 
@@ -83,7 +83,7 @@ def test_release_step_cap_brackets_the_static_point(tmp_path):
     """A tiny run: the capped bracket is at most V dt_release wide and lies inside the
     uncapped step that crossed the static point (the histories agree before it)."""
     from mfemcontact.runner import run_contact
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     tiny = {"loading.shear_distance": 0.8e-3, "discretisation.rim_element_size": 0.4e-3}
     out = {}

@@ -19,11 +19,11 @@ from pathlib import Path
 import pytest
 
 from conftest import assert_same_history, demo_scene_toml
-from mfemcontact import checkpoint
+from mfemcontact.io import checkpoint
 from mfemcontact.errors import InputError
-from mfemcontact.output import read_history
+from mfemcontact.io.output import read_history
 from mfemcontact.runner import run_contact
-from mfemcontact.scene import load_scene
+from mfemcontact.io.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1", OMP_NUM_THREADS="1",

@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mfemcontact.energy import ContactSnapshot, run_energy, step_energy
-from mfemcontact.output import HISTORY_COLUMNS, read_history
+from mfemcontact.physics.energy import ContactSnapshot, run_energy, step_energy
+from mfemcontact.io.output import HISTORY_COLUMNS, read_history
 from mfemcontact.runner import run_contact
-from mfemcontact.scene import load_scene
+from mfemcontact.io.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 COARSE = {"discretisation.element_size": 4e-3, "discretisation.rim_element_size": 0.4e-3}

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from mfemcontact.errors import InputError
-from mfemcontact.scene import (
+from mfemcontact.io.scene import (
     ELASTIC_CONSTANTS, GEOMETRY_FOR_KIND, KINDS, SECTION_NAMES, SECTIONS, Material, Scene,
     default_scene, dict_to_toml, format_options, load_scene, parse_override, scene_from_dict,
     scene_to_toml, schema_markdown, section_keys,

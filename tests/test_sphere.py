@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mfemcontact import analytic, meshing
-from mfemcontact.output import read_history
+from mfemcontact.physics import analytic
+from mfemcontact.fem import meshing
+from mfemcontact.io.output import read_history
 from mfemcontact.runner import build_mesh, run_contact
-from mfemcontact.scene import load_scene
-from mfemcontact.summary import static_point, summary_row
+from mfemcontact.io.scene import load_scene
+from mfemcontact.io.summary import static_point, summary_row
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -97,7 +98,7 @@ def test_mechanism_shares_add_up_and_shrink_the_area(coarse_run):
 
 def test_outputs_of_the_shear_run(coarse_run):
     scene, out, res = coarse_run
-    from mfemcontact import plots
+    from mfemcontact.io import plots
 
     snaps = sorted((out / "surface").glob("step_*.npz"))
     assert len(snaps) == len(res.history)

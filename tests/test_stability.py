@@ -37,8 +37,8 @@ def test_stability_matrix_case(name, tmp_path):
 def test_committed_stability_scene_is_the_matrix_case(name):
     """scenes/stability/<case>.toml (a scene per case, for `mfemcontact run` and sweeps) has not
     drifted from the matrix definition (refresh: drivers/stability_matrix.py --write-scenes)."""
-    from mfemcontact.checkpoint import scene_fingerprint
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.checkpoint import scene_fingerprint
+    from mfemcontact.io.scene import load_scene
 
     committed = load_scene(ROOT / "scenes" / "stability" / f"{name}.toml")
     assert scene_fingerprint(committed) == scene_fingerprint(sm.case_scene(name, 6.0))
@@ -51,7 +51,7 @@ def test_nearly_incompressible_shear_does_not_crawl(tmp_path):
     up to 23 per shear step because it crawls with step 1/16 after stick/slip changes."""
     rec = sm.run_case("nu_0.4999", tmp_path, rim_factor=4.0)
     assert rec["passed"], rec["reason"]
-    from mfemcontact.output import read_history
+    from mfemcontact.io.output import read_history
 
     rows = read_history(tmp_path / "nu_0.4999" / "history.csv")
     shear = [int(r["newton_its"]) for r in rows if r["phase"] == "shear"]

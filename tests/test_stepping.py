@@ -2,7 +2,7 @@
 
 import pytest
 
-from mfemcontact.stepping import StepController, SteppingError
+from mfemcontact.solvers.stepping import StepController, SteppingError
 
 
 def test_grows_on_easy_steps_up_to_the_maximum():

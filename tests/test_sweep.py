@@ -19,7 +19,7 @@ import pytest
 from conftest import assert_same_history, demo_scene_toml
 from mfemcontact import sweep
 from mfemcontact.errors import InputError
-from mfemcontact.output import read_history
+from mfemcontact.io.output import read_history
 
 ROOT = Path(__file__).resolve().parents[1]
 ONE_THREAD = {"NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}

@@ -45,13 +45,14 @@ import pytest
 
 import mfem.ser as mfem
 
-from mfemcontact import analytic, newton
-from mfemcontact.body import ElasticBody, direct_solve
-from mfemcontact.contact import RigidPlane
-from mfemcontact.friction import STATE_STICK, FrictionLaw
-from mfemcontact.materials import MaterialLaw
-from mfemcontact.meshing import element_sizes, halfspace_cylinder_mesh, snap_to_geometry, sphere_cap_mesh
-from mfemcontact.problem import BOTTOM, ContactProblem, Step
+from mfemcontact.physics import analytic
+from mfemcontact.solvers import newton
+from mfemcontact.fem.body import ElasticBody, direct_solve
+from mfemcontact.problems.surface import RigidPlane
+from mfemcontact.physics.friction import STATE_STICK, FrictionLaw
+from mfemcontact.physics.materials import MaterialLaw
+from mfemcontact.fem.meshing import element_sizes, halfspace_cylinder_mesh, snap_to_geometry, sphere_cap_mesh
+from mfemcontact.problems.contact_problem import BOTTOM, ContactProblem, Step
 
 G, NU, SIGMA = 0.6e6, 0.499, 0.03e6
 E = 2 * G * (1 + NU)

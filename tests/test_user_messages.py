@@ -10,8 +10,8 @@ import pytest
 
 from mfemcontact import runner, warmup
 from mfemcontact.errors import InputError
-from mfemcontact.progress import StepProgress
-from mfemcontact.scene import load_scene
+from mfemcontact.io.progress import StepProgress
+from mfemcontact.io.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,10 +49,11 @@ def test_cache_is_warm_looks_for_the_numba_index_of_every_cached_module(tmp_path
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     assert not warmup.cache_is_warm()
     folder = tmp_path / str(Path(warmup.__file__).resolve().parent).lstrip(os.sep)
-    folder.mkdir(parents=True)
     for m in warmup.CACHED_MODULES[:-1]:
+        (folder / f"{m}.kernel-1.py311.nbi").parent.mkdir(parents=True, exist_ok=True)
         (folder / f"{m}.kernel-1.py311.nbi").write_text("")
     assert not warmup.cache_is_warm()
+    (folder / f"{warmup.CACHED_MODULES[-1]}.kernel-1.py311.nbi").parent.mkdir(parents=True, exist_ok=True)
     (folder / f"{warmup.CACHED_MODULES[-1]}.kernel-1.py311.nbi").write_text("")
     assert warmup.cache_is_warm()
 

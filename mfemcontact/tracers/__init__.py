@@ -6,6 +6,9 @@
                     mechanism curves
 - :mod:`.synthetic` renderer of synthetic sequences with known answers
 - :mod:`.tables`, :mod:`.plots`  CSV and PNG outputs; :mod:`.cli` the ``tracers`` command
+
+Image analysis on its own: may import :mod:`mfemcontact.io` (to read a simulated history)
+and the layers below it, not the runner or the commands.
 """
 
 from .analysis import TracerAnalysis, analyse  # noqa: F401

@@ -248,7 +248,7 @@ class SimulatedRun:
 
 
 def _read_history(path: Path) -> list[dict]:
-    from ..output import read_history
+    from ..io.output import read_history
     return read_history(path)
 
 

@@ -28,9 +28,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.sparse as sp
 
-from .body import ElasticBody
-from .contact import ContactSurface, RigidPlane
-from .friction import (STATE_DECAY, STATE_OPEN, STATE_SLIP, STATE_STICK, FrictionLaw,
+from ..fem.body import ElasticBody
+from .surface import ContactSurface, RigidPlane
+from ..physics.friction import (STATE_DECAY, STATE_OPEN, STATE_SLIP, STATE_STICK, FrictionLaw,
                        decayed_traction, normal_law, slip_limit, tangential_law)
 
 BOTTOM, SYMMETRY, CONTACT = 1, 2, 3
@@ -140,7 +140,7 @@ class ContactProblem:
         """Return the condensed Newton matrix (displacements and w, multipliers eliminated
         node by node; :mod:`mfemcontact.condensed`) from :meth:`linearise` instead of the
         full block matrix.  The maps are built once, here."""
-        from .condensed import CondensedSystem
+        from ..solvers.condensed import CondensedSystem
 
         self.condensed = CondensedSystem(self) if on else None
 

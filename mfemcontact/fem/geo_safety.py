@@ -13,7 +13,7 @@ import os
 import re
 from pathlib import Path
 
-from .errors import InputError
+from ..errors import InputError
 
 #: .geo commands that run programs, end the process, or write/delete files: refused
 FORBIDDEN_GEO = ("SystemCall", "NonBlockingSystemCall", "Shell", "OnelabRun", "OnelabAction",

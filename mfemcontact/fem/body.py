@@ -16,8 +16,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .assembly import BatchedHyperelasticity
-from .fem import node_coordinates, vector_space
-from .materials import MaterialLaw
+from .spaces import node_coordinates, vector_space
+from ..physics.materials import MaterialLaw
 
 
 class ElasticBody:
@@ -55,7 +55,7 @@ class ElasticBody:
             return np.arange(self.n_vdofs)
         if self._R is None:
             R = self.fes.GetConformingRestriction()
-            from .fem import to_scipy
+            from .spaces import to_scipy
             Rs = to_scipy(R).tocsr()
             self._R = Rs.indices[Rs.indptr[:-1]]
         return self._R
@@ -158,7 +158,7 @@ class StaticProblem:
         (:class:`mfemcontact.condensed.ReducedMatrix`): no sparse products per iteration."""
         body = self.body
         if getattr(self, "_reduced", None) is None:
-            from .condensed import ReducedMatrix
+            from ..solvers.condensed import ReducedMatrix
 
             sel = sp.csr_matrix((np.ones(self.free.size), (self.free, np.arange(self.free.size))),
                                 shape=(body.n_true, self.free.size))

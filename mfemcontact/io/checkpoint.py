@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 FILENAME = "checkpoint.npz"
 FORMAT = 1
@@ -177,7 +177,7 @@ def state_entries(state) -> dict:
 
 def contact_state(ck: dict):
     """The ContactState stored in a checkpoint."""
-    from .problem import ContactState
+    from ..problems.contact_problem import ContactState
 
     kw = {f.name: ck[f"state.{f.name}"] for f in dataclasses.fields(ContactState)}
     kw["w"] = float(kw["w"])
@@ -195,7 +195,7 @@ def controller_entries(ctl) -> dict:
 
 def controller(ck: dict):
     """The StepController stored in a checkpoint, exactly (same h, same counters)."""
-    from .stepping import StepController
+    from ..solvers.stepping import StepController
 
     kw = {f.name: ck[f"ctl.{f.name}"] for f in dataclasses.fields(StepController)}
     for f in dataclasses.fields(StepController):

@@ -41,7 +41,7 @@ from typing import Callable
 import numpy as np
 import mfem.ser as mfem
 
-from .errors import InputError
+from ..errors import InputError
 
 BOTTOM = 1
 SYMMETRY = 2
@@ -992,7 +992,7 @@ def default_cache_dir() -> Path:
     env = os.environ.get("MFEMCONTACT_MESH_CACHE")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[1] / "meshes" / "cache"
+    return Path(__file__).resolve().parents[2] / "meshes" / "cache"
 
 
 def cached_mesh(kind: str, cache_dir: str | os.PathLike | None = None, **params) -> mfem.Mesh:

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .fields import STRESS_COMPONENTS
+from ..errors import InputError
+from ..fem.fields import STRESS_COMPONENTS
 
 DEFAULT_COMPONENT = "sigma_xz"
 DEFAULT_RADIUS = 2.5e-3  # m, the region drawn around the summit

@@ -109,7 +109,7 @@ def plot_contact_maps(run_dir: Path, d_values, out: Path, half: bool = True, tit
     Nodes: stick (blue), slip (red), lifted since d = 0 (grey crosses), laid
     (green); the contour at d = 0 dashed, the current contour solid (mm).
     """
-    from .friction import STATE_SLIP, STATE_STICK
+    from ..physics.friction import STATE_SLIP, STATE_STICK
 
     ref, steps = load_surface(run_dir)
     prim = ref["primary"]
@@ -175,7 +175,7 @@ def plot_surface_dilation(run_dir: Path, d: float, out: Path, half: bool = True,
 def plot_stress_slices(body, u_full: np.ndarray, out: Path, title: str = "") -> Path:
     """``stress_slices.png``: Cauchy sigma_zz, sigma_xz, sigma_xx (Pa) near the contact, y = 0 plane,
     deformed configuration (element centres of the layer touching y = 0)."""
-    from .fields import body_cauchy_stress, element_centre_F, element_centres
+    from ..fem.fields import body_cauchy_stress, element_centre_F, element_centres
 
     c = element_centres(body, u_full)
     corners = body.hyper.qd.vdofs[:, :8] // 3

@@ -70,7 +70,7 @@ __all__ = [
 ]
 
 
-from .errors import LinearSolverError  # noqa: E402  (re-exported: raised by every solver here)
+from ..errors import LinearSolverError  # noqa: E402  (re-exported: raised by every solver here)
 
 
 # --------------------------------------------------------------------------------------
@@ -1301,7 +1301,7 @@ def make_linear_solver(kind: str = "direct", **options) -> LinearSolver:
         if k in ("gmres", "fgmres"):
             options.setdefault("method", k)
         return KrylovSolver(**options)
-    from .errors import InputError  # noqa: PLC0415
+    from ..errors import InputError  # noqa: PLC0415
 
     raise InputError("linear_solver.kind", kind, "one of 'direct', 'scipy', 'krylov', 'auto', 'reuse'")
 

@@ -57,10 +57,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analytic, newton
-from .body import ElasticBody, StaticProblem, direct_solve
-from .materials import MaterialLaw
-from .meshing import halfspace_cylinder_mesh, refine_towards_circle
+from ..physics import analytic
+from ..solvers import newton
+from ..fem.body import ElasticBody, StaticProblem, direct_solve
+from ..physics.materials import MaterialLaw
+from ..fem.meshing import halfspace_cylinder_mesh, refine_towards_circle
 from .traction import SurfaceTraction
 
 ATTR_SYMMETRY, ATTR_DISC, ATTR_TOP, ATTR_TRUNCATION = 2, 3, 4, 5

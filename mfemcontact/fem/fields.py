@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .materials import evaluate
+from ..physics.materials import evaluate
 
 #: component name -> (i, j) of the Cauchy stress
 STRESS_COMPONENTS = {"sigma_xx": (0, 0), "sigma_yy": (1, 1), "sigma_zz": (2, 2),

@@ -14,8 +14,8 @@ import mfem.ser as mfem
 import numpy as np
 
 from .assembly import element_kernel, element_workspace, kinematics_code
-from .fem import centre_rule
-from .materials import MaterialLaw
+from .spaces import centre_rule
+from ..physics.materials import MaterialLaw
 
 
 class HyperelasticIntegrator(mfem.PyNonlinearFormIntegrator):

@@ -30,10 +30,10 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from .fem import QuadratureData, conforming_prolongation, quadrature_data
-from .materials import MaterialLaw, point_law
-from .materials import _det3 as _det
-from .materials import _inv3 as _inv
+from .spaces import QuadratureData, conforming_prolongation, quadrature_data
+from ..physics.materials import MaterialLaw, point_law
+from ..physics.materials import _det3 as _det
+from ..physics.materials import _inv3 as _inv
 
 KIN_STANDARD = 0
 KIN_FBAR = 1

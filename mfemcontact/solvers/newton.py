@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import LinearSolverError
+from ..errors import LinearSolverError
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ import mfem.ser as mfem
 import numpy as np
 
 from . import meshing
-from .errors import InputError
+from ..errors import InputError
 from .geo_safety import check_geo_safe
 
 SURFACE_GROUPS = {"bottom": meshing.BOTTOM, "symmetry": meshing.SYMMETRY,

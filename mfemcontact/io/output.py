@@ -22,7 +22,7 @@ def versions() -> dict:
     import numpy
     import scipy
 
-    from . import __version__
+    from .. import __version__
     return {"mfemcontact": __version__, "mfem": getattr(mfem, "__version__", "?"),
             "numpy": numpy.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
             "python": platform.python_version()}

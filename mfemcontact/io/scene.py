@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Iterator, Mapping, NamedTuple
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = [
     "Scene", "SceneInfo", "Geometry", "Material", "Effects", "Loading",
@@ -380,7 +380,7 @@ class Geometry(_Section):
                                  "no such file (relative paths are relative to the scene file)")
         if self.type == "gmsh":
             if suffix == ".geo":
-                from .geo_safety import check_geo_safe
+                from ..fem.geo_safety import check_geo_safe
                 check_geo_safe(self.file)
             elif self.parameters:
                 raise InputError("geometry.parameters", dict(self.parameters),
