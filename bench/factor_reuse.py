@@ -7,7 +7,7 @@ a_H / f) once, then solves the same sequence with
 
 - a fresh factorisation for every matrix (PARDISO LU, double and single precision:
   analysis + factorisation, refactorisation and solve times, factor memory);
-- the kept factorisation (:class:`mfemcontact.linalg.ReusedFactorSolver`) with
+- the kept factorisation (:class:`mfemcontact.solvers.linalg.ReusedFactorSolver`) with
   refresh thresholds 5, 10, 20, 30 FGMRES iterations (at most 2.5 x the threshold),
   single and double precision: total time, factorisations, FGMRES iterations.
 

@@ -1,10 +1,10 @@
 #!/usr/bin/env python
-"""Benchmark of the Newton-step linear solvers (mfemcontact.linalg).
+"""Benchmark of the Newton-step linear solvers (mfemcontact.solvers.linalg).
 
 Systems: MFEM ElasticityIntegrator stiffness on a hexahedral box (2 x 2 x 1, nx x nx x nx/2
 elements, order p), bottom clamped and moved by the scalar unknown w, with contact rows on
 the top face (active / separated normal rows, stick / slip friction rows, force-balance row
-of w): see ``mfemcontact.linalg.model_contact_system``.
+of w): see ``mfemcontact.solvers.linalg.model_contact_system``.
 
 Every solver runs in a forked child of the process that assembled the system, so that its
 peak memory (resident set sampled every 10 ms, minus the resident set at the fork) is its

@@ -37,7 +37,7 @@ Outputs (--out, default results/halfspace): profiles.csv (model, q_over_mu,
 x_over_r, uz_bar, x_current_over_r, ux_bar along y = 0), summary.csv,
 profiles.png, map_<model>.png (uz_bar over the current (x, y) at the largest
 level, mirrored to the full disc), README.md; with --runs DIR also the run files
-of mfemcontact.halfspace.write (surface field at every level) under DIR/<model>.
+of mfemcontact.problems.halfspace.write (surface field at every level) under DIR/<model>.
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ def parse(argv=None):
     ap.add_argument("--load-steps", type=int, default=1, help="initial increments per level")
     ap.add_argument("--map-extent", type=float, default=3.0, help="half width of the maps / r")
     ap.add_argument("--runs", default="", help="also write each model's run files "
-                    "(mfemcontact.halfspace.write) under RUNS/<model>")
+                    "(mfemcontact.problems.halfspace.write) under RUNS/<model>")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--verbose", action="store_true", help="print Newton iterations")
     return ap.parse_args(argv)

@@ -30,7 +30,7 @@ each run finishes; rows with status "ok" are not run again.  A run whose rim (th
 that changed contact state up to the static point) left the rim band gets the status
 "rim leaves the band".  The static point is the
 release of the last sticking node interpolated between the last step with sticking nodes
-and the first without (mfemcontact.summary.release_point); ``ds_err`` is half the bracket.
+and the first without (mfemcontact.io.summary.release_point); ``ds_err`` is half the bracket.
 With these settings only the twice-coarser cases fit in 24 GB (results/resolution/README.md):
 the refined ball and band are isotropic in 3D; the published resolution needs a band graded
 into the depth, to be put in :meth:`Case.overrides` when it exists.

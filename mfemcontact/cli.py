@@ -4,7 +4,7 @@ Commands
 --------
 run SCENE.toml --out DIR [--resume] [--set section.key=value ...] [--unset section.key ...]
     print the options in effect, then ``mfemcontact.runner.run_scene(scene, out_dir, resume=)``;
-    --resume continues from DIR/checkpoint.npz (``mfemcontact.checkpoint``)
+    --resume continues from DIR/checkpoint.npz (``mfemcontact.io.checkpoint``)
 sweep SWEEP.toml --out DIR [--list] [--force]
     ``mfemcontact.sweep.main([SWEEP, "--out", DIR, ...])`` (``mpirun -n N python -m
     mfemcontact sweep ...`` spreads the cases over the ranks)
@@ -22,7 +22,7 @@ check SCENE.toml [...] [--set ...] [--toml] [--quiet]
 schema [--kind KIND]
     print the field reference (markdown) or a commented default scene of a kind
 render RUN_DIR [--step N] [--component sigma_xz] [--radius R] [--out PNG]
-    ``mfemcontact.render.render_run``: a 3D picture (pyvista, offscreen) of the deformed
+    ``mfemcontact.io.render.render_run``: a 3D picture (pyvista, offscreen) of the deformed
     body near the contact at the static point (or step N), coloured by a Cauchy stress
 
 Exit codes: 0 success, 1 a command module is missing, 2 bad input (``InputError``:

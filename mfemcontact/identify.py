@@ -120,7 +120,7 @@ def scene_with_mu(scene, mu: float):
 def hertz_mu_estimate(scene, load: float, area: float) -> float | None:
     """mu for which the Hertz area pi a_H^2 at ``load`` equals ``area`` (sphere caps; else None).
 
-    Uses :func:`mfemcontact.analytic.hertz_contact_radius` with the scene's nu and R.
+    Uses :func:`mfemcontact.physics.analytic.hertz_contact_radius` with the scene's nu and R.
     """
     from .physics.analytic import hertz_contact_radius
 

@@ -5,7 +5,7 @@
 - ``contact``: force-controlled normal loading to P, then shear of the plane
   at V with P constant (theory.md section 5), adaptive steps;
 - ``block``: a body under a prescribed top displacement (no contact at all);
-- ``halfspace``: the auxiliary half-space problem (:mod:`mfemcontact.halfspace`).
+- ``halfspace``: the auxiliary half-space problem (:mod:`mfemcontact.problems.halfspace`).
 
 Only the unknowns the scene needs are built: no contact multipliers without
 contact, no tangential multipliers without friction.
@@ -189,7 +189,7 @@ def linear_solver(scene, problem=None):
 
     ``condensed`` switches a contact problem to the condensed Newton matrix
     (:meth:`ContactProblem.use_condensed`) and solves it with the kept factorisation
-    (:class:`mfemcontact.linalg.ReusedFactorSolver`); ``solve`` then expands the reduced
+    (:class:`mfemcontact.solvers.linalg.ReusedFactorSolver`); ``solve`` then expands the reduced
     solution to the full increment, so Newton sees the same step as with ``direct``.
     """
     from .solvers.condensed import CondensedJacobian
@@ -565,7 +565,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     """Normal loading to P (force control), then shear at V until gross sliding and beyond.
 
     Both phases advance through one :class:`Stepper`.  Checkpoints
-    (:mod:`mfemcontact.checkpoint`): with ``output.checkpoint`` every committed
+    (:mod:`mfemcontact.io.checkpoint`): with ``output.checkpoint`` every committed
     step writes its history row, then ``out/checkpoint.npz``.  ``resume=True`` continues
     from that file when it exists (``InputError`` if it belongs to another scene): the
     history is cut back to the checkpoint's rows and continued, and the rest of the run is

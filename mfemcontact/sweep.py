@@ -28,7 +28,7 @@ Without ``case_name`` a product case is named ``<key>-<value>_...`` (last part o
 Each case runs in ``DIR/<case>/`` through :func:`mfemcontact.runner.run_scene` (history.csv
 written step by step, run.json, checkpoints) with the effective scene saved as
 ``DIR/<case>/scene.toml``.  A case whose run.json says ``ok`` for the same scene (the fields
-:func:`mfemcontact.checkpoint.scene_fingerprint` covers) is skipped; an interrupted one is
+:func:`mfemcontact.io.checkpoint.scene_fingerprint` covers) is skipped; an interrupted one is
 resumed from its checkpoint (a checkpoint of another scene: started afresh).  A case that
 fails (bad override, failed step control, any exception) leaves ``DIR/<case>/error.txt`` and
 does not stop the others.  At the end rank 0 writes ``DIR/sweep.csv``:

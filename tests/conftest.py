@@ -9,7 +9,7 @@ import mfem.ser as mfem  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from mfemcontact.output import read_history  # noqa: E402
+from mfemcontact.io.output import read_history  # noqa: E402
 
 
 class _Distortion(mfem.VectorPyCoefficient):
@@ -38,7 +38,7 @@ def demo_scene_toml(name: str, overrides: dict) -> str:
     the material model)."""
     import tomllib
 
-    from mfemcontact.scene import dict_to_toml
+    from mfemcontact.io.scene import dict_to_toml
 
     root = Path(__file__).resolve().parents[1]
     d = tomllib.loads((root / "scenes" / "demo_shear.toml").read_text())

@@ -1,4 +1,4 @@
-"""Independent checks of mfemcontact.analytic.
+"""Independent checks of mfemcontact.physics.analytic.
 
 Every closed form is compared with something computed another way:
 * point-force fields: Navier's equations (finite differences), traction-free surface,

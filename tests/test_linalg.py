@@ -1,4 +1,4 @@
-"""Linear solvers of the Newton step (mfemcontact.linalg), checked against scipy's spsolve."""
+"""Linear solvers of the Newton step (mfemcontact.solvers.linalg), checked against scipy's spsolve."""
 
 import warnings
 

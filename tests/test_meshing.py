@@ -1,4 +1,4 @@
-"""Geometry checks of mfemcontact.meshing against exact volumes, areas and surfaces."""
+"""Geometry checks of mfemcontact.fem.meshing against exact volumes, areas and surfaces."""
 
 import math
 

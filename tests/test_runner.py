@@ -3,7 +3,7 @@ and mechanics checks of the whole coarse shear run that can fail.
 
 The coarse demo shear run (P = 0.27 N, neo-Hookean, Tresca with decay, to gross sliding and
 0.1 mm beyond) is run once per module; every converged step is recorded as an
-:class:`~mfemcontact.energy.ContactSnapshot` and, at a few steps (stick and slip nodes
+:class:`~mfemcontact.physics.energy.ContactSnapshot` and, at a few steps (stick and slip nodes
 together; the first all-slip step), the Newton tangent of that step's system is compared with
 a central difference of its residual.  Checks:
 

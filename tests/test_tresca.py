@@ -1,5 +1,5 @@
 """Tresca partial slip of a circular contact against the closed form (Cattaneo-Mindlin with a
-constant shear strength, mfemcontact.analytic).
+constant shear strength, mfemcontact.physics.analytic).
 
 The closed form Q(c) = 2 sigma [a^2 arccos(c/a) + c sqrt(a^2 - c^2)],
 delta(c) = (2 - nu) sigma sqrt(a^2 - c^2) / (2 G) is exact for a linear half-space whose

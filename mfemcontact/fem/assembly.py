@@ -2,7 +2,7 @@
 
 The element kernel knows no material law: it builds F = I + Grad u at the
 quadrature points, optionally modifies it (F-bar / B-bar), calls
-:func:`mfemcontact.materials.point_law` and integrates
+:func:`mfemcontact.physics.materials.point_law` and integrates
 
     Pi_e = sum_q w_q W(Fbar),  r_e = dPi_e/du_e,  K_e = d2Pi_e/du_e^2.
 
@@ -18,7 +18,7 @@ the kernel works with the stress ``s = dW/d(slots)`` and tangent
 ``T = d2W/d(slots)^2``.
 
 Both assembly paths call the same compiled element kernel: the director path
-(:class:`mfemcontact.integrator.HyperelasticIntegrator`, one element at a time
+(:class:`mfemcontact.fem.integrator.HyperelasticIntegrator`, one element at a time
 through MFEM's ``NonlinearForm``) and the batched path (:class:`BatchedHyperelasticity`,
 all elements at once, in parallel over colours of blocks of consecutive elements,
 scattering straight into a CSR matrix through a precomputed position map).

@@ -155,7 +155,7 @@ class StaticProblem:
 
     def _linearise_reduced(self, x):
         """The base loads' (r_f, K_ff) with K_ff filled in place on a pattern made once
-        (:class:`mfemcontact.condensed.ReducedMatrix`): no sparse products per iteration."""
+        (:class:`mfemcontact.solvers.condensed.ReducedMatrix`): no sparse products per iteration."""
         body = self.body
         if getattr(self, "_reduced", None) is None:
             from ..solvers.condensed import ReducedMatrix

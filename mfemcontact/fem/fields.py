@@ -3,7 +3,7 @@
 - :func:`element_centre_F`: deformation gradient at every element centre
   (the F-bar kinematics use exactly this F for the volumetric part);
 - :func:`cauchy_stress`: sigma = P F^T / J (Pa) from the pointwise material
-  law of :mod:`mfemcontact.materials`;
+  law of :mod:`mfemcontact.physics.materials`;
 - :class:`VTUSeries`: one ``.vtu`` per written step (hexahedra at their
   current position, displacement as point data, Cauchy stress components as
   cell data) and a ``.pvd`` collection indexed by time, rewritten after every

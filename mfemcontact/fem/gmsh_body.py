@@ -25,7 +25,7 @@ geometry with ``Mesh.SubdivisionAlgorithm = 2``, which splits every tetrahedron
 into four hexahedra).  Second-order (curved) meshes stay curved: MFEM keeps the
 high-order nodes.  While the context is open, ``body.geometry`` projects nodes
 onto the gmsh model's contact surfaces (``gmsh.model.getClosestPoint``), so the
-hanging-node refinement of :mod:`mfemcontact.meshing` puts new contact nodes on
+hanging-node refinement of :mod:`mfemcontact.fem.meshing` puts new contact nodes on
 the exact surface of a ``.geo`` body (a ``.msh`` file has no exact surface: the
 refined nodes stay on its facets).  Lengths in m.
 
@@ -210,7 +210,7 @@ def _physical_groups(path, symmetry, contact, field_name):
         if name not in SURFACE_GROUPS:
             raise InputError(f"physical surface {name!r}", str(path),
                              "unknown group name; allowed: " + ", ".join(SURFACE_GROUPS)
-                             + " (see mfemcontact.gmsh_body)")
+                             + " (see mfemcontact.fem.gmsh_body)")
         surfaces.setdefault(name, []).append(tag)
         if name == "contact":
             contact_entities += [int(e) for e in gmsh.model.getEntitiesForPhysicalGroup(dim, tag)]

@@ -3,7 +3,7 @@
 The unknown is the displacement u (m) on an H1 vector space; MFEM's
 ``NonlinearForm`` calls back into Python once per element, and the element
 work is done by the compiled kernel shared with the batched path
-(:func:`mfemcontact.assembly.element_kernel`).  This path is slow on large
+(:func:`mfemcontact.fem.assembly.element_kernel`).  This path is slow on large
 meshes (one Python callback per element) and serves as the test oracle and for
 use inside MFEM's own solvers.
 """

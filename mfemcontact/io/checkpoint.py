@@ -15,13 +15,13 @@ entry per value, scalars as 0-d arrays:
 ``n_unknowns``                size of the unknown vector (a check that the mesh is the same)
 ``x``                         the unknown vector [u, lambda_N, lambda_T, w] of the last
                               committed step
-``state.*``                   the committed :class:`~mfemcontact.problem.ContactState`:
+``state.*``                   the committed :class:`~mfemcontact.problems.contact_problem.ContactState`:
                               ``u, w, lam_N, lam_T, in_contact, t, plate``
 ``phase, s, t, d_gross,       loop variables: ``normal`` (load fraction s) or ``shear``
 stopped``                     (time t, the plate travel at gross sliding d_gross or
                               none, stopped = the stop after gross sliding was reached)
 ``ctl.*``                     every field of the current phase's
-                              :class:`~mfemcontact.stepping.StepController` (h, bounds,
+                              :class:`~mfemcontact.solvers.stepping.StepController` (h, bounds,
                               factors, consecutive and total cut-backs)
 ``rec.*``                     the recorder's reference state at d = 0 (``in0, A0_nodes,
                               w0``), the static-point displacement ``static_u`` and the

@@ -4,7 +4,7 @@
 (``fields/step_NNNN.vtu``: deformed positions, element Cauchy stresses) whose
 centres lie within ``radius`` of the contact summit (the highest point), with
 their edges, coloured by one Cauchy stress component in MPa (``sigma_xz``,
-``sigma_zz``, ... of :data:`mfemcontact.fields.STRESS_COMPONENTS`) on a
+``sigma_zz``, ... of :data:`mfemcontact.fem.fields.STRESS_COMPONENTS`) on a
 symmetric diverging scale.  The camera looks from -y (the symmetry plane y = 0
 of a half model shows the stress inside) and from above the plane.
 

@@ -22,7 +22,7 @@ Stress and tangent come from the invariant derivatives (chain rule):
         + W_2J (dI2 x dJ + dJ x dI2) + W_JJ dJ x dJ
 
 All kernels are numba-compiled.  ``point_law`` evaluates one point (and is
-inlined in the element kernels of :mod:`mfemcontact.assembly`); ``evaluate``
+inlined in the element kernels of :mod:`mfemcontact.fem.assembly`); ``evaluate``
 is the vectorised entry point over many points.  Units: moduli in Pa, W in
 J/m^3 (Pa), P in Pa, A in Pa.
 """

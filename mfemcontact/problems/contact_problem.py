@@ -138,7 +138,7 @@ class ContactProblem:
 
     def use_condensed(self, on: bool = True) -> None:
         """Return the condensed Newton matrix (displacements and w, multipliers eliminated
-        node by node; :mod:`mfemcontact.condensed`) from :meth:`linearise` instead of the
+        node by node; :mod:`mfemcontact.solvers.condensed`) from :meth:`linearise` instead of the
         full block matrix.  The maps are built once, here."""
         from ..solvers.condensed import CondensedSystem
 
@@ -268,7 +268,7 @@ class ContactProblem:
 
     def linearise(self, x):
         """(residual, Newton matrix) at x: the full block matrix (scipy CSR), or a
-        :class:`~mfemcontact.condensed.CondensedJacobian` after :meth:`use_condensed`."""
+        :class:`~mfemcontact.solvers.condensed.CondensedJacobian` after :meth:`use_condensed`."""
         if self.condensed is not None:
             cached, self._cached = self._cached, None
             self._speculate = True

@@ -19,7 +19,7 @@ of the top-surface nodes is recorded, in particular along the symmetry line
 y = 0, normalised as uz_bar = u_z mu / (q_x r) (u_z > 0 out of the body,
 towards where a plate would be).
 
-The load (``scene.loading.traction_load``, see :mod:`mfemcontact.traction`):
+The load (``scene.loading.traction_load``, see :mod:`mfemcontact.problems.traction`):
 "follower" = q_x per current area, along the current surface (the analogue
 of a friction traction sigma on the current contact area); "dead" = q_x per
 reference area along e_x.  Linear elasticity (small strain) always uses the

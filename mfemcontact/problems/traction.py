@@ -8,7 +8,7 @@ reference surface; default e_x) acts on the boundary faces with attribute
     nominal traction per *reference* area, fixed direction: f_a = int N_a q d dA.
     A linear form, assembled by MFEM (``VectorBoundaryLFIntegrator`` with a
     ``VectorConstantCoefficient``); no load stiffness; conservative (potential
-    -f.u), so the energy line search of :mod:`mfemcontact.newton` applies.
+    -f.u), so the energy line search of :mod:`mfemcontact.solvers.newton` applies.
 
 ``follower``
     traction of magnitude q per *current* area, directed along the current

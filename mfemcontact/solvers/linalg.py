@@ -1152,7 +1152,7 @@ class ReusedFactorSolver:
     """``"reuse"``: FGMRES preconditioned by a PARDISO LU kept over Newton iterations and steps.
 
     For a matrix whose pattern does not change (the condensed Newton matrix of
-    :mod:`mfemcontact.condensed`): the first solve factorises; every later solve runs
+    :mod:`mfemcontact.solvers.condensed`): the first solve factorises; every later solve runs
     MFEM's FGMRES (right preconditioned: it stops on the true residual) with the
     kept factors as preconditioner, and the matrix is refactorised only
 

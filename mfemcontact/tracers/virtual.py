@@ -2,7 +2,7 @@
 
 A run folder written by the contact runner (``surface/reference.npz``,
 ``surface/step_NNNN.npz``, ``history.csv``; see
-:class:`mfemcontact.output.SurfaceSnapshots`) is turned into the image
+:class:`mfemcontact.io.output.SurfaceSnapshots`) is turned into the image
 sequence a camera looking through the glass would record, the tracer pipeline
 (:mod:`.pipeline`, :mod:`.analysis`) is run on it, and its lifting, laying and
 in-plane estimates are compared with the node-set mechanism split of the same
