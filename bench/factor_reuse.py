@@ -7,7 +7,7 @@ a_H / f) once, then solves the same sequence with
 
 - a fresh factorisation for every matrix (PARDISO LU, double and single precision:
   analysis + factorisation, refactorisation and solve times, factor memory);
-- the kept factorisation (:class:`mfemcontact.solvers.linalg.ReusedFactorSolver`) with
+- the kept factorisation (:class:`mfemcontact.solvers.direct.ReusedFactorSolver`) with
   refresh thresholds 5, 10, 20, 30 FGMRES iterations (at most 2.5 x the threshold),
   single and double precision: total time, factorisations, FGMRES iterations.
 
@@ -67,7 +67,7 @@ def main(argv=None) -> int:
     ap.add_argument("--factor", type=int, default=16)
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "factor_reuse.csv"))
     args = ap.parse_args(argv)
-    from mfemcontact.solvers.linalg import PardisoFactor, ReusedFactorSolver
+    from mfemcontact.solvers.direct import PardisoFactor, ReusedFactorSolver
     from mfemcontact.io.output import write_table
 
     seq = record(args.factor)

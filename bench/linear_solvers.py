@@ -4,7 +4,7 @@
 Systems: MFEM ElasticityIntegrator stiffness on a hexahedral box (2 x 2 x 1, nx x nx x nx/2
 elements, order p), bottom clamped and moved by the scalar unknown w, with contact rows on
 the top face (active / separated normal rows, stick / slip friction rows, force-balance row
-of w): see ``mfemcontact.solvers.linalg.model_contact_system``.
+of w): see ``bench/model_systems.py``.
 
 Every solver runs in a forked child of the process that assembled the system, so that its
 peak memory (resident set sampled every 10 ms, minus the resident set at the fork) is its
@@ -38,6 +38,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mfemcontact.solvers import linalg as L  # noqa: E402
+
+import model_systems as MS  # noqa: E402  (bench/model_systems.py)
 
 SOLVERS = {
     "direct": ("direct", {}),
@@ -208,10 +210,10 @@ def main(argv=None):
             for nu in nus:
                 for size in sizes:
                     target = parse_size(size)
-                    nx = L.model_nx_for(target, order)
+                    nx = MS.model_nx_for(target, order)
                     t0 = time.perf_counter()
-                    model = L.model_elasticity(nx, order=order, nu=nu)
-                    system = L.model_contact_system(model, friction=not args.no_friction)
+                    model = MS.model_elasticity(nx, order=order, nu=nu)
+                    system = MS.model_contact_system(model, friction=not args.no_friction)
                     t_asm = time.perf_counter() - t0
                     del model
                     base = dict(order=order, nu=nu, target=size, ndof=system.A.shape[0],

@@ -189,11 +189,12 @@ def linear_solver(scene, problem=None):
 
     ``condensed`` switches a contact problem to the condensed Newton matrix
     (:meth:`ContactProblem.use_condensed`) and solves it with the kept factorisation
-    (:class:`mfemcontact.solvers.linalg.ReusedFactorSolver`); ``solve`` then expands the reduced
+    (:class:`mfemcontact.solvers.direct.ReusedFactorSolver`); ``solve`` then expands the reduced
     solution to the full increment, so Newton sees the same step as with ``direct``.
     """
     from .solvers.condensed import CondensedJacobian
-    from .solvers.linalg import make_linear_solver, rigid_body_modes
+    from .solvers.krylov import rigid_body_modes
+    from .solvers.linalg import make_linear_solver
 
     kind = scene.solver.linear_solver
     opts = {}

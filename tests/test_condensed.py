@@ -156,7 +156,7 @@ def test_kept_factorisation_is_reused_and_refreshed(rng):
     """ReusedFactorSolver on slowly changing matrices of one pattern: one factorisation serves
     several solves, every answer meets the tolerance on the true residual; a large change
     needs more FGMRES iterations and triggers a refresh."""
-    from mfemcontact.solvers.linalg import ReusedFactorSolver
+    from mfemcontact.solvers.direct import ReusedFactorSolver
 
     n = 400
     base = sp.random(n, n, density=0.02, random_state=1, format="csr") + 20.0 * sp.identity(n, format="csr")

@@ -1,6 +1,8 @@
 """Linear solvers of the Newton step (mfemcontact.solvers.linalg), checked against scipy's spsolve."""
 
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,6 +11,10 @@ import scipy.sparse.linalg as spla
 
 from mfemcontact import InputError
 from mfemcontact.solvers import linalg as L
+from mfemcontact.solvers.krylov import rigid_body_modes
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+import model_systems as MS  # noqa: E402
 
 NX = 12  # 12 x 12 x 6 Q1 hexes: 3549 DOFs (3.1k free after clamping the bottom)
 
@@ -35,14 +41,14 @@ def test_pardiso_is_installed():
 
 @pytest.fixture(scope="module")
 def models():
-    return {nu: L.model_elasticity(NX, order=1, nu=nu) for nu in (0.3, 0.49, 0.499)}
+    return {nu: MS.model_elasticity(NX, order=1, nu=nu) for nu in (0.3, 0.49, 0.499)}
 
 
 @pytest.fixture(scope="module")
 def spd_system(models):
     """Clamped-bottom elasticity stiffness (SPD), random right-hand side."""
     m = models[0.49]
-    s = L.model_contact_system(m, friction=False, with_w=False, radius=(0.0, 0.0, 0.0))
+    s = MS.model_contact_system(m, friction=False, with_w=False, radius=(0.0, 0.0, 0.0))
     n_u = s.block_offsets[1]
     K = s.A[:n_u, :n_u].tocsr()
     b = np.random.default_rng(1).standard_normal(n_u)
@@ -52,7 +58,7 @@ def spd_system(models):
 @pytest.fixture(scope="module")
 def contact_system(models):
     """Non-symmetric saddle point: active/separated normal rows, stick/slip friction, w."""
-    s = L.model_contact_system(models[0.49], friction=True, with_w=True)
+    s = MS.model_contact_system(models[0.49], friction=True, with_w=True)
     return s, spla.spsolve(s.A.tocsc(), s.b)
 
 
@@ -70,7 +76,7 @@ def test_model_contact_system_structure(contact_system):
 
 def test_rigid_body_modes_nullspace(models):
     m = models[0.3]
-    R = L.rigid_body_modes(m.coords)
+    R = rigid_body_modes(m.coords)
     assert R.shape == (m.ndof, 6)
     assert np.linalg.matrix_rank(R) == 6
     KR = m.K @ R
@@ -83,13 +89,13 @@ def test_rigid_body_modes_nullspace(models):
 
 def test_rigid_body_modes_ordering(models):
     X = models[0.3].coords
-    Rv = L.rigid_body_modes(X, "byVDIM")
-    Rn = L.rigid_body_modes(X, "byNODES")
+    Rv = rigid_body_modes(X, "byVDIM")
+    Rn = rigid_body_modes(X, "byNODES")
     n = X.shape[0]
     perm = (np.arange(3)[None, :] * n + np.arange(n)[:, None]).ravel()  # byVDIM k <- byNODES
     np.testing.assert_allclose(Rn[perm], Rv)
     with pytest.raises(ValueError):
-        L.rigid_body_modes(X[:, :2])
+        rigid_body_modes(X[:, :2])
 
 
 SOLVER_OPTIONS = {
@@ -144,7 +150,7 @@ def test_krylov_variants_match_spsolve(opts, contact_system):
 def test_krylov_iterations_bounded_in_nu(models):
     its = {}
     for nu, m in models.items():
-        s = L.model_contact_system(m, friction=True, with_w=True)
+        s = MS.model_contact_system(m, friction=True, with_w=True)
         solver = L.make_linear_solver("krylov", rtol=1e-10)
         x = solver.solve(s.A, s.b, s.block_offsets, s.near_nullspace)
         assert solver.stats.converged
@@ -156,7 +162,7 @@ def test_krylov_iterations_bounded_in_nu(models):
 
 def test_krylov_without_nullspace_and_rho_scaling(models):
     """No near_nullspace (constant modes per component) and a stiff augmentation rho."""
-    s = L.model_contact_system(models[0.3], rho_factor=1e3, seed=3)
+    s = MS.model_contact_system(models[0.3], rho_factor=1e3, seed=3)
     xref = spla.spsolve(s.A.tocsc(), s.b)
     solver = L.make_linear_solver("krylov", rtol=1e-12)
     x = solver.solve(s.A, s.b, s.block_offsets)
@@ -172,7 +178,7 @@ def test_krylov_byNODES_ordering(contact_system):
     p = np.concatenate([p_u, np.arange(n_u, s.A.shape[0])])
     Ap = s.A[p][:, p].tocsr()
     solver = L.make_linear_solver("krylov", rtol=1e-12, ordering="byNODES")
-    x = solver.solve(Ap, s.b[p], s.block_offsets, L.rigid_body_modes(s.coords, "byNODES"))
+    x = solver.solve(Ap, s.b[p], s.block_offsets, rigid_body_modes(s.coords, "byNODES"))
     assert _relerr(x, xref[p]) < 1e-8
 
 
@@ -190,7 +196,7 @@ def test_dirichlet_identity_rows(models):
     xref = spla.spsolve(K.tocsc(), b)
     for kind in ("direct", "krylov"):
         solver = make_solver(kind, rtol=1e-12)
-        x = solver.solve(K, b, near_nullspace=L.rigid_body_modes(m.coords))
+        x = solver.solve(K, b, near_nullspace=rigid_body_modes(m.coords))
         assert _relerr(x, xref) < 1e-8, kind
 
 
