@@ -34,7 +34,8 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(ROOT / "drivers"))
     from sphere_shear import run
 
-    from mfemcontact.io.scene import format_options, load_scene
+    from mfemcontact.io.scene import load_scene
+    from mfemcontact.io.scene_text import format_options
 
     scene = load_scene(args.scene)
     print(format_options(scene))

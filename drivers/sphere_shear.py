@@ -92,7 +92,8 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz if there is one")
     args = ap.parse_args(argv)
     from mfemcontact.errors import InputError
-    from mfemcontact.io.scene import format_options, load_scene, parse_override
+    from mfemcontact.io.scene import load_scene, parse_override
+    from mfemcontact.io.scene_text import format_options
 
     try:
         if args.scene:

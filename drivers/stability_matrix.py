@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     ap.add_argument("--write-scenes", action="store_true", help="write scenes/stability/<case>.toml and exit")
     args = ap.parse_args(argv)
     if args.write_scenes:
-        from mfemcontact.io.scene import scene_to_toml
+        from mfemcontact.io.scene_text import scene_to_toml
 
         folder = ROOT / "scenes" / "stability"
         folder.mkdir(parents=True, exist_ok=True)

@@ -89,7 +89,7 @@ def _load(path: str, args):
 
 
 def _print_scene(scene, as_toml: bool = False) -> None:
-    from .io.scene import format_options, scene_to_toml
+    from .io.scene_text import format_options, scene_to_toml
 
     print(scene_to_toml(scene, comments=True) if as_toml else format_options(scene))
     for w in scene.warnings():
@@ -256,7 +256,8 @@ def _cmd_identify_sigma(args) -> int:
 
 
 def _cmd_schema(args) -> int:
-    from .io.scene import default_scene, schema_markdown, scene_to_toml
+    from .io.scene import default_scene
+    from .io.scene_text import schema_markdown, scene_to_toml
 
     if args.kind:
         print(scene_to_toml(default_scene(args.kind), comments=True), end="")

@@ -38,7 +38,7 @@ def demo_scene_toml(name: str, overrides: dict) -> str:
     the material model)."""
     import tomllib
 
-    from mfemcontact.io.scene import dict_to_toml
+    from mfemcontact.io.toml_text import dict_to_toml
 
     root = Path(__file__).resolve().parents[1]
     d = tomllib.loads((root / "scenes" / "demo_shear.toml").read_text())

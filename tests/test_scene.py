@@ -16,9 +16,10 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from mfemcontact.errors import InputError
 from mfemcontact.io.scene import (
     ELASTIC_CONSTANTS, GEOMETRY_FOR_KIND, KINDS, SECTION_NAMES, SECTIONS, Material, Scene,
-    default_scene, dict_to_toml, format_options, load_scene, parse_override, scene_from_dict,
-    scene_to_toml, schema_markdown, section_keys,
+    default_scene, load_scene, parse_override, scene_from_dict, section_keys,
 )
+from mfemcontact.io.scene_text import format_options, scene_to_toml, schema_markdown
+from mfemcontact.io.toml_text import dict_to_toml
 
 DATA = Path(__file__).parent / "data"
 ROOT = Path(__file__).parent.parent

@@ -10,9 +10,9 @@ Entry points
 - ``load_scene(path)``                 read a TOML file
 - ``scene_from_dict(d, base_dir=None)`` the same from a nested dict
 - ``Scene.with_overrides({"material.nu": 0.499})`` / ``Scene.replace(material__nu=0.499)``
-- ``Scene.to_dict()``, ``scene_to_toml(scene)``  (round-trip exactly)
+- ``Scene.to_dict()``, ``Scene.to_toml()``      (round-trip exactly; :mod:`.scene_text`)
 - ``parse_override("material.nu=0.499")``       command-line style ``section.key=value``
-- ``schema_markdown()``                         the field reference of ``scenes/README.md``
+- ``scene_text.schema_markdown()``              the field reference of ``scenes/README.md``
 
 Every bad field raises ONE ``InputError`` whose message names the field as
 ``section.key``, the value and what is allowed. Fields not given take defaults
@@ -24,22 +24,23 @@ when they were given explicitly.
 
 from __future__ import annotations
 
-import difflib
 import math
 import os
 import re
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Iterator, Mapping, NamedTuple
+from typing import Any, ClassVar, Iterator, Mapping, NamedTuple
 
 from ..errors import InputError
+from .keys import Interval, KeySpec, _coerce, _spec, _suggest
+from .toml_text import _toml_value
 
 __all__ = [
     "Scene", "SceneInfo", "Geometry", "Material", "Effects", "Loading",
-    "Discretisation", "Solver", "Output", "KeySpec", "Option",
-    "load_scene", "scene_from_dict", "default_scene", "scene_to_toml", "dict_to_toml",
-    "parse_override", "schema_markdown", "format_options", "section_keys",
+    "Discretisation", "Solver", "Output", "Option",
+    "load_scene", "scene_from_dict", "default_scene",
+    "parse_override", "section_keys",
     "SECTION_NAMES", "KINDS", "GEOMETRY_TYPES", "GEOMETRY_FOR_KIND", "MODELS",
     "FRICTION_LAWS", "ELASTIC_CONSTANTS", "MESH_SUFFIXES",
 ]
@@ -70,183 +71,6 @@ GMSH_SUFFIXES = (".geo", ".msh")
 DEFAULT_ELASTIC = (("E", 1.8e6), ("nu", 0.49))
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]{0,199}$")
-
-# --------------------------------------------------------------------------- intervals
-
-
-class Interval:
-    """A closed/open interval written as text, e.g. ``"(0, inf)"``, ``"[1, 3]"``."""
-
-    _RE = re.compile(r"^([\[(])\s*([^,]+?)\s*,\s*([^,]+?)\s*([\])])$")
-
-    def __init__(self, text: str):
-        m = self._RE.match(text)
-        if not m:
-            raise ValueError(f"bad interval {text!r}")
-        self.text = text
-        self.lo_closed = m.group(1) == "["
-        self.hi_closed = m.group(4) == "]"
-        self.lo = float(m.group(2))
-        self.hi = float(m.group(3))
-
-    def __contains__(self, x: float) -> bool:
-        if x < self.lo or (x == self.lo and not self.lo_closed):
-            return False
-        if x > self.hi or (x == self.hi and not self.hi_closed):
-            return False
-        return True
-
-    def __str__(self) -> str:
-        return self.text
-
-
-# --------------------------------------------------------------------------- key specs
-
-
-class KeySpec(NamedTuple):
-    """Description of one TOML key: type, default, documentation and check."""
-
-    section: str
-    name: str
-    type: str                       # float | int | bool | str | floats | vec3 | strs | table
-    default: Any
-    doc: str
-    unit: str = "-"
-    interval: Interval | None = None
-    choices: tuple[str, ...] | None = None
-    used: Callable[["Scene"], bool] | None = None
-    default_doc: str | None = None  # for defaults that depend on other fields
-
-    @property
-    def key(self) -> str:
-        return f"{self.section}.{self.name}"
-
-    def allowed(self) -> str:
-        """Human-readable allowed values."""
-        if self.choices is not None:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        base = {
-            "float": "a number",
-            "int": "an integer",
-            "bool": "true or false",
-            "str": "a string",
-            "floats": "a list of numbers",
-            "vec3": "a list of 3 numbers",
-            "strs": "a list of strings",
-            "table": "a table of name = number",
-        }[self.type]
-        if self.interval is not None:
-            each = " each" if self.type in ("floats", "vec3") else ""
-            base += f"{each} in {self.interval}"
-        if self.unit not in ("-", ""):
-            base += f" [{self.unit}]"
-        return base
-
-    def default_text(self) -> str:
-        if self.default_doc is not None:
-            return self.default_doc
-        return _toml_value(self.default)
-
-
-_TYPE_NAMES = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-               list: "a list", tuple: "a list", dict: "a table"}
-
-
-def _type_name(v) -> str:
-    return _TYPE_NAMES.get(type(v), type(v).__name__)
-
-
-def _spec(default, doc, unit="-", *, type="float", interval=None, choices=None, used=None,
-          default_doc=None):
-    """Dataclass field carrying a KeySpec (section filled in by ``_register``)."""
-    if isinstance(default, list):
-        default = tuple(default)
-    md = dict(type=type, doc=doc, unit=unit,
-              interval=Interval(interval) if interval else None,
-              choices=tuple(choices) if choices else None, used=used, default_doc=default_doc)
-    return field(default=default, metadata={"spec": md})
-
-
-def _suggest(word, candidates) -> str:
-    if not isinstance(word, str):
-        return ""
-    low = {c.lower(): c for c in candidates}
-    m = difflib.get_close_matches(word.lower(), list(low), n=1, cutoff=0.6)
-    return f" (did you mean {low[m[0]]!r}?)" if m else ""
-
-
-def _as_float(key: str, v, allowed: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(key, v, f"expected {allowed}, got {_type_name(v)}")
-    try:
-        x = float(v)
-    except OverflowError:
-        raise InputError(key, v, f"expected {allowed}; the number is too large") from None
-    if not math.isfinite(x):
-        raise InputError(key, v, f"expected {allowed}; must be finite")
-    return x
-
-
-def _coerce(spec: KeySpec, v):
-    """Check the type, range and choices of one value; return it normalised."""
-    key, allowed = spec.key, spec.allowed()
-    t = spec.type
-    if t == "bool":
-        if not isinstance(v, bool):
-            raise InputError(key, v, f"expected true or false, got {_type_name(v)}")
-        return v
-    if t == "int":
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise InputError(key, v, f"expected {allowed}, got {_type_name(v)}")
-        if spec.interval is not None and v not in spec.interval:
-            raise InputError(key, v, f"out of range: expected {allowed}")
-        return v
-    if t == "float":
-        x = _as_float(key, v, allowed)
-        if spec.interval is not None and x not in spec.interval:
-            raise InputError(key, v, f"out of range: expected {allowed}")
-        return x
-    if t == "str":
-        if not isinstance(v, str):
-            raise InputError(key, v, f"expected {allowed}, got {_type_name(v)}")
-        try:
-            v.encode("utf-8")
-        except UnicodeEncodeError:
-            raise InputError(key, v, "expected a valid unicode string") from None
-        if spec.choices is not None and v not in spec.choices:
-            raise InputError(key, v, f"expected {allowed}{_suggest(v, spec.choices)}")
-        return v
-    if t in ("floats", "vec3"):
-        if not isinstance(v, (list, tuple)):
-            raise InputError(key, v, f"expected {allowed}, got {_type_name(v)}")
-        if t == "vec3" and len(v) != 3:
-            raise InputError(key, v, f"expected {allowed}, got {len(v)} entries")
-        out = []
-        for i, item in enumerate(v):
-            x = _as_float(f"{key}[{i}]", item, allowed)
-            if spec.interval is not None and x not in spec.interval:
-                raise InputError(f"{key}[{i}]", item, f"out of range: expected {allowed}")
-            out.append(x)
-        return tuple(out)
-    if t == "strs":
-        if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) and x for x in v):
-            raise InputError(key, v, f"expected {allowed} (non-empty names)")
-        if len(set(v)) != len(v):
-            raise InputError(key, list(v), "a name is given twice")
-        return tuple(v)
-    if t == "table":
-        if isinstance(v, tuple):
-            v = dict(v)
-        if not isinstance(v, Mapping):
-            raise InputError(key, v, f"expected {allowed}, got {_type_name(v)}")
-        out = []
-        for name in sorted(v):
-            if not isinstance(name, str) or not re.match(r"^[A-Za-z_][A-Za-z0-9_/ .-]*$", name):
-                raise InputError(f"{key}.{name}", v[name], "expected a parameter name")
-            out.append((name, _as_float(f"{key}.{name}", v[name], "a number")))
-        return tuple(out)
-    raise AssertionError(t)  # pragma: no cover
-
 
 # --------------------------------------------------------------------------- sections
 
@@ -1010,6 +834,8 @@ class Scene:
         return d
 
     def to_toml(self, comments: bool = False) -> str:
+        from .scene_text import scene_to_toml
+
         return scene_to_toml(self, comments=comments)
 
     def get(self, dotted: str):
@@ -1271,143 +1097,3 @@ def parse_override(text: str) -> tuple[str, Any]:
     except tomllib.TOMLDecodeError:
         raise InputError(key, raw, f"cannot read the value; expected {ks.allowed()} "
                          "(TOML syntax: 1e-3, true, [0, 1], \"text\")") from None
-
-
-# --------------------------------------------------------------------------- writing
-
-
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
-
-
-def _toml_string(s: str) -> str:
-    out = ['"']
-    esc = {'"': '\\"', "\\": "\\\\", "\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b",
-           "\f": "\\f"}
-    for ch in s:
-        if ch in esc:
-            out.append(esc[ch])
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            out.append(f"\\u{ord(ch):04X}")
-        else:
-            out.append(ch)
-    out.append('"')
-    return "".join(out)
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return _toml_string(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, Mapping):
-        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"cannot write {type(v).__name__} as TOML")
-
-
-def _toml_key(k: str) -> str:
-    return k if _BARE_KEY.match(k) else _toml_string(k)
-
-
-def dict_to_toml(d: Mapping[str, Any]) -> str:
-    """Write a two-level dict (top-level scalars, then ``[tables]`` of scalars/arrays/inline
-    tables; a list of tables is written as ``[[array of tables]]``)."""
-    def is_tables(v):
-        return isinstance(v, (list, tuple)) and v and all(isinstance(b, Mapping) for b in v)
-
-    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in d.items()
-             if not isinstance(v, Mapping) and not is_tables(v)]
-    for sec, body in d.items():
-        for b, head in ([(body, f"[{_toml_key(sec)}]")] if isinstance(body, Mapping) else
-                        [(x, f"[[{_toml_key(sec)}]]") for x in body] if is_tables(body) else []):
-            if lines:
-                lines.append("")
-            lines.append(head)
-            lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in b.items()]
-    return "\n".join(lines) + "\n"
-
-
-def scene_to_toml(scene: Scene, comments: bool = False) -> str:
-    """TOML text of every field of the scene; ``tomllib`` reads it back to an equal scene.
-
-    ``comments=True`` adds the unit and the documentation of each key and marks
-    the keys ignored with these options.
-    """
-    if not comments:
-        return dict_to_toml(scene.to_dict())
-    used = {o.key: o.used for o in scene.options()}
-    lines = [f"# scene {scene.name!r} (mfemcontact; all quantities SI)"]
-    for sec, body in scene.to_dict().items():
-        for b in (body if isinstance(body, list) else [body]):
-            lines += ["", f"[[{sec}]]" if isinstance(body, list) else f"[{sec}]"]
-            lines += _commented_keys(sec, b, used)
-    return "\n".join(lines) + "\n"
-
-
-def _commented_keys(sec, body, used) -> list[str]:
-    """``key = value  # allowed; doc`` lines of one table."""
-    lines = []
-    specs = {ks.name: ks for ks in _SECTION_KEYS[sec]}
-    for k, v in body.items():
-        ks = specs[k]
-        note = f"{ks.allowed()}; {ks.doc}"
-        if not used.get(ks.key, True):
-            note = "(ignored here) " + note
-        lines.append(f"{k} = {_toml_value(v)}  # {note}")
-    return lines
-
-
-def format_options(scene: Scene) -> str:
-    """MFEM-style listing of every option in effect."""
-    where = f" (from {scene.base_dir})" if scene.base_dir else ""
-    lines = [f"Scene {scene.name!r}, kind {scene.kind!r}{where}", "Options used:"]
-    width = max(len(o.key) for o in scene.options())
-    for o in scene.options():
-        tags = []
-        if o.derived:
-            tags.append("derived")
-        elif not o.explicit:
-            tags.append("default")
-        if not o.used:
-            tags.append("unused")
-        tag = f"   ({', '.join(tags)})" if tags else ""
-        lines.append(f"   {o.key:<{width}} = {_toml_value(_plain(o.value))}{tag}")
-    lines.append(f"   needs_contact = {scene.needs_contact}, needs_friction = "
-                 f"{scene.needs_friction}, needs_regularisation = {scene.needs_regularisation}")
-    if scene.hertz_radius is not None:
-        lines.append(f"   hertz_radius  = {scene.hertz_radius:.6g} m")
-    return "\n".join(lines)
-
-
-def schema_markdown() -> str:
-    """Markdown reference of every section and key (the body of scenes/README.md)."""
-    out = []
-    for sec, cls in SECTIONS.items():
-        doc = (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
-        doc = re.sub(r"\s+", " ", doc).replace("``", "`")
-        out += [f"### [{sec}]", "", doc, "",
-                "| key | unit | default | allowed | meaning |",
-                "|---|---|---|---|---|"]
-        for ks in _SECTION_KEYS[sec]:
-            if ks.choices is not None:
-                allowed = " \\| ".join(f"`{c}`" for c in ks.choices)
-            else:
-                allowed = ks.allowed().replace(f" [{ks.unit}]", "")
-            dflt = ks.default_doc if ks.default_doc is not None else f"`{ks.default_text()}`"
-            out.append(f"| `{ks.name}` | {ks.unit} | {dflt} | {allowed} | "
-                       f"{ks.doc.replace('|', chr(92) + '|')} |")
-        out.append("")
-    return "\n".join(out)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    print(schema_markdown())
