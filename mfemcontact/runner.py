@@ -8,13 +8,12 @@
 - ``halfspace``: the auxiliary half-space problem (:mod:`mfemcontact.problems.halfspace`).
 
 Only the unknowns the scene needs are built: no contact multipliers without
-contact, no tangential multipliers without friction.
+contact, no tangential multipliers without friction.  A contact run advances through
+:class:`mfemcontact.stepper.Stepper` and writes through :class:`mfemcontact.recorder.ContactRecorder`.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -29,14 +28,13 @@ from .fem.body import ElasticBody, StaticProblem
 from .costs import memory_check
 from .problems.surface import RigidPlane
 from .errors import InputError
-from .fem.fields import VTUSeries
 from .physics.friction import FrictionLaw
 from .physics.materials import MaterialLaw
-from .physics.mechanisms import MECHANISMS, contact_sizes, mechanism_split, surface_adjacency
-from .io.output import HistoryWriter, SurfaceSnapshots, write_run_json
-from .problems.contact_problem import ContactProblem, Step
-from .io.progress import StepProgress
-from .solvers.stepping import StepController, SteppingError
+from .io.output import HistoryWriter, write_run_json
+from .problems.contact_problem import ContactProblem
+from .recorder import ContactRecorder, history_rows
+from .solvers.stepping import SteppingError
+from .stepper import NormalLoading, RunState, Shear, Stepper, step_controller
 
 
 @dataclass
@@ -247,119 +245,6 @@ def build_contact_problem(scene) -> ContactProblem:
                           symmetry=scene.geometry.symmetry == "half_y")
 
 
-def _controller(scene, h0, h_min, h_max):
-    s = scene.solver
-    return StepController(h=h0, h_min=h_min, h_max=h_max, growth=s.step_growth, cut=s.step_cut,
-                          easy_iterations=s.easy_iterations, max_cutbacks=s.max_cutbacks)
-
-
-class ContactRecorder:
-    """Turns converged states into history rows and field outputs (theory.md section 6).
-
-    Per row: forces, area and counts from :meth:`ContactProblem.evaluate`, the
-    contact sizes of the main region, and in shear the mechanism split against
-    the state at d = 0 and the global lifting (w - w_0)/w_0.  Writes
-    ``history.csv`` (flushed per row), ``surface/step_NNNN.npz`` and, when
-    ``output.vtu``, ``fields/step_NNNN.vtu`` every ``output.every`` steps.
-    """
-
-    def __init__(self, scene, prob: ContactProblem, out_dir: Path, t_start: float,
-                 result: Result, on_step=None, append: bool = False):
-        self.scene, self.prob, self.result, self.on_step = scene, prob, result, on_step
-        self.t_start = t_start
-        s = prob.surface
-        self.adjacency = surface_adjacency(s.face_nodes, s.lump, s.n)
-        self.half = scene.geometry.symmetry == "half_y"
-        self.writer = HistoryWriter(out_dir, append=append)
-        self.snapshots = SurfaceSnapshots(out_dir, s, prob.plane.z0)
-        self.vtu = VTUSeries(out_dir, prob.body) if scene.output.vtu else None
-        self.in0 = None      # contact at d = 0
-        self.A0_nodes = None  # tributary areas at d = 0
-        self.w0 = None
-        self.static_u = None
-        self._last = None
-        self.step = len(result.history)
-
-    def reference_state(self, ev: dict) -> None:
-        """The state at d = 0 (end of the normal loading): S_0, A^i_0, w_0."""
-        self.in0 = ev["active"].copy()
-        self.A0_nodes = ev["areas"].copy()
-        self.w0 = float(ev["w"])
-
-    def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int) -> dict:
-        prob, body = self.prob, self.prob.body
-        x = body.X[prob.surface.nodes] + ev["u_full"].reshape(-1, 3)[prob.surface.nodes]
-        l_par, l_perp = contact_sizes(x, self.adjacency, ev["active"], ev["areas"], self.half)
-        row = dict(t=t, d=d, Q=ev["Q"], P=prob.step.P, w=ev["w"], A=ev["A"], n_contact=ev["n_contact"],
-                   n_stick=ev["n_stick"], n_slip=ev["n_slip"], newton_its=its, phase=phase, dt=dt,
-                   cutbacks=cut, P_contact=ev["P_contact"], Q_y=ev["Q_y"], l_par=l_par, l_perp=l_perp)
-        if self.in0 is not None and self.in0.any():
-            row.update(mechanism_split(self.in0, self.A0_nodes, ev["active"], ev["areas"]))
-            row["global_lift"] = (float(ev["w"]) - self.w0) / self.w0 if self.w0 else float("nan")
-        else:
-            row.update({k: float("nan") for k in MECHANISMS + ("global_lift",)})
-        row["wall_time"] = time.perf_counter() - self.t_start
-        self.writer.write(row)
-        self.result.history.append(row)
-        self.step += 1
-        if phase == "shear" and self.static_u is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
-            self.static_u = ev["u_full"].copy()  # the static point (onset of gross sliding)
-        self.snapshots.write(self.step, body.X, ev["u_full"], ev, t, d, prob.step.plate, self.in0)
-        every = self.scene.output.every
-        if self.vtu is not None and self.step % every == 0:
-            self.write_fields(ev, t)
-        self._last = (ev, t)
-        if self.on_step is not None:
-            self.on_step(prob, ev, row)
-        return row
-
-    def checkpoint_entries(self) -> dict:
-        """``rec.*`` entries of a checkpoint: the state at d = 0, the static point, the step."""
-        return {"rec.in0": self.in0, "rec.A0_nodes": self.A0_nodes, "rec.w0": self.w0,
-                "rec.static_u": self.static_u, "rec.step": self.step}
-
-    def restore(self, ck: dict) -> None:
-        """Continue from a checkpoint (``result.history`` already holds its rows)."""
-        self.in0 = None if ck["rec.in0"] is None else np.asarray(ck["rec.in0"], dtype=bool)
-        self.A0_nodes = None if ck["rec.A0_nodes"] is None else np.array(ck["rec.A0_nodes"], float)
-        self.w0 = None if ck["rec.w0"] is None else float(ck["rec.w0"])
-        self.static_u = None if ck["rec.static_u"] is None else np.array(ck["rec.static_u"], float)
-        self.step = int(ck["rec.step"])
-        self.t_start -= float(ck["wall_time"])  # wall_time continues from the checkpoint
-        if self.vtu is not None:  # the pvd lists the field files already written
-            rows = self.result.history
-            for k in range(self.scene.output.every, self.step + 1, self.scene.output.every):
-                name = f"step_{k:04d}.vtu"
-                if (self.vtu.folder / name).exists():
-                    self.vtu.entries.append((float(rows[k - 1]["t"]), name))
-
-    def write_fields(self, ev: dict, t: float) -> None:
-        state = np.zeros(self.prob.body.X.shape[0])
-        state[self.prob.surface.nodes] = ev["state"]
-        self.vtu.write(self.step, t, ev["u_full"], point_data={"contact_state": state})
-
-    def close(self):
-        """Close the history; the last step's fields are written if ``output.every`` skipped it."""
-        self.writer.close()
-        if self.vtu is not None and self._last is not None and self.step % self.scene.output.every:
-            self.write_fields(*self._last)
-
-
-_INT_COLUMNS = ("n_contact", "n_stick", "n_slip", "newton_its", "cutbacks")
-
-
-def _history_rows(path: Path) -> list[dict]:
-    """History rows read back from a file, the integer columns as ints."""
-    from .io.output import read_history
-
-    rows = read_history(path)
-    for r in rows:
-        for k in _INT_COLUMNS:
-            if isinstance(r.get(k), float) and math.isfinite(r[k]):
-                r[k] = int(r[k])
-    return rows
-
-
 def _say_if_compiling(progress: bool) -> None:
     """Tell the user why the first run after an install waits before its first step."""
     from .warmup import cache_is_warm
@@ -368,197 +253,6 @@ def _say_if_compiling(progress: bool) -> None:
         print("compiling the numba kernels (once after an install, about 25 s; "
               "`make install` or `python -m mfemcontact.warmup` does it ahead) ...",
               file=sys.stderr, flush=True)
-
-
-@dataclass
-class Increment:
-    """One proposed step of a phase: the load the Newton solve is for and where it leads."""
-
-    step: Step      # the load: P [N], dt [s], plate position [m]
-    size: float     # the controller's step (load fraction in the normal loading, dt [s] in shear)
-    t: float        # time after the step [s]
-    d: float        # plate travel after the step [m]
-    dt: float       # time increment [s] (0 in the normal loading)
-    where: str      # names the step when it cannot be cut back further
-
-
-@dataclass
-class RunState:
-    """The loop variables of a contact run (every one of them goes into the checkpoint)."""
-
-    x: np.ndarray              # unknowns [u, lambda_N, lambda_T, w] of the last committed step
-    ctl: StepController        # step control of the current phase
-    phase: str = "normal"      # "normal" or "shear"
-    s: float = 0.0             # load fraction of the normal loading
-    t: float = 0.0             # time of the shear [s]
-    d_gross: float | None = None  # plate travel at the onset of gross sliding [m]
-    stopped: bool = False      # the stop after gross sliding was reached
-
-
-class NormalLoading:
-    """Phase 1: force-controlled normal loading to P, load fraction s from 0 to 1 (theory.md section 5)."""
-
-    name = "normal"
-
-    def __init__(self, scene):
-        self.scene, self.P = scene, scene.loading.normal_load
-        self.frictional = scene.loading.approach == "stick"
-
-    def controller(self) -> StepController:
-        return _controller(self.scene, 1.0 / self.scene.loading.normal_steps, 1e-6, 1.0)
-
-    def progress(self, state: RunState, enabled: bool) -> StepProgress:
-        return StepProgress(1.0, state.s, "normal load", "{l_bar}{bar}| {n:.3f}/{total:.0f}", enabled)
-
-    def done(self, state: RunState) -> bool:
-        return state.s >= 1.0 - 1e-12
-
-    def propose(self, state: RunState) -> Increment:
-        h = min(state.ctl.h, 1.0 - state.s)
-        P = (state.s + h) * self.P
-        return Increment(Step(P=P, dt=0.0, frictional=self.frictional), h, 0.0, 0.0, 0.0,
-                         f"normal loading at P = {P:.4g} N")
-
-    def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
-        return False
-
-    def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
-        state.s += inc.size
-        if self.done(state):
-            rec.reference_state(ev)
-
-    def line(self, state: RunState, inc: Increment, ev: dict, its: int) -> tuple[float, str]:
-        return inc.size, (f"normal load {state.s:.3f}/1: P = {state.s * self.P:.4g} N, "
-                          f"{its} Newton its, {ev['n_contact']} contact nodes")
-
-
-class Shear:
-    """Phase 2: the plane moves at V with P constant, until gross sliding and the stop after it."""
-
-    name = "shear"
-
-    def __init__(self, scene):
-        self.scene, self.L = scene, scene.loading
-        self.V = self.L.shear_velocity
-        self.t_end = self.L.shear_distance / self.V
-        self.releasing = False  # dt_release: steps capped from the step that released the last stick node
-
-    def controller(self) -> StepController:
-        return _controller(self.scene, self.L.dt_initial, self.L.dt_min, self.L.dt_max)
-
-    def progress(self, state: RunState, enabled: bool) -> StepProgress:
-        return StepProgress(self.L.shear_distance * 1e3, self.V * state.t * 1e3, "shear d [mm]",
-                            "{l_bar}{bar}| {n:.3f}/{total:.3f}", enabled)
-
-    def done(self, state: RunState) -> bool:
-        return state.stopped or state.t >= self.t_end * (1 - 1e-12)
-
-    def propose(self, state: RunState) -> Increment:
-        L, V = self.L, self.V
-        dt = min(state.ctl.h, self.t_end - state.t)
-        if state.d_gross is not None:
-            dt = min(dt, (state.d_gross + L.stop_after_gross_sliding) / V - state.t)
-        if self.releasing and state.d_gross is None:
-            dt = min(dt, L.dt_release)
-        t = state.t + dt
-        return Increment(Step(P=L.normal_load, dt=dt, plate=(V * t, 0.0), frictional=True), dt, t, V * t,
-                         dt, f"shear at d = {V * t * 1e3:.4g} mm (dt = {dt:.3g} s)")
-
-    def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
-        """A converged step that releases the last sticking nodes is redone at dt_release."""
-        L = self.L
-        if L.dt_release > 0 and state.d_gross is None and not self.releasing \
-                and inc.dt > L.dt_release * (1 + 1e-9):
-            trial = prob.evaluate(res.x)
-            if trial["n_contact"] > 0 and trial["n_stick"] == 0:
-                self.releasing = True
-                return True
-        return False
-
-    def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
-        state.t = inc.t
-        if state.d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
-            state.d_gross = inc.d
-        elif state.d_gross is not None and \
-                inc.d >= state.d_gross + self.L.stop_after_gross_sliding * (1 - 1e-9):
-            state.stopped = True
-
-    def line(self, state: RunState, inc: Increment, ev: dict, its: int) -> tuple[float, str]:
-        return self.V * inc.dt * 1e3, (f"shear d = {inc.d * 1e3:.4g} mm: Q = {ev['Q']:.4g} N, "
-                                       f"A = {ev['A'] * 1e6:.4g} mm^2, {its} Newton its, "
-                                       f"stick/slip {ev['n_stick']}/{ev['n_slip']}")
-
-
-class Stepper:
-    """Advances a contact run one step of any phase: solve at the phase's next load; on
-    failure cut back (:meth:`StepController.rejected`, which raises SteppingError when it
-    cannot); on success commit, record the history row and write the checkpoint.
-
-    ``after_commit`` is the place for what changes the committed state before it is
-    checkpointed (adaptive refinement: adapt the mesh, transfer, re-equilibrate); today
-    it does nothing.
-    """
-
-    def __init__(self, scene, prob: ContactProblem, solve, opts, rec: ContactRecorder,
-                 state: RunState, ck_path: Path):
-        from .io import checkpoint as ckpt
-
-        self.scene, self.prob, self.solve, self.opts = scene, prob, solve, opts
-        self.rec, self.state, self.ck_path = rec, state, ck_path
-        self.ck_scene = dict(scene_hash=ckpt.scene_hash(scene),
-                             scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
-        self.ck_time, self.ck_count = 0.0, 0
-
-    def run(self, phase, progress: bool) -> None:
-        """Step ``phase`` until it is done."""
-        bar = phase.progress(self.state, progress)
-        while not phase.done(self.state):
-            done = self.advance(phase)
-            if done is not None:
-                bar.update(*phase.line(self.state, *done))
-        bar.close()
-
-    def advance(self, phase):
-        """One step of ``phase``: (increment, evaluation, Newton iterations) when it was
-        committed, None when it was cut back or is to be redone."""
-        st, prob = self.state, self.prob
-        inc = phase.propose(st)
-        prob.set_step(inc.step)
-        res = newton.solve(prob, st.x, self.solve, self.opts)
-        if not res.converged:
-            st.ctl.rejected(inc.where, res.reason)
-            return None
-        if phase.redo(prob, res, inc, st):
-            return None
-        st.x = res.x
-        ev = prob.commit(st.x, inc.t)
-        phase.committed(st, inc, ev, self.rec)
-        self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks)
-        st.ctl.accepted(res.iterations)
-        self.after_commit(phase, inc, ev)
-        self.save()
-        return inc, ev, res.iterations
-
-    def after_commit(self, phase, inc: Increment, ev: dict) -> None:
-        """Hook after a committed and recorded step, before its checkpoint (adaptive refinement)."""
-
-    def save(self) -> None:
-        """The checkpoint of the step just committed (after its history row)."""
-        from .io import checkpoint as ckpt
-
-        if not self.scene.output.checkpoint:
-            return
-        st, rec = self.state, self.rec
-        t0 = time.perf_counter()
-        rec.writer.sync()
-        data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x,
-                    phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
-                    n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,
-                    **ckpt.state_entries(self.prob.state), **ckpt.controller_entries(st.ctl),
-                    **rec.checkpoint_entries())
-        ckpt.write(self.ck_path, data)
-        self.ck_time += time.perf_counter() - t0
-        self.ck_count += 1
 
 
 def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = True,
@@ -620,7 +314,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         except (OSError, ValueError) as exc:
             raise InputError("--resume", str(out_dir / "history.csv"),
                              f"cannot continue the history of the checkpoint: {exc}") from None
-        result.history = _history_rows(out_dir / "history.csv")
+        result.history = history_rows(out_dir / "history.csv")
         rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step, append=True)
         rec.restore(ck)
         prob.state = ckpt.contact_state(ck)
@@ -679,7 +373,7 @@ def run_block(scene, out_dir: Path, resume: bool = False, progress: bool = True)
                                              "energy", "newton_its", "wall_time"])
     result = Result(info=info)
     ut = np.zeros(body.n_true)
-    ctl = _controller(scene, 1.0 / scene.loading.load_steps, 1e-6, 1.0)
+    ctl = step_controller(scene, 1.0 / scene.loading.load_steps, 1e-6, 1.0)
     s = 0.0
     try:
         while s < 1.0 - 1e-12:

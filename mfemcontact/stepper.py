@@ -1,0 +1,221 @@
+"""Advance a contact run step by step (theory.md section 5.6).
+
+A phase (:class:`NormalLoading`, :class:`Shear`) proposes the next load and says what its
+committed steps change; :class:`Stepper` does what every step of every phase does: solve,
+cut back on failure, commit, record, checkpoint.  :meth:`Stepper.after_commit` is where
+what changes a committed state before its checkpoint plugs in (adaptive refinement).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .io.progress import StepProgress
+from .problems.contact_problem import ContactProblem, Step
+from .recorder import ContactRecorder
+from .solvers import newton
+from .solvers.stepping import StepController
+
+
+def step_controller(scene, h0, h_min, h_max) -> StepController:
+    """Step control of one phase: first step h0 in [h_min, h_max] (the phase's unit), growth,
+    cut and cut-back limit from ``scene.solver``."""
+    s = scene.solver
+    return StepController(h=h0, h_min=h_min, h_max=h_max, growth=s.step_growth, cut=s.step_cut,
+                          easy_iterations=s.easy_iterations, max_cutbacks=s.max_cutbacks)
+
+
+@dataclass
+class Increment:
+    """One proposed step of a phase: the load the Newton solve is for and where it leads."""
+
+    step: Step      # the load: P [N], dt [s], plate position [m]
+    size: float     # the controller's step (load fraction in the normal loading, dt [s] in shear)
+    t: float        # time after the step [s]
+    d: float        # plate travel after the step [m]
+    dt: float       # time increment [s] (0 in the normal loading)
+    where: str      # names the step when it cannot be cut back further
+
+
+@dataclass
+class RunState:
+    """The loop variables of a contact run (every one of them goes into the checkpoint)."""
+
+    x: np.ndarray              # unknowns [u, lambda_N, lambda_T, w] of the last committed step
+    ctl: StepController        # step control of the current phase
+    phase: str = "normal"      # "normal" or "shear"
+    s: float = 0.0             # load fraction of the normal loading
+    t: float = 0.0             # time of the shear [s]
+    d_gross: float | None = None  # plate travel at the onset of gross sliding [m]
+    stopped: bool = False      # the stop after gross sliding was reached
+
+
+class NormalLoading:
+    """Phase 1: force-controlled normal loading to P, load fraction s from 0 to 1 (theory.md section 5)."""
+
+    name = "normal"
+
+    def __init__(self, scene):
+        self.scene, self.P = scene, scene.loading.normal_load
+        self.frictional = scene.loading.approach == "stick"
+
+    def controller(self) -> StepController:
+        return step_controller(self.scene, 1.0 / self.scene.loading.normal_steps, 1e-6, 1.0)
+
+    def progress(self, state: RunState, enabled: bool) -> StepProgress:
+        return StepProgress(1.0, state.s, "normal load", "{l_bar}{bar}| {n:.3f}/{total:.0f}", enabled)
+
+    def done(self, state: RunState) -> bool:
+        return state.s >= 1.0 - 1e-12
+
+    def propose(self, state: RunState) -> Increment:
+        h = min(state.ctl.h, 1.0 - state.s)
+        P = (state.s + h) * self.P
+        return Increment(Step(P=P, dt=0.0, frictional=self.frictional), h, 0.0, 0.0, 0.0,
+                         f"normal loading at P = {P:.4g} N")
+
+    def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
+        return False
+
+    def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
+        state.s += inc.size
+        if self.done(state):
+            rec.reference_state(ev)
+
+    def line(self, state: RunState, inc: Increment, ev: dict, its: int) -> tuple[float, str]:
+        return inc.size, (f"normal load {state.s:.3f}/1: P = {state.s * self.P:.4g} N, "
+                          f"{its} Newton its, {ev['n_contact']} contact nodes")
+
+
+class Shear:
+    """Phase 2: the plane moves at V with P constant, until gross sliding and the stop after it."""
+
+    name = "shear"
+
+    def __init__(self, scene):
+        self.scene, self.L = scene, scene.loading
+        self.V = self.L.shear_velocity
+        self.t_end = self.L.shear_distance / self.V
+        self.releasing = False  # dt_release: steps capped from the step that released the last stick node
+
+    def controller(self) -> StepController:
+        return step_controller(self.scene, self.L.dt_initial, self.L.dt_min, self.L.dt_max)
+
+    def progress(self, state: RunState, enabled: bool) -> StepProgress:
+        return StepProgress(self.L.shear_distance * 1e3, self.V * state.t * 1e3, "shear d [mm]",
+                            "{l_bar}{bar}| {n:.3f}/{total:.3f}", enabled)
+
+    def done(self, state: RunState) -> bool:
+        return state.stopped or state.t >= self.t_end * (1 - 1e-12)
+
+    def propose(self, state: RunState) -> Increment:
+        L, V = self.L, self.V
+        dt = min(state.ctl.h, self.t_end - state.t)
+        if state.d_gross is not None:
+            dt = min(dt, (state.d_gross + L.stop_after_gross_sliding) / V - state.t)
+        if self.releasing and state.d_gross is None:
+            dt = min(dt, L.dt_release)
+        t = state.t + dt
+        return Increment(Step(P=L.normal_load, dt=dt, plate=(V * t, 0.0), frictional=True), dt, t, V * t,
+                         dt, f"shear at d = {V * t * 1e3:.4g} mm (dt = {dt:.3g} s)")
+
+    def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
+        """A converged step that releases the last sticking nodes is redone at dt_release."""
+        L = self.L
+        if L.dt_release > 0 and state.d_gross is None and not self.releasing \
+                and inc.dt > L.dt_release * (1 + 1e-9):
+            trial = prob.evaluate(res.x)
+            if trial["n_contact"] > 0 and trial["n_stick"] == 0:
+                self.releasing = True
+                return True
+        return False
+
+    def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
+        state.t = inc.t
+        if state.d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
+            state.d_gross = inc.d
+        elif state.d_gross is not None and \
+                inc.d >= state.d_gross + self.L.stop_after_gross_sliding * (1 - 1e-9):
+            state.stopped = True
+
+    def line(self, state: RunState, inc: Increment, ev: dict, its: int) -> tuple[float, str]:
+        return self.V * inc.dt * 1e3, (f"shear d = {inc.d * 1e3:.4g} mm: Q = {ev['Q']:.4g} N, "
+                                       f"A = {ev['A'] * 1e6:.4g} mm^2, {its} Newton its, "
+                                       f"stick/slip {ev['n_stick']}/{ev['n_slip']}")
+
+
+class Stepper:
+    """Advances a contact run one step of any phase: solve at the phase's next load; on
+    failure cut back (:meth:`StepController.rejected`, which raises SteppingError when it
+    cannot); on success commit, record the history row and write the checkpoint.
+
+    ``after_commit`` is the place for what changes the committed state before it is
+    checkpointed (adaptive refinement: adapt the mesh, transfer, re-equilibrate); today
+    it does nothing.
+    """
+
+    def __init__(self, scene, prob: ContactProblem, solve, opts, rec: ContactRecorder,
+                 state: RunState, ck_path: Path):
+        from .io import checkpoint as ckpt
+
+        self.scene, self.prob, self.solve, self.opts = scene, prob, solve, opts
+        self.rec, self.state, self.ck_path = rec, state, ck_path
+        self.ck_scene = dict(scene_hash=ckpt.scene_hash(scene),
+                             scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
+        self.ck_time, self.ck_count = 0.0, 0
+
+    def run(self, phase, progress: bool) -> None:
+        """Step ``phase`` until it is done."""
+        bar = phase.progress(self.state, progress)
+        while not phase.done(self.state):
+            done = self.advance(phase)
+            if done is not None:
+                bar.update(*phase.line(self.state, *done))
+        bar.close()
+
+    def advance(self, phase):
+        """One step of ``phase``: (increment, evaluation, Newton iterations) when it was
+        committed, None when it was cut back or is to be redone."""
+        st, prob = self.state, self.prob
+        inc = phase.propose(st)
+        prob.set_step(inc.step)
+        res = newton.solve(prob, st.x, self.solve, self.opts)
+        if not res.converged:
+            st.ctl.rejected(inc.where, res.reason)
+            return None
+        if phase.redo(prob, res, inc, st):
+            return None
+        st.x = res.x
+        ev = prob.commit(st.x, inc.t)
+        phase.committed(st, inc, ev, self.rec)
+        self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks)
+        st.ctl.accepted(res.iterations)
+        self.after_commit(phase, inc, ev)
+        self.save()
+        return inc, ev, res.iterations
+
+    def after_commit(self, phase, inc: Increment, ev: dict) -> None:
+        """Hook after a committed and recorded step, before its checkpoint (adaptive refinement)."""
+
+    def save(self) -> None:
+        """The checkpoint of the step just committed (after its history row)."""
+        from .io import checkpoint as ckpt
+
+        if not self.scene.output.checkpoint:
+            return
+        st, rec = self.state, self.rec
+        t0 = time.perf_counter()
+        rec.writer.sync()
+        data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x,
+                    phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
+                    n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,
+                    **ckpt.state_entries(self.prob.state), **ckpt.controller_entries(st.ctl),
+                    **rec.checkpoint_entries())
+        ckpt.write(self.ck_path, data)
+        self.ck_time += time.perf_counter() - t0
+        self.ck_count += 1
