@@ -1,7 +1,12 @@
 """mfemcontact: finite-strain frictional contact of soft solids with a rigid plane, on MFEM.
 
 The model and the numerics, equation by equation: ``docs/theory.md``.  The module map is
-in the README ("How the code is organised").  Public entry points, importable from here:
+in the README ("How the code is organised").  The subpackages are layers, lowest first:
+``physics`` (pointwise laws, closed forms), ``solvers`` (the algebra of a step), ``fem``
+(meshes, spaces, the body), ``problems`` (contact, half-space), ``io`` (scenes, outputs),
+``tracers`` (image analysis); the runner and the commands sit on top.  A layer imports only
+from itself and the layers before it (``tests/test_layout.py``).  Public entry points,
+importable from here:
 
 - ``load_scene(path)``: a TOML scene file as a validated ``Scene``;
 - ``run_contact(scene, out_dir)``: normal loading to P, then shear until gross sliding;
