@@ -154,9 +154,9 @@ class Stepper:
     failure cut back (:meth:`StepController.rejected`, which raises SteppingError when it
     cannot); on success commit, record the history row and write the checkpoint.
 
-    ``after_commit`` is the place for what changes the committed state before it is
-    checkpointed (adaptive refinement: adapt the mesh, transfer, re-equilibrate); today
-    it does nothing.
+    :meth:`after_commit` is the place for what changes the committed state before it is
+    recorded and checkpointed (adaptive refinement: adapt the mesh, transfer the state,
+    re-equilibrate at the same load); today it returns the committed state unchanged.
     """
 
     def __init__(self, scene, prob: ContactProblem, solve, opts, rec: ContactRecorder,
@@ -192,15 +192,21 @@ class Stepper:
             return None
         st.x = res.x
         ev = prob.commit(st.x, inc.t)
+        ev = self.after_commit(phase, inc, ev)
         phase.committed(st, inc, ev, self.rec)
         self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks)
         st.ctl.accepted(res.iterations)
-        self.after_commit(phase, inc, ev)
         self.save()
         return inc, ev, res.iterations
 
-    def after_commit(self, phase, inc: Increment, ev: dict) -> None:
-        """Hook after a committed and recorded step, before its checkpoint (adaptive refinement)."""
+    def after_commit(self, phase, inc: Increment, ev: dict) -> dict:
+        """The hook between a commit and its record: returns the evaluation to record.
+
+        Adaptive refinement plugs in here: adapt the mesh around the committed state,
+        transfer it, re-equilibrate at ``inc``'s load, set ``self.state.x`` and return the
+        new :meth:`ContactProblem.evaluate`.  Today: the committed state, unchanged.
+        """
+        return ev
 
     def save(self) -> None:
         """The checkpoint of the step just committed (after its history row)."""
