@@ -37,7 +37,7 @@ Outputs (--out, default results/halfspace): profiles.csv (model, q_over_mu,
 x_over_r, uz_bar, x_current_over_r, ux_bar along y = 0), summary.csv,
 profiles.png, map_<model>.png (uz_bar over the current (x, y) at the largest
 level, mirrored to the full disc), README.md; with --runs DIR also the run files
-of mfemcontact.halfspace.write (surface field at every level) under DIR/<model>.
+of mfemcontact.problems.halfspace.write (surface field at every level) under DIR/<model>.
 """
 
 from __future__ import annotations
@@ -88,14 +88,14 @@ def parse(argv=None):
     ap.add_argument("--load-steps", type=int, default=1, help="initial increments per level")
     ap.add_argument("--map-extent", type=float, default=3.0, help="half width of the maps / r")
     ap.add_argument("--runs", default="", help="also write each model's run files "
-                    "(mfemcontact.halfspace.write) under RUNS/<model>")
+                    "(mfemcontact.problems.halfspace.write) under RUNS/<model>")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--verbose", action="store_true", help="print Newton iterations")
     return ap.parse_args(argv)
 
 
 def scene_for(model: str, args):
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     base = load_scene(ROOT / "scenes" / SCENES[model])
     r = base.geometry.load_radius
@@ -161,7 +161,7 @@ def plot_profiles(results, out: Path, nu: float) -> Path:
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
-    from mfemcontact.analytic import cerruti_disc_surface_uz
+    from mfemcontact.physics.analytic import cerruti_disc_surface_uz
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.4), sharey=True)
     xs = np.linspace(-3, 3, 601)
@@ -291,7 +291,7 @@ def write_readme(results, out: Path, argv, wall: float) -> Path:
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse(argv)
-    from mfemcontact import halfspace
+    from mfemcontact.problems import halfspace
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,7 @@ and p = 2 at twice those element sizes (the same node spacing).  Mesh settings
 (:func:`Case.overrides`): ``rim_element_size`` = h; ``rim_nc_levels`` = L with the
 graded contact region at h 2^L ~ a_H / 2 (L <= 6); the levels confined to a surface
 layer graded into the depth (``rim_depth_layers`` = 2: two layers of h under the surface,
-then one of each coarser size, :func:`mfemcontact.meshing.refine_surface_layer`); the rim
+then one of each coarser size, :func:`mfemcontact.fem.meshing.refine_surface_layer`); the rim
 band ``rim_band`` (0.45 a_H at 0.27 N, where the trailing edge lifts nodes down to 0.63 a_H,
 0.35 a_H otherwise) at h and the rest of the 1.3 a_H disc at 2 h; ``loading.dt_release``
 caps the step near gross sliding so that d_s is bracketed within 0.01 mm (see below).
@@ -35,7 +35,7 @@ each run finishes; rows with status "ok" are not run again.  A run whose rim (th
 that changed contact state up to the static point) left the rim band gets the status
 "rim leaves the band".  The static point is the
 release of the last sticking node interpolated between the last step with sticking nodes
-and the first without (mfemcontact.summary.release_point); ``ds_err`` is half the bracket.
+and the first without (mfemcontact.io.summary.release_point); ``ds_err`` is half the bracket.
 With the surface layer the refined volume scales as h^-2: the published resolution is
 about 150k unknowns (p = 1), twice finer about 550k (12 GB); p = 2 at twice finer (about
 1M unknowns, 40 GB estimated) does not fit in 24 GB (results/resolution/sizes.csv).
@@ -114,7 +114,7 @@ class Case:
 
 def cases(loads, depth: int = DEPTH_LAYERS) -> list[Case]:
     """p = 1 at the three sizes, p = 2 at twice each, per load (coarse to fine)."""
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     out = []
     a_ref = load_scene(study_scene(0.27)).hertz_radius
@@ -134,14 +134,14 @@ def row_key(r: dict) -> tuple:
 
 
 def read_table(path: Path) -> list[dict]:
-    from mfemcontact.output import read_history
+    from mfemcontact.io.output import read_history
 
     return read_history(path) if Path(path).exists() else []
 
 
 def upsert(path: Path, row: dict) -> list[dict]:
     """Write ``row`` into the table (replacing the row of the same case); returns the table."""
-    from mfemcontact.output import write_table
+    from mfemcontact.io.output import write_table
 
     rows = [r for r in read_table(path) if row_key(r) != row_key(row)] + [row]
     rows.sort(key=row_key)
@@ -157,7 +157,7 @@ def size_case(case: Case) -> dict:
     """Build the case's problem and size it (costs.memory_check, which never refuses here); no solve."""
     from mfemcontact.costs import available_mb, memory_check
     from mfemcontact.runner import build_contact_problem
-    from mfemcontact.scene import load_scene
+    from mfemcontact.io.scene import load_scene
 
     scene = load_scene(study_scene(case.load)).with_overrides(case.overrides())
     prob = build_contact_problem(scene)
@@ -236,7 +236,7 @@ SIZE_COLUMNS = ["case", "load_N", "order", "h_rim_um", "node_spacing_um", "rim_n
 
 def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
     """The dry-run table (``--dry-run``): one row per case, predicted sizes marked."""
-    from mfemcontact.output import write_table
+    from mfemcontact.io.output import write_table
 
     rows = []
     for c in todo:
@@ -252,8 +252,8 @@ def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
 
 def result_row(case: Case, cost: dict, folder: Path) -> dict:
     """The table row of a finished (or failed) run."""
-    from mfemcontact.output import read_history
-    from mfemcontact.summary import reference_row, release_point
+    from mfemcontact.io.output import read_history
+    from mfemcontact.io.summary import reference_row, release_point
 
     row = dict(load_N=case.load, model=MODEL, order=case.order, h_rim_um=round(case.h * 1e6, 3),
                node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),

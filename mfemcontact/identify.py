@@ -120,9 +120,9 @@ def scene_with_mu(scene, mu: float):
 def hertz_mu_estimate(scene, load: float, area: float) -> float | None:
     """mu for which the Hertz area pi a_H^2 at ``load`` equals ``area`` (sphere caps; else None).
 
-    Uses :func:`mfemcontact.analytic.hertz_contact_radius` with the scene's nu and R.
+    Uses :func:`mfemcontact.physics.analytic.hertz_contact_radius` with the scene's nu and R.
     """
-    from .analytic import hertz_contact_radius
+    from .physics.analytic import hertz_contact_radius
 
     if scene.geometry.type != "sphere_cap":
         return None

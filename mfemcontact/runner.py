@@ -5,16 +5,15 @@
 - ``contact``: force-controlled normal loading to P, then shear of the plane
   at V with P constant (theory.md section 5), adaptive steps;
 - ``block``: a body under a prescribed top displacement (no contact at all);
-- ``halfspace``: the auxiliary half-space problem (:mod:`mfemcontact.halfspace`).
+- ``halfspace``: the auxiliary half-space problem (:mod:`mfemcontact.problems.halfspace`).
 
 Only the unknowns the scene needs are built: no contact multipliers without
-contact, no tangential multipliers without friction.
+contact, no tangential multipliers without friction.  A contact run advances through
+:class:`mfemcontact.stepper.Stepper` and writes through :class:`mfemcontact.recorder.ContactRecorder`.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -23,19 +22,19 @@ from pathlib import Path
 import mfem.ser as mfem
 import numpy as np
 
-from . import meshing, newton
-from .body import ElasticBody, StaticProblem
+from .fem import meshing
+from .solvers import newton
+from .fem.body import ElasticBody, StaticProblem
 from .costs import memory_check
-from .contact import RigidPlane
+from .problems.surface import RigidPlane
 from .errors import InputError
-from .fields import VTUSeries
-from .friction import FrictionLaw
-from .materials import MaterialLaw
-from .mechanisms import MECHANISMS, contact_sizes, mechanism_split, surface_adjacency
-from .output import HistoryWriter, SurfaceSnapshots, write_run_json
-from .problem import ContactProblem, Step
-from .progress import StepProgress
-from .stepping import StepController, SteppingError
+from .physics.friction import FrictionLaw
+from .physics.materials import MaterialLaw
+from .io.output import HistoryWriter, write_run_json
+from .problems.contact_problem import ContactProblem
+from .recorder import ContactRecorder, history_rows
+from .solvers.stepping import SteppingError
+from .stepper import NormalLoading, RunState, Shear, Stepper, step_controller
 
 
 @dataclass
@@ -70,7 +69,7 @@ def material_laws(scene, mesh):
     one-material path).  Otherwise every ``regions`` name must be a physical volume
     of the gmsh body and every physical volume must have a material.
     """
-    from .gmsh_body import mesh_regions
+    from .fem.gmsh_body import mesh_regions
 
     mats = scene.materials
     laws = tuple(law_of(m) for m in mats)
@@ -116,7 +115,7 @@ def _gmsh_mesh(scene) -> "mfem.Mesh":
     are no larger than rim_element_size (at most rim_nc_levels passes, or
     GMSH_RIM_PASSES if 0), the new contact nodes projected onto the model's surface.
     """
-    from .gmsh_body import open_body
+    from .fem.gmsh_body import open_body
 
     g, d = scene.geometry, scene.discretisation
     # "contact" is the candidate contact surface, or the displaced top face of a block
@@ -194,11 +193,12 @@ def linear_solver(scene, problem=None):
 
     ``condensed`` switches a contact problem to the condensed Newton matrix
     (:meth:`ContactProblem.use_condensed`) and solves it with the kept factorisation
-    (:class:`mfemcontact.linalg.ReusedFactorSolver`); ``solve`` then expands the reduced
+    (:class:`mfemcontact.solvers.direct.ReusedFactorSolver`); ``solve`` then expands the reduced
     solution to the full increment, so Newton sees the same step as with ``direct``.
     """
-    from .condensed import CondensedJacobian
-    from .linalg import make_linear_solver, rigid_body_modes
+    from .solvers.condensed import CondensedJacobian
+    from .solvers.krylov import rigid_body_modes
+    from .solvers.linalg import make_linear_solver
 
     kind = scene.solver.linear_solver
     opts = {}
@@ -252,119 +252,6 @@ def build_contact_problem(scene, mesh=None) -> ContactProblem:
                           symmetry=scene.geometry.symmetry == "half_y")
 
 
-def _controller(scene, h0, h_min, h_max):
-    s = scene.solver
-    return StepController(h=h0, h_min=h_min, h_max=h_max, growth=s.step_growth, cut=s.step_cut,
-                          easy_iterations=s.easy_iterations, max_cutbacks=s.max_cutbacks)
-
-
-class ContactRecorder:
-    """Turns converged states into history rows and field outputs (theory.md section 6).
-
-    Per row: forces, area and counts from :meth:`ContactProblem.evaluate`, the
-    contact sizes of the main region, and in shear the mechanism split against
-    the state at d = 0 and the global lifting (w - w_0)/w_0.  Writes
-    ``history.csv`` (flushed per row), ``surface/step_NNNN.npz`` and, when
-    ``output.vtu``, ``fields/step_NNNN.vtu`` every ``output.every`` steps.
-    """
-
-    def __init__(self, scene, prob: ContactProblem, out_dir: Path, t_start: float,
-                 result: Result, on_step=None, append: bool = False):
-        self.scene, self.prob, self.result, self.on_step = scene, prob, result, on_step
-        self.t_start = t_start
-        s = prob.surface
-        self.adjacency = surface_adjacency(s.face_nodes, s.lump, s.n)
-        self.half = scene.geometry.symmetry == "half_y"
-        self.writer = HistoryWriter(out_dir, append=append)
-        self.snapshots = SurfaceSnapshots(out_dir, s, prob.plane.z0)
-        self.vtu = VTUSeries(out_dir, prob.body) if scene.output.vtu else None
-        self.in0 = None      # contact at d = 0
-        self.A0_nodes = None  # tributary areas at d = 0
-        self.w0 = None
-        self.static_u = None
-        self._last = None
-        self.step = len(result.history)
-
-    def reference_state(self, ev: dict) -> None:
-        """The state at d = 0 (end of the normal loading): S_0, A^i_0, w_0."""
-        self.in0 = ev["active"].copy()
-        self.A0_nodes = ev["areas"].copy()
-        self.w0 = float(ev["w"])
-
-    def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int) -> dict:
-        prob, body = self.prob, self.prob.body
-        x = body.X[prob.surface.nodes] + ev["u_full"].reshape(-1, 3)[prob.surface.nodes]
-        l_par, l_perp = contact_sizes(x, self.adjacency, ev["active"], ev["areas"], self.half)
-        row = dict(t=t, d=d, Q=ev["Q"], P=prob.step.P, w=ev["w"], A=ev["A"], n_contact=ev["n_contact"],
-                   n_stick=ev["n_stick"], n_slip=ev["n_slip"], newton_its=its, phase=phase, dt=dt,
-                   cutbacks=cut, P_contact=ev["P_contact"], Q_y=ev["Q_y"], l_par=l_par, l_perp=l_perp)
-        if self.in0 is not None and self.in0.any():
-            row.update(mechanism_split(self.in0, self.A0_nodes, ev["active"], ev["areas"]))
-            row["global_lift"] = (float(ev["w"]) - self.w0) / self.w0 if self.w0 else float("nan")
-        else:
-            row.update({k: float("nan") for k in MECHANISMS + ("global_lift",)})
-        row["wall_time"] = time.perf_counter() - self.t_start
-        self.writer.write(row)
-        self.result.history.append(row)
-        self.step += 1
-        if phase == "shear" and self.static_u is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
-            self.static_u = ev["u_full"].copy()  # the static point (onset of gross sliding)
-        self.snapshots.write(self.step, body.X, ev["u_full"], ev, t, d, prob.step.plate, self.in0)
-        every = self.scene.output.every
-        if self.vtu is not None and self.step % every == 0:
-            self.write_fields(ev, t)
-        self._last = (ev, t)
-        if self.on_step is not None:
-            self.on_step(prob, ev, row)
-        return row
-
-    def checkpoint_entries(self) -> dict:
-        """``rec.*`` entries of a checkpoint: the state at d = 0, the static point, the step."""
-        return {"rec.in0": self.in0, "rec.A0_nodes": self.A0_nodes, "rec.w0": self.w0,
-                "rec.static_u": self.static_u, "rec.step": self.step}
-
-    def restore(self, ck: dict) -> None:
-        """Continue from a checkpoint (``result.history`` already holds its rows)."""
-        self.in0 = None if ck["rec.in0"] is None else np.asarray(ck["rec.in0"], dtype=bool)
-        self.A0_nodes = None if ck["rec.A0_nodes"] is None else np.array(ck["rec.A0_nodes"], float)
-        self.w0 = None if ck["rec.w0"] is None else float(ck["rec.w0"])
-        self.static_u = None if ck["rec.static_u"] is None else np.array(ck["rec.static_u"], float)
-        self.step = int(ck["rec.step"])
-        self.t_start -= float(ck["wall_time"])  # wall_time continues from the checkpoint
-        if self.vtu is not None:  # the pvd lists the field files already written
-            rows = self.result.history
-            for k in range(self.scene.output.every, self.step + 1, self.scene.output.every):
-                name = f"step_{k:04d}.vtu"
-                if (self.vtu.folder / name).exists():
-                    self.vtu.entries.append((float(rows[k - 1]["t"]), name))
-
-    def write_fields(self, ev: dict, t: float) -> None:
-        state = np.zeros(self.prob.body.X.shape[0])
-        state[self.prob.surface.nodes] = ev["state"]
-        self.vtu.write(self.step, t, ev["u_full"], point_data={"contact_state": state})
-
-    def close(self):
-        """Close the history; the last step's fields are written if ``output.every`` skipped it."""
-        self.writer.close()
-        if self.vtu is not None and self._last is not None and self.step % self.scene.output.every:
-            self.write_fields(*self._last)
-
-
-_INT_COLUMNS = ("n_contact", "n_stick", "n_slip", "newton_its", "cutbacks")
-
-
-def _history_rows(path: Path) -> list[dict]:
-    """History rows read back from a file, the integer columns as ints."""
-    from .output import read_history
-
-    rows = read_history(path)
-    for r in rows:
-        for k in _INT_COLUMNS:
-            if isinstance(r.get(k), float) and math.isfinite(r[k]):
-                r[k] = int(r[k])
-    return rows
-
-
 def _say_if_compiling(progress: bool) -> None:
     """Tell the user why the first run after an install waits before its first step."""
     from .warmup import cache_is_warm
@@ -375,25 +262,12 @@ def _say_if_compiling(progress: bool) -> None:
               file=sys.stderr, flush=True)
 
 
-def _try_step(prob, x, step: Step, solve, opts, ctl: StepController, where: str):
-    """One Newton solve of the increment ``step`` from the committed state.
-
-    Returns the converged NewtonResult, or None after cutting the step back
-    (``ctl.rejected``, which raises SteppingError when it cannot cut further).
-    """
-    prob.set_step(step)
-    res = newton.solve(prob, x, solve, opts)
-    if not res.converged:
-        ctl.rejected(where, res.reason)
-        return None
-    return res
-
-
 def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = True,
                 on_step=None) -> Result:
     """Normal loading to P (force control), then shear at V until gross sliding and beyond.
 
-    Checkpoints (:mod:`mfemcontact.checkpoint`): with ``output.checkpoint`` every committed
+    Both phases advance through one :class:`Stepper`.  Checkpoints
+    (:mod:`mfemcontact.io.checkpoint`): with ``output.checkpoint`` every committed
     step writes its history row, then ``out/checkpoint.npz``.  ``resume=True`` continues
     from that file when it exists (``InputError`` if it belongs to another scene): the
     history is cut back to the checkpoint's rows and continued, and the rest of the run is
@@ -401,8 +275,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     the run starts afresh.  The checkpoint is kept when the run ends, so resuming a
     finished run only rewrites run.json.
     """
-    from . import checkpoint as ckpt
-    from .output import truncate_history
+    from .io import checkpoint as ckpt
+    from .io.output import truncate_history
 
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -431,13 +305,10 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                 n_elements=prob.body.mesh.GetNE(), rho_N=prob.rho_N, rho_T=prob.rho_T)
     solve = linear_solver(scene, prob)
     result = Result(info=info, problem=prob)
-    frictional_approach = L.approach == "stick"
-    shear = L.shear_distance > 0 and scene.needs_friction
-    # loop variables (all of them go into the checkpoint)
-    phase, s, t, d_gross, stopped = "normal", 0.0, 0.0, None, False
+    normal = NormalLoading(scene)
+    shear = Shear(scene) if L.shear_distance > 0 and scene.needs_friction else None
     if ck is None:
-        x = prob.initial_guess()
-        ctl = _controller(scene, 1.0 / L.normal_steps, 1e-6, 1.0)
+        state = RunState(x=prob.initial_guess(), ctl=normal.controller())
         rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step)
     else:
         if int(ck["n_unknowns"]) != prob.size:
@@ -450,110 +321,38 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         except (OSError, ValueError) as exc:
             raise InputError("--resume", str(out_dir / "history.csv"),
                              f"cannot continue the history of the checkpoint: {exc}") from None
-        result.history = _history_rows(out_dir / "history.csv")
+        result.history = history_rows(out_dir / "history.csv")
         rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step, append=True)
         rec.restore(ck)
         prob.state = ckpt.contact_state(ck)
-        x = np.array(ck["x"], dtype=float)
-        ctl = ckpt.controller(ck)
-        phase, s, t, stopped = str(ck["phase"]), float(ck["s"]), float(ck["t"]), bool(ck["stopped"])
-        d_gross = None if ck["d_gross"] is None else float(ck["d_gross"])
+        state = RunState(x=np.array(ck["x"], dtype=float), ctl=ckpt.controller(ck), phase=str(ck["phase"]),
+                         s=float(ck["s"]), t=float(ck["t"]), stopped=bool(ck["stopped"]),
+                         d_gross=None if ck["d_gross"] is None else float(ck["d_gross"]))
         info["resumed_at_step"] = n_rows
     write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
-    ck_time, ck_count = 0.0, 0
-    ck_scene = dict(scene_hash=ckpt.scene_hash(scene),
-                    scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
-
-    def save() -> None:
-        """The checkpoint of the step just committed (after its history row)."""
-        nonlocal ck_time, ck_count
-        if not scene.output.checkpoint:
-            return
-        t0 = time.perf_counter()
-        rec.writer.sync()
-        data = dict(format=ckpt.FORMAT, **ck_scene, n_unknowns=prob.size, x=x, phase=phase, s=s, t=t, d_gross=d_gross,
-                    stopped=stopped, n_rows=len(result.history),
-                    wall_time=time.perf_counter() - rec.t_start,
-                    **ckpt.state_entries(prob.state), **ckpt.controller_entries(ctl),
-                    **rec.checkpoint_entries())
-        ckpt.write(ck_path, data)
-        ck_time += time.perf_counter() - t0
-        ck_count += 1
-
+    stepper = Stepper(scene, prob, solve, opts, rec, state, ck_path)
     try:
-        # -- phase 1: normal loading (force control) ------------------------------------
-        if phase == "normal":
-            bar = StepProgress(1.0, s, "normal load", "{l_bar}{bar}| {n:.3f}/{total:.0f}", progress)
-            while s < 1.0 - 1e-12:
-                h = min(ctl.h, 1.0 - s)
-                res = _try_step(prob, x, Step(P=(s + h) * L.normal_load, dt=0.0, frictional=frictional_approach),
-                                solve, opts, ctl, f"normal loading at P = {(s + h) * L.normal_load:.4g} N")
-                if res is None:
-                    continue
-                s += h
-                x = res.x
-                ev = prob.commit(x, 0.0)
-                if s >= 1.0 - 1e-12:
-                    rec.reference_state(ev)
-                rec.record(ev, 0.0, 0.0, res.iterations, "normal", 0.0, ctl.cutbacks)
-                ctl.accepted(res.iterations)
-                bar.update(h, f"normal load {s:.3f}/1: P = {s * L.normal_load:.4g} N, "
-                              f"{res.iterations} Newton its, {ev['n_contact']} contact nodes")
-                save()
-            bar.close()
-            if shear:
-                phase, ctl = "shear", _controller(scene, L.dt_initial, L.dt_min, L.dt_max)
-        # -- phase 2: shear at constant P ---------------------------------------------
-        if shear:
-            V = L.shear_velocity
-            t_end = L.shear_distance / V
-            releasing = False  # dt_release: steps capped from the step that released the last stick node
-            bar = StepProgress(L.shear_distance * 1e3, V * t * 1e3, "shear d [mm]",
-                               "{l_bar}{bar}| {n:.3f}/{total:.3f}", progress)
-            while not stopped and t < t_end * (1 - 1e-12):
-                dt = min(ctl.h, t_end - t)
-                if d_gross is not None:
-                    dt = min(dt, (d_gross + L.stop_after_gross_sliding) / V - t)
-                if releasing and d_gross is None:
-                    dt = min(dt, L.dt_release)
-                res = _try_step(prob, x, Step(P=L.normal_load, dt=dt, plate=(V * (t + dt), 0.0), frictional=True),
-                                solve, opts, ctl, f"shear at d = {V * (t + dt) * 1e3:.4g} mm (dt = {dt:.3g} s)")
-                if res is None:
-                    continue
-                if L.dt_release > 0 and d_gross is None and not releasing and dt > L.dt_release * (1 + 1e-9):
-                    trial = prob.evaluate(res.x)
-                    if trial["n_contact"] > 0 and trial["n_stick"] == 0:
-                        releasing = True  # the last sticking nodes release within this step: redo it finer
-                        continue
-                t += dt
-                x = res.x
-                ev = prob.commit(x, t)
-                rec.record(ev, t, V * t, res.iterations, "shear", dt, ctl.cutbacks)
-                ctl.accepted(res.iterations)
-                bar.update(V * dt * 1e3, f"shear d = {V * t * 1e3:.4g} mm: Q = {ev['Q']:.4g} N, "
-                                         f"A = {ev['A'] * 1e6:.4g} mm^2, {res.iterations} Newton its, "
-                                         f"stick/slip {ev['n_stick']}/{ev['n_slip']}")
-                if d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
-                    d_gross = V * t
-                elif d_gross is not None and V * t >= d_gross + L.stop_after_gross_sliding * (1 - 1e-9):
-                    stopped = True
-                save()
-            bar.close()
-            info["d_gross_sliding"] = d_gross
+        if state.phase == "normal":
+            stepper.run(normal, progress)
+            if shear is not None:
+                state.phase, state.ctl = "shear", shear.controller()
+        if shear is not None:
+            stepper.run(shear, progress)
+            info["d_gross_sliding"] = state.d_gross
     except SteppingError as exc:
         result.status = f"failed: {exc}"
     finally:
         rec.close()
     result.static_u = rec.static_u
     if result.history:
-        from .summary import static_point
+        from .io.summary import static_point
         k = static_point(result.history)
         if k is not None:
             info["static_point"] = {key: result.history[k][key] for key in
                                     ("d", "Q", "A", "l_par", "l_perp", "lift", "lay", "dil", "comp",
                                      "total", "global_lift")}
-    if ck_count:
-        info.update(checkpoints=ck_count, checkpoint_time=ck_time)
+    if stepper.ck_count:
+        info.update(checkpoints=stepper.ck_count, checkpoint_time=stepper.ck_time)
     info.update(wall_time=time.perf_counter() - rec.t_start, n_steps=len(result.history),
                 status=result.status)
     write_run_json(out_dir, scene.to_dict(), info)
@@ -581,7 +380,7 @@ def run_block(scene, out_dir: Path, resume: bool = False, progress: bool = True)
                                              "energy", "newton_its", "wall_time"])
     result = Result(info=info)
     ut = np.zeros(body.n_true)
-    ctl = _controller(scene, 1.0 / scene.loading.load_steps, 1e-6, 1.0)
+    ctl = step_controller(scene, 1.0 / scene.loading.load_steps, 1e-6, 1.0)
     s = 0.0
     try:
         while s < 1.0 - 1e-12:
@@ -624,7 +423,7 @@ def run_scene(scene, out_dir, resume: bool = False, progress: bool = True) -> in
     elif scene.kind == "block":
         res = run_block(scene, out_dir, resume=resume, progress=progress)
     elif scene.kind == "halfspace":
-        from .halfspace import run as run_halfspace
+        from .problems.halfspace import run as run_halfspace
         res = run_halfspace(scene, out_dir)
     else:  # pragma: no cover - validated by the scene
         raise InputError("scene.kind", scene.kind, "contact | halfspace | block")

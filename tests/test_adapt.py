@@ -1,4 +1,4 @@
-"""Adaptive refinement between steps (mfemcontact.adapt): the indicator, the transfer of
+"""Adaptive refinement between steps (mfemcontact.problems.adapt): the indicator, the transfer of
 nodal fields through MFEM refinement and derefinement (exact for fields the coarse space
 represents), and a converged contact state refined near the rim and re-solved at the same
 load (back to tolerance in <= 2 Newton iterations, the same forces)."""
@@ -7,14 +7,15 @@ import numpy as np
 import pytest
 import mfem.ser as mfem
 
-from mfemcontact import adapt, newton
-from mfemcontact.fem import node_coordinates
-from mfemcontact.friction import STATE_OPEN, STATE_SLIP, STATE_STICK
-from mfemcontact.mechanisms import mechanism_split
-from mfemcontact.meshing import SurfaceLayer, element_levels, mesh_geometry
-from mfemcontact.problem import Step
+from mfemcontact.fem.meshing import SurfaceLayer, element_levels, mesh_geometry
+from mfemcontact.fem.spaces import node_coordinates
+from mfemcontact.io.scene import load_scene
+from mfemcontact.physics.friction import STATE_OPEN, STATE_SLIP, STATE_STICK
+from mfemcontact.physics.mechanisms import mechanism_split
+from mfemcontact.problems import adapt
+from mfemcontact.problems.contact_problem import Step
 from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
-from mfemcontact.scene import load_scene
+from mfemcontact.solvers import newton
 
 from conftest import demo_scene_toml
 
@@ -134,7 +135,7 @@ def test_settings_target_the_front_one_level_finer_than_the_layer(tmp_path):
     st = adapt.AdaptSettings.of_scene(scene)
     assert st.base.size == pytest.approx(2 * st.size) and st.base.levels == st.levels - 1
     geom = mesh_geometry(prob.body.mesh)
-    from mfemcontact.meshing import _element_corners
+    from mfemcontact.fem.meshing import _element_corners
 
     C = _element_corners(prob.body.mesh)
     front = np.array([[0.8e-3, 0.0, 0.0]])

@@ -1,4 +1,4 @@
-"""Independent checks of mfemcontact.analytic.
+"""Independent checks of mfemcontact.physics.analytic.
 
 Every closed form is compared with something computed another way:
 * point-force fields: Navier's equations (finite differences), traction-free surface,
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from mfemcontact import analytic as A
+from mfemcontact.physics import analytic as A
 
 G0 = 0.6e6  # Pa
 NUS = [0.0, 0.3, 0.49]

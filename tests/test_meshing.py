@@ -1,4 +1,4 @@
-"""Geometry checks of mfemcontact.meshing against exact volumes, areas and surfaces."""
+"""Geometry checks of mfemcontact.fem.meshing against exact volumes, areas and surfaces."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 import mfem.ser as mfem
 
 from mfemcontact import InputError
-from mfemcontact import meshing as M
+from mfemcontact.fem import meshing as M
 
 
 # ---------------------------------------------------------------- helpers

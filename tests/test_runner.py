@@ -3,7 +3,7 @@ and mechanics checks of the whole coarse shear run that can fail.
 
 The coarse demo shear run (P = 0.27 N, neo-Hookean, Tresca with decay, to gross sliding and
 0.1 mm beyond) is run once per module; every converged step is recorded as an
-:class:`~mfemcontact.energy.ContactSnapshot` and, at a few steps (stick and slip nodes
+:class:`~mfemcontact.physics.energy.ContactSnapshot` and, at a few steps (stick and slip nodes
 together; the first all-slip step), the Newton tangent of that step's system is compared with
 a central difference of its residual.  Checks:
 
@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mfemcontact.energy import ContactSnapshot, run_energy, step_energy
-from mfemcontact.output import HISTORY_COLUMNS, read_history
+from mfemcontact.physics.energy import ContactSnapshot, run_energy, step_energy
+from mfemcontact.io.output import HISTORY_COLUMNS, read_history
 from mfemcontact.runner import run_contact
-from mfemcontact.scene import load_scene
+from mfemcontact.io.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 COARSE = {"discretisation.element_size": 4e-3, "discretisation.rim_element_size": 0.4e-3}

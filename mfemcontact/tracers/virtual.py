@@ -2,7 +2,7 @@
 
 A run folder written by the contact runner (``surface/reference.npz``,
 ``surface/step_NNNN.npz``, ``history.csv``; see
-:class:`mfemcontact.output.SurfaceSnapshots`) is turned into the image
+:class:`mfemcontact.io.output.SurfaceSnapshots`) is turned into the image
 sequence a camera looking through the glass would record, the tracer pipeline
 (:mod:`.pipeline`, :mod:`.analysis`) is run on it, and its lifting, laying and
 in-plane estimates are compared with the node-set mechanism split of the same
@@ -248,7 +248,7 @@ class SimulatedRun:
 
 
 def _read_history(path: Path) -> list[dict]:
-    from ..output import read_history
+    from ..io.output import read_history
     return read_history(path)
 
 

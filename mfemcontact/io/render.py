@@ -4,7 +4,7 @@
 (``fields/step_NNNN.vtu``: deformed positions, element Cauchy stresses) whose
 centres lie within ``radius`` of the contact summit (the highest point), with
 their edges, coloured by one Cauchy stress component in MPa (``sigma_xz``,
-``sigma_zz``, ... of :data:`mfemcontact.fields.STRESS_COMPONENTS`) on a
+``sigma_zz``, ... of :data:`mfemcontact.fem.fields.STRESS_COMPONENTS`) on a
 symmetric diverging scale.  The camera looks from -y (the symmetry plane y = 0
 of a half model shows the stress inside) and from above the plane.
 
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .fields import STRESS_COMPONENTS
+from ..errors import InputError
+from ..fem.fields import STRESS_COMPONENTS
 
 DEFAULT_COMPONENT = "sigma_xz"
 DEFAULT_RADIUS = 2.5e-3  # m, the region drawn around the summit

@@ -19,7 +19,7 @@ of the top-surface nodes is recorded, in particular along the symmetry line
 y = 0, normalised as uz_bar = u_z mu / (q_x r) (u_z > 0 out of the body,
 towards where a plate would be).
 
-The load (``scene.loading.traction_load``, see :mod:`mfemcontact.traction`):
+The load (``scene.loading.traction_load``, see :mod:`mfemcontact.problems.traction`):
 "follower" = q_x per current area, along the current surface (the analogue
 of a friction traction sigma on the current contact area); "dead" = q_x per
 reference area along e_x.  Linear elasticity (small strain) always uses the
@@ -57,10 +57,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analytic, newton
-from .body import ElasticBody, StaticProblem, direct_solve
-from .materials import MaterialLaw
-from .meshing import halfspace_cylinder_mesh, refine_towards_circle
+from ..physics import analytic
+from ..solvers import newton
+from ..fem.body import ElasticBody, StaticProblem, direct_solve
+from ..physics.materials import MaterialLaw
+from ..fem.meshing import halfspace_cylinder_mesh, refine_towards_circle
 from .traction import SurfaceTraction
 
 ATTR_SYMMETRY, ATTR_DISC, ATTR_TOP, ATTR_TRUNCATION = 2, 3, 4, 5

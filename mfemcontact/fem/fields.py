@@ -3,7 +3,7 @@
 - :func:`element_centre_F`: deformation gradient at every element centre
   (the F-bar kinematics use exactly this F for the volumetric part);
 - :func:`cauchy_stress`: sigma = P F^T / J (Pa) from the pointwise material
-  law of :mod:`mfemcontact.materials`;
+  law of :mod:`mfemcontact.physics.materials`;
 - :class:`VTUSeries`: one ``.vtu`` per written step (hexahedra at their
   current position, displacement as point data, Cauchy stress components as
   cell data) and a ``.pvd`` collection indexed by time, rewritten after every
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .materials import evaluate
+from ..physics.materials import evaluate
 
 #: component name -> (i, j) of the Cauchy stress
 STRESS_COMPONENTS = {"sigma_xx": (0, 0), "sigma_yy": (1, 1), "sigma_zz": (2, 2),

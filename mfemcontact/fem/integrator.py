@@ -3,7 +3,7 @@
 The unknown is the displacement u (m) on an H1 vector space; MFEM's
 ``NonlinearForm`` calls back into Python once per element, and the element
 work is done by the compiled kernel shared with the batched path
-(:func:`mfemcontact.assembly.element_kernel`).  This path is slow on large
+(:func:`mfemcontact.fem.assembly.element_kernel`).  This path is slow on large
 meshes (one Python callback per element) and serves as the test oracle and for
 use inside MFEM's own solvers.
 """
@@ -14,8 +14,8 @@ import mfem.ser as mfem
 import numpy as np
 
 from .assembly import element_kernel, element_workspace, kinematics_code
-from .fem import centre_rule
-from .materials import MaterialLaw
+from .spaces import centre_rule
+from ..physics.materials import MaterialLaw
 
 
 class HyperelasticIntegrator(mfem.PyNonlinearFormIntegrator):

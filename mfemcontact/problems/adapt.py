@@ -14,7 +14,7 @@ Where (the indicator, from a converged state):
 The flagged faces and elements are widened to every element whose corners come
 within ``margin`` (m) of them, laterally, because the rim moves between adaptions.
 The target level of an element (:class:`FrontRule`) is the static surface layer's
-(:class:`mfemcontact.meshing.SurfaceLayer`) plus one on the front zone, near the
+(:class:`mfemcontact.fem.meshing.SurfaceLayer`) plus one on the front zone, near the
 surface (the same depth rule as the layer's finest level).  Elements below their
 target are bisected (``Mesh.GeneralRefinement``), groups of siblings all above it
 are merged (``Mesh.DerefineByError``), never below the static layer.
@@ -29,7 +29,7 @@ a merged element keeps the values at its remaining nodes.  The contact flag of a
 node is its interpolated normal traction < 0; its d = 0 reference is
 :func:`reference_on`.
 
-May import: meshing, fem, contact/problem (through the problem it is given), errors.
+May import: physics, solvers, fem (the layers below problems) and the contact problem.
 """
 
 from __future__ import annotations
@@ -40,11 +40,11 @@ from typing import Callable
 import numpy as np
 import mfem.ser as mfem
 
-from .errors import InputError
-from .fem import vector_space
-from .friction import STATE_OPEN, STATE_STICK
-from .meshing import (SurfaceLayer, _element_corners, element_levels, mesh_geometry,
-                      refine_to_levels, snap_to_geometry)
+from ..errors import InputError
+from ..fem.meshing import (SurfaceLayer, _element_corners, element_levels, mesh_geometry,
+                           refine_to_levels, snap_to_geometry)
+from ..fem.spaces import vector_space
+from ..physics.friction import STATE_OPEN, STATE_STICK
 
 
 # ------------------------------------------------------------------------ indicator
@@ -210,7 +210,7 @@ def adapt(prob, state, node_state: np.ndarray, target_of: Callable, rebuild: Cal
     per-contact-node arrays (n_c, k <= 3) (e.g. lambda_N at d = 0).  Returns
     (new problem with the transferred state, {name: transferred field}, adapt_mesh info).
     The old problem must not be used afterwards (its mesh changed)."""
-    from .problem import ContactState
+    from .contact_problem import ContactState
 
     body, mesh = prob.body, prob.body.mesh
     fields = {"u": body.prolong(state.u),

@@ -15,13 +15,13 @@ entry per value, scalars as 0-d arrays:
 ``n_unknowns``                size of the unknown vector (a check that the mesh is the same)
 ``x``                         the unknown vector [u, lambda_N, lambda_T, w] of the last
                               committed step
-``state.*``                   the committed :class:`~mfemcontact.problem.ContactState`:
+``state.*``                   the committed :class:`~mfemcontact.problems.contact_problem.ContactState`:
                               ``u, w, lam_N, lam_T, in_contact, t, plate``
 ``phase, s, t, d_gross,       loop variables: ``normal`` (load fraction s) or ``shear``
 stopped``                     (time t, the plate travel at gross sliding d_gross or
                               none, stopped = the stop after gross sliding was reached)
 ``ctl.*``                     every field of the current phase's
-                              :class:`~mfemcontact.stepping.StepController` (h, bounds,
+                              :class:`~mfemcontact.solvers.stepping.StepController` (h, bounds,
                               factors, consecutive and total cut-backs)
 ``rec.*``                     the recorder's reference state at d = 0 (``in0, A0_nodes,
                               w0``), the static-point displacement ``static_u`` and the
@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 FILENAME = "checkpoint.npz"
 FORMAT = 1
@@ -177,7 +177,7 @@ def state_entries(state) -> dict:
 
 def contact_state(ck: dict):
     """The ContactState stored in a checkpoint."""
-    from .problem import ContactState
+    from ..problems.contact_problem import ContactState
 
     kw = {f.name: ck[f"state.{f.name}"] for f in dataclasses.fields(ContactState)}
     kw["w"] = float(kw["w"])
@@ -195,7 +195,7 @@ def controller_entries(ctl) -> dict:
 
 def controller(ck: dict):
     """The StepController stored in a checkpoint, exactly (same h, same counters)."""
-    from .stepping import StepController
+    from ..solvers.stepping import StepController
 
     kw = {f.name: ck[f"ctl.{f.name}"] for f in dataclasses.fields(StepController)}
     for f in dataclasses.fields(StepController):
