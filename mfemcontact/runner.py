@@ -111,10 +111,14 @@ def _gmsh_mesh(scene) -> "mfem.Mesh":
     """Mesh of a gmsh body with the rim refinement and uniform refinements of the scene.
 
     The rim refinement of the sphere cap, with the gmsh model as the exact surface:
-    hanging-node refinement of the elements meeting the ball of radius
-    rim_refine_factor * a_H around the summit (the highest contact node) until they
-    are no larger than rim_element_size (at most rim_nc_levels passes, or
-    GMSH_RIM_PASSES if 0), the new contact nodes projected onto the model's surface.
+    hanging-node bisection of the elements meeting the ball of radius
+    rim_refine_factor * a_H around the summit (the highest contact node) while they are
+    larger than sqrt(2) * rim_element_size, i.e. to the size nearest rim_element_size
+    on a log scale (at most rim_nc_levels passes, or GMSH_RIM_PASSES if 0), the new
+    contact nodes projected onto the model's surface.  A .geo meshed at
+    rim_element_size * 2^L there gets exactly L bisections, as the built-in cap does
+    with rim_nc_levels = L (none for L = 0: curved faces make its edges a little
+    longer than their nominal size, which a bare size test would bisect once more).
     """
     from .gmsh_body import open_body
 
@@ -125,7 +129,8 @@ def _gmsh_mesh(scene) -> "mfem.Mesh":
         mesh = gb.mesh
         if d.rim_element_size > 0 and scene.rim_radius:
             meshing.refine_near(mesh, gb.summit, d.rim_refine_factor * scene.rim_radius,
-                                d.rim_element_size, nonconforming=True, geometry=gb.geometry,
+                                math.sqrt(2.0) * d.rim_element_size, nonconforming=True,
+                                geometry=gb.geometry,
                                 max_passes=d.rim_nc_levels or GMSH_RIM_PASSES)
         for _ in range(d.refine_uniform):
             mesh.UniformRefinement()
