@@ -1,6 +1,8 @@
 // PDMS sample of theory.md section 1 for geometry.type = "gmsh": a cylinder (radius Rc,
 // height H) topped by a spherical cap (radius of curvature R, height h), summit at the
-// origin, body in z <= 0; half model y >= 0 when half = 1.
+// origin, body in z <= 0; half model y >= 0 when half = 1.  With Ry > 0 the cap is that of an
+// ellipsoid whose radii of curvature at the summit are R (x-z plane) and Ry (y-z plane):
+// semi-axes R (x), sqrt(R Ry) (y), R (z); its base is an ellipse.
 // Structured all-hex mesh (transfinite blocks, no tetrahedra): a column |x|, |y| <= b under
 // the summit with a grid of lc_contact in x and y on the cap (the contact region), three (four for
 // the full model) blocks from the column to the cap base circle rho = a and as many from there
@@ -13,21 +15,23 @@ Geometry.OCCBoundsUseStl = 1;  // tight bounding boxes of the cap faces (for Sur
 DefineConstant[
   R = {9.42e-3, Name "R"}, h = {2e-3, Name "h"}, Rc = {15e-3, Name "Rc"}, H = {6e-3, Name "H"},
   lc = {3e-3, Name "lc"}, lc_contact = {0.3e-3, Name "lc_contact"},
-  b = {1.5e-3, Name "b"}, growth = {1.25, Name "growth"}, half = {1, Name "half"}
+  b = {1.5e-3, Name "b"}, growth = {1.25, Name "growth"}, half = {1, Name "half"},
+  Ry = {0, Name "Ry"}
 ];
-a = Sqrt(2 * R * h - h * h);   // cap base radius
+sy = Ry > 0 ? Sqrt(Ry / R) : 1;   // y-scale of the ellipsoid (1: the sphere)
+a = Sqrt(2 * R * h - h * h);   // cap base radius (its semi-axis along x; a sy along y)
 Ht = H + h;
 e = 1e-7;
 N = 2 * Ceil(b / lc_contact - 1e-9);     // cells along x across the column (b = N lc_contact / 2)
 b = N * lc_contact / 2;
 Cylinder(1) = {0, 0, -Ht, 0, 0, H, Rc};
+Rotate {{0, 0, 1}, {0, 0, 0}, Pi / 4} { Volume{1}; }  // the cylinder seam onto a diagonal
 Sphere(2) = {0, 0, -R, R};
 Rotate {{1, 0, 0}, {0, 0, -R}, Pi / 2} { Volume{2}; }  // poles and seam of its parametrisation at z = -R
 Cylinder(3) = {0, 0, -h, 0, 0, 2 * h, Rc};  // above the summit: no tangent point there
 BooleanIntersection(4) = { Volume{2}; Delete; }{ Volume{3}; Delete; };
 BooleanUnion(5) = { Volume{1}; Delete; }{ Volume{4}; Delete; };
 body = 5;
-Rotate {{0, 0, 1}, {0, 0, 0}, Pi / 4} { Volume{body}; }  // the cylinder seam onto a diagonal
 If (half)
   Box(10) = {-2 * Rc, 0, -2 * Ht, 4 * Rc, 2 * Rc, 4 * Ht};
   BooleanIntersection(11) = { Volume{body}; Delete; }{ Volume{10}; Delete; };
@@ -76,9 +80,10 @@ For side In {0 : 3}
     If (!half || py > e)   // the half model: none on y = 0 (its boundary) nor below
       For seg In {0 : 1}
         // inner: from the column side to beyond a; outer: radial from inside a to beyond Rc
-        x0 = seg ? 0.5 * a * Cos(th) : px;    y0 = seg ? 0.5 * a * Sin(th) : py;
-        x1 = seg ? 2 * Rc * Cos(th) : px + 1.5 * (a * Cos(th) - px);
-        y1 = seg ? 2 * Rc * Sin(th) : py + 1.5 * (a * Sin(th) - py);
+        ra = a;
+        x0 = seg ? 0.5 * ra * Cos(th) : px;    y0 = seg ? 0.5 * ra * Sin(th) : py;
+        x1 = seg ? 2 * Rc * Cos(th) : px + 1.5 * (ra * Cos(th) - px);
+        y1 = seg ? 2 * Rc * Sin(th) : py + 1.5 * (ra * Sin(th) - py);
         q1 = newp; Point(q1) = {x0, y0, -Ht - 1e-3};
         q2 = newp; Point(q2) = {x1, y1, -Ht - 1e-3};
         q3 = newp; Point(q3) = {x1, y1, 1e-3};
@@ -101,9 +106,14 @@ For side In {0 : 3}
   EndFor
 EndFor
 BooleanFragments{ Volume{body}; Delete; }{ Volume{col(), core()}; Surface{diag(), rays()}; Delete; }
-// cells per curve: vertical (top to bottom) nz cells growing from lc_contact, column edges
-// lc_contact, arcs N/2 per 45 degrees, radial from the column to a growing from lc_contact,
-// from a to Rc about lc
+// the ellipsoid (Ry > 0): the whole sample stretched by sy along y (its lateral surface is then
+// an elliptic cylinder of semi-axes Rc, sy Rc)
+If (sy != 1)
+  Dilate {{0, 0, 0}, {1, sy, 1}} { Volume{:}; }
+EndIf
+// cells per curve (from the unstretched coordinates x, y / sy): vertical (top to bottom) nz
+// cells growing from lc_contact, column edges lc_contact, arcs on the cap base and the lateral surface one per ray, radial from the
+// column to the cap base growing from lc_contact, from there to Rc about lc
 nz = Ceil(Log(1 + Ht * (growth - 1) / lc_contact) / Log(growth));
 n1 = Ceil(Log(1 + (a - b) * (growth - 1) / lc_contact) / Log(growth));
 n2 = Ceil((Rc - a) / lc);
@@ -112,6 +122,8 @@ For i In {0 : #cc() - 1}
   ends() = Boundary{ Curve{cc(i)}; };
   p0() = Point{Abs(ends(0))};
   p1() = Point{Abs(ends(1))};
+  p0(1) /= sy;
+  p1(1) /= sy;
   r0 = Hypot(p0(0), p0(1));
   r1 = Hypot(p1(0), p1(1));
   If (Fabs(p0(0) - p1(0)) < e && Fabs(p0(1) - p1(1)) < e)

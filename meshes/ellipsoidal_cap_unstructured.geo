@@ -1,4 +1,4 @@
-// Ellipsoidal cap for geometry.type = "gmsh": a cylinder (radius Rc, height H) topped by the cap
+// Ellipsoidal cap meshed without structure (kept for comparison with pdms_cap.geo, Ry > 0: results/gmsh/ellipse_convergence.csv): a cylinder (radius Rc, height H) topped by the cap
 // (height h) of an ellipsoid whose radii of curvature at the summit are Rx (in the x-z plane)
 // and Ry (in the y-z plane): semi-axes Rx (x), sqrt(Rx Ry) (y), Rx (z).  Summit at the origin,
 // body in z <= 0, half model y >= 0 when half = 1.  All-hex mesh: tetrahedra of size lc
