@@ -270,7 +270,7 @@ def test_one_material_is_the_one_law_path(tmp_path):
 
 # --------------------------------------------------------------------------- curved meshes
 
-COARSE_CAP = {"lc": 6e-3, "lc_contact": 3e-3}
+COARSE_CAP = {"lc": 6e-3, "lc_contact": 1e-3}
 CAP_AREA = 2 * np.pi * 9.42e-3 * 2e-3 / 2  # half of the spherical cap 2 pi R h
 
 
@@ -280,7 +280,7 @@ def _contact_area(mesh):
 
 def test_second_order_geo_and_msh_are_curved(tmp_path):
     """pdms_cap.geo meshed at order 2: curved nodes, the cap area to 1e-4 where order 1
-    is 0.3 % low; the same mesh saved as .msh (gmsh API) and read back stays curved."""
+    is 2.5 % low; the same mesh saved as .msh (gmsh API) and read back stays curved."""
     import gmsh
 
     geo = ROOT / "meshes" / "pdms_cap.geo"

@@ -45,7 +45,7 @@ def test_gmsh_cap_reproduces_the_builtin_cap(tmp_path):
     built-in cap has them) and the built-in cap of scenes/demo_shear.toml at the same rim
     resolution (0.3 mm), P = 0.27 N, sheared to gross sliding.  A_0 within 0.5 % and A(Q) within
     1 % (the gmsh area interpolated at the built-in's Q on the shear branch while nodes stick,
-    up to the static point).  Measured: A_0 -0.02 %, A(Q) within 0.2 %, w +0.2 %, Q_s -0.1 % (the old
+    up to the static point).  Measured: A_0 -0.02 %, A(Q) within 0.47 %, w +0.17 %, Q_s -0.1 % (the old
     split-tetrahedra mesh: A_0 -5.7 %, results/gmsh/cap_causes.csv)."""
     out = {}
     for name in ("gmsh_pdms_cap.toml", "demo_shear.toml"):
