@@ -20,9 +20,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from mfemcontact import meshing, runner  # noqa: E402
+from mfemcontact import runner  # noqa: E402
+from mfemcontact.fem import meshing  # noqa: E402
 from mfemcontact.identify import pressure_moment_area  # noqa: E402
-from mfemcontact.scene import load_scene  # noqa: E402
+from mfemcontact.io.scene import load_scene  # noqa: E402
 
 R, H_CAP = 9.42e-3, 2e-3
 NORMAL = {"loading.shear_distance": 0.0, "loading.normal_steps": 2, "output.checkpoint": False}

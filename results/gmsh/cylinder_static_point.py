@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from mfemcontact import runner  # noqa: E402
-from mfemcontact.scene import load_scene  # noqa: E402
+from mfemcontact.io.scene import load_scene  # noqa: E402
 
 BASE = dict(R=5e-3, L=10e-3, lc=1.5e-3, lc_contact=0.08e-3)
 CASES = [  # (Hb, P, r_contact, lc_y)

@@ -23,8 +23,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from mfemcontact import analytic, runner  # noqa: E402
-from mfemcontact.scene import load_scene  # noqa: E402
+from mfemcontact import runner  # noqa: E402
+from mfemcontact.physics import analytic  # noqa: E402
+from mfemcontact.io.scene import load_scene  # noqa: E402
 
 P, RX, RY = 0.1, 9.42e-3, 4.7e-3
 BASE = {"material.model": "linear", "effects.friction": "none", "loading.normal_load": P,
