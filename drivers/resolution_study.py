@@ -59,13 +59,15 @@ sys.path.insert(0, str(ROOT))
 
 COLUMNS = ["load_N", "model", "order", "h_rim_um", "node_spacing_um", "n_unknowns", "n_contact_nodes",
            "As_over_A0", "Qs", "ds", "lpar_over_lperp_s", "lift", "lay", "dil", "comp", "global_lift", "steps",
-           "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case", "depth_layers"]
+           "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case", "depth_layers",
+           "bulk_levels"]
 #: p = 1 rim element sizes (m): twice coarser than, equal to, twice finer than the published ones
 P1_SIZES = {0.27: (26e-6, 13e-6, 6.5e-6), 2.12: (50e-6, 25e-6, 12.5e-6)}
 BAND = {0.27: 0.45}     # rim_band half-width / a_H; 0.35 at the other loads
 DEFAULT_BAND = 0.35
 MAX_NC_LEVELS = 6       # hanging-node levels: base contact region at h 2^L ~ a_H / 2
 DEPTH_LAYERS = 2        # rim_depth_layers: each level about two of its elements deep
+BULK_LEVELS = 2         # rim_bulk_levels: the bulk under the contact at h 2^(L-2) ~ a_H / 8
 DT_RELEASE = 0.05       # s: step cap near gross sliding (V dt = 5 um at 0.1 mm/s)
 MODEL = "neohookean"
 
@@ -84,10 +86,12 @@ class Case:
     h: float
     aH: float
     depth: int = DEPTH_LAYERS
+    bulk: int = BULK_LEVELS
 
     @property
     def label(self) -> str:
-        tail = "" if self.depth == DEPTH_LAYERS else f"_d{self.depth}"
+        tail = ("" if self.depth == DEPTH_LAYERS else f"_d{self.depth}") + \
+            ("" if self.bulk == BULK_LEVELS else f"_b{self.bulk}")
         return f"P{self.load:g}_p{self.order}_h{self.h * 1e6:g}um{tail}"
 
     @property
@@ -102,6 +106,7 @@ class Case:
         over = {"discretisation.rim_element_size": self.h, "discretisation.rim_nc_levels": self.nc_levels,
                 "discretisation.rim_band": BAND.get(self.load, DEFAULT_BAND),
                 "discretisation.rim_depth_layers": self.depth,
+                "discretisation.rim_bulk_levels": min(self.bulk, self.nc_levels),
                 "discretisation.order": self.order,
                 "discretisation.locking": "fbar" if self.order == 1 else "none"}
         if DT_RELEASE:
@@ -109,10 +114,10 @@ class Case:
         return over
 
     def key(self) -> tuple:
-        return (round(self.load, 6), MODEL, self.order, round(self.h * 1e6, 3), self.depth)
+        return (round(self.load, 6), MODEL, self.order, round(self.h * 1e6, 3), self.depth, self.bulk)
 
 
-def cases(loads, depth: int = DEPTH_LAYERS) -> list[Case]:
+def cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS) -> list[Case]:
     """p = 1 at the three sizes, p = 2 at twice each, per load (coarse to fine)."""
     from mfemcontact.io.scene import load_scene
 
@@ -122,15 +127,17 @@ def cases(loads, depth: int = DEPTH_LAYERS) -> list[Case]:
         aH = load_scene(study_scene(load)).hertz_radius
         sizes = P1_SIZES.get(load) or tuple(h * aH / a_ref for h in P1_SIZES[0.27])
         for order in (1, 2):
-            out += [Case(load, order, round(h * order * 1e8) * 1e-8, aH, depth) for h in sizes]
+            out += [Case(load, order, round(h * order * 1e8) * 1e-8, aH, depth, bulk) for h in sizes]
     return out
 
 
 def row_key(r: dict) -> tuple:
     depth = r.get("depth_layers")
     depth = DEPTH_LAYERS if depth in (None, "") or (isinstance(depth, float) and math.isnan(depth)) else int(float(depth))
+    bulk = r.get("bulk_levels")  # rows from before the bulk levels: none
+    bulk = 0 if bulk in (None, "") or (isinstance(bulk, float) and math.isnan(bulk)) else int(float(bulk))
     return (round(float(r["load_N"]), 6), str(r["model"]), int(float(r["order"])), round(float(r["h_rim_um"]), 3),
-            depth)
+            depth, bulk)
 
 
 def read_table(path: Path) -> list[dict]:
@@ -186,11 +193,11 @@ def size_table(todo: list[Case], max_build: int, runs: Path | None = None) -> di
     (not printed) first.  Built sizes are kept in runs/<case>/size.json."""
     sizes = {}
     chosen = {c.label for c in todo}
-    chain = sorted({s for c in todo for s in cases([c.load], c.depth) if s.order == c.order and s.h >= c.h - 1e-12},
+    chain = sorted({s for c in todo for s in cases([c.load], c.depth, c.bulk) if s.order == c.order and s.h >= c.h - 1e-12},
                    key=lambda c: (c.load, c.order, -c.h))
     for c in chain:
         cache = runs / c.label / "size.json" if runs else None
-        coarser = sizes.get(Case(c.load, c.order, round(2 * c.h * 1e8) * 1e-8, c.aH, c.depth).label)
+        coarser = sizes.get(Case(c.load, c.order, round(2 * c.h * 1e8) * 1e-8, c.aH, c.depth, c.bulk).label)
         if cache is not None and cache.exists():
             sizes[c.label] = json.loads(cache.read_text())
         elif coarser is not None and (coarser.get("predicted") or coarser["n_unknowns"] > max_build):
@@ -213,7 +220,7 @@ def size_in_child(case: Case) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "size.json"
         cmd = [sys.executable, __file__, "--loads", f"{case.load:g}", "--cases", case.label, "--size-json", str(path),
-               "--depth-layers", str(case.depth)]
+               "--depth-layers", str(case.depth), "--bulk-levels", str(case.bulk)]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0 or not path.exists():
             raise RuntimeError(f"sizing {case.label} failed: {done.stderr.strip().splitlines()[-1:]}")
@@ -259,7 +266,7 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
                node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),
                steps=cost.get("n_steps"), newton_its=cost.get("newton_its"), wall_s=cost.get("wall_s"),
                cpu_s=cost.get("cpu_s"), peak_MB=cost.get("peak_MB"), status=cost.get("status"), case=case.label,
-               depth_layers=case.depth)
+               depth_layers=case.depth, bulk_levels=case.bulk)
     run_json = folder / "run.json"
     if run_json.exists():
         row["n_contact_nodes"] = json.loads(run_json.read_text()).get("n_contact_nodes")
@@ -328,15 +335,17 @@ def main(argv=None) -> int:
     ap.add_argument("--depth-layers", type=int, default=DEPTH_LAYERS,
                     help=f"rim_depth_layers of the cases (default {DEPTH_LAYERS}; other values are the check "
                          "of the depth grading, labelled _d<N>, not in the convergence plot)")
+    ap.add_argument("--bulk-levels", type=int, default=BULK_LEVELS,
+                    help=f"rim_bulk_levels of the cases (default {BULK_LEVELS}; others labelled _b<N>)")
     ap.add_argument("--size-json", help=argparse.SUPPRESS)  # internal: size one case into this file
     ap.add_argument("--max-build", type=int, default=600_000,
                     help="do not build a case whose twice-coarser sibling has more unknowns (predict it)")
     ap.add_argument("--runs", default=str(ROOT / "runs" / "resolution"))
     ap.add_argument("--out", default=str(ROOT / "results" / "resolution"))
     args = ap.parse_args(argv)
-    todo = [c for c in cases(args.loads, args.depth_layers) if not args.cases or c.label in args.cases]
+    todo = [c for c in cases(args.loads, args.depth_layers, args.bulk_levels) if not args.cases or c.label in args.cases]
     if args.cases and len(todo) < len(args.cases):
-        known = ", ".join(c.label for c in cases(args.loads, args.depth_layers))
+        known = ", ".join(c.label for c in cases(args.loads, args.depth_layers, args.bulk_levels))
         print(f"error: --cases: unknown label among {args.cases}; allowed: {known}", file=sys.stderr)
         return 2
     out = Path(args.out)
@@ -370,7 +379,7 @@ def extrapolations(rows: list[dict]) -> list[dict]:
     from mfemcontact.richardson import richardson
 
     out = []
-    ok = [r for r in rows if r.get("status") == "ok" and row_key(r)[4] == DEPTH_LAYERS]
+    ok = [r for r in rows if r.get("status") == "ok" and row_key(r)[4:] == (DEPTH_LAYERS, BULK_LEVELS)]
     for load in sorted({float(r["load_N"]) for r in ok}):
         for order in sorted({int(float(r["order"])) for r in ok if float(r["load_N"]) == load}):
             rr = sorted((r for r in ok if float(r["load_N"]) == load and int(float(r["order"])) == order),

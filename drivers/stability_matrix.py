@@ -47,7 +47,7 @@ CASES = {
                         "large steps with a Newton cap of 6: steps fail, the stepper cuts back and recovers"),
 }
 #: the hard cases at the published rim size of their load (a_H / 74, as 25 um is at 2.12 N), on the
-#: surface layer of the resolution study (rim_depth_layers = 2, band 0.35 a_H, L levels to ~a_H/2,
+#: surface layer of the resolution study (rim_depth_layers = 2, the bulk at ~a_H/8, band 0.35 a_H, L levels to ~a_H/2,
 #: the release step cap); name -> (case, a_H / rim element size)
 FINE = {"hard_experiment_fine": ("hard_experiment", 74.0), "nu_0.4999_fine": ("nu_0.4999", 74.0)}
 for _fine, (_case, _factor) in FINE.items():
@@ -68,7 +68,8 @@ def case_scene(name: str, rim_factor: float):
     over = {"discretisation.rim_element_size": float(f"{h:.3g}"), "scene.name": f"stability_{name}"}
     if name in FINE:
         over.update({"discretisation.rim_nc_levels": int(min(6, round(math.log2(0.5 * rim_factor)))),
-                     "discretisation.rim_depth_layers": 2, "discretisation.rim_band": 0.35,
+                     "discretisation.rim_depth_layers": 2, "discretisation.rim_bulk_levels": 2,
+                     "discretisation.rim_band": 0.35,
                      "loading.dt_release": 0.05})
     return scene.with_overrides(over)
 

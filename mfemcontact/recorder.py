@@ -43,8 +43,10 @@ class ContactRecorder:
         self.writer = HistoryWriter(out_dir, append=append)
         self.snapshots = SurfaceSnapshots(out_dir, s, prob.plane.z0)
         self.vtu = VTUSeries(out_dir, prob.body) if scene.output.vtu else None
+        self.out_dir = Path(out_dir)
         self.in0 = None      # contact at d = 0
         self.A0_nodes = None  # tributary areas at d = 0
+        self.u0 = None       # true-dof displacement at d = 0 (the reference of an adapted mesh)
         self.w0 = None
         self.static_u = None
         self._last = None
@@ -55,6 +57,32 @@ class ContactRecorder:
         self.in0 = ev["active"].copy()
         self.A0_nodes = ev["areas"].copy()
         self.w0 = float(ev["w"])
+        self.u0 = ev["u_true"].copy()
+
+    def rebind(self, prob: ContactProblem, in0, A0_nodes, u0, static_u=None) -> None:
+        """Record on the adapted problem ``prob`` from now on, with the d = 0 reference
+        (contact, areas, displacement) and the static-point displacement on its mesh."""
+        self.prob = prob
+        s = prob.surface
+        self.adjacency = surface_adjacency(s.face_nodes, s.lump, s.n)
+        version = self.snapshots.version + 1
+        self.snapshots = SurfaceSnapshots(self.out_dir, s, prob.plane.z0, version)
+        if self.vtu is not None:
+            entries, self.vtu = self.vtu.entries, VTUSeries(self.out_dir, prob.body)
+            self.vtu.entries = entries
+        self.in0, self.A0_nodes, self.u0, self.static_u = in0, A0_nodes, u0, static_u
+        self._set_snapshot_reference()
+
+    def _set_snapshot_reference(self) -> None:
+        """The per-step arrays an adapted mesh's snapshots carry (SurfaceSnapshots)."""
+        snap, prob = self.snapshots, self.prob
+        if not snap.version:
+            return
+        s = prob.surface
+        snap.extra = dict(primary=s.primary)
+        if self.u0 is not None:
+            u0 = prob.body.prolong(self.u0).reshape(-1, 3)
+            snap.extra.update(x0_all=prob.body.X[s.all_nodes] + u0[s.all_nodes], A0=self.A0_nodes)
 
     def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int) -> dict:
         prob, body = self.prob, self.prob.body
@@ -86,7 +114,8 @@ class ContactRecorder:
     def checkpoint_entries(self) -> dict:
         """``rec.*`` entries of a checkpoint: the state at d = 0, the static point, the step."""
         return {"rec.in0": self.in0, "rec.A0_nodes": self.A0_nodes, "rec.w0": self.w0,
-                "rec.static_u": self.static_u, "rec.step": self.step}
+                "rec.static_u": self.static_u, "rec.step": self.step, "rec.u0": self.u0,
+                "rec.mesh_version": self.snapshots.version}
 
     def restore(self, ck: dict) -> None:
         """Continue from a checkpoint (``result.history`` already holds its rows)."""
@@ -95,6 +124,11 @@ class ContactRecorder:
         self.w0 = None if ck["rec.w0"] is None else float(ck["rec.w0"])
         self.static_u = None if ck["rec.static_u"] is None else np.array(ck["rec.static_u"], float)
         self.step = int(ck["rec.step"])
+        self.u0 = None if ck.get("rec.u0") is None else np.array(ck["rec.u0"], float)
+        version = int(ck.get("rec.mesh_version") or 0)
+        if version:  # an adapted mesh: its snapshots go on under its version
+            self.snapshots = SurfaceSnapshots(self.out_dir, self.prob.surface, self.prob.plane.z0, version)
+            self._set_snapshot_reference()
         self.t_start -= float(ck["wall_time"])  # wall_time continues from the checkpoint
         if self.vtu is not None:  # the pvd lists the field files already written
             rows = self.result.history

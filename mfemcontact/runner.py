@@ -34,7 +34,7 @@ from .io.output import HistoryWriter, write_run_json
 from .problems.contact_problem import ContactProblem
 from .recorder import ContactRecorder, history_rows
 from .solvers.stepping import SteppingError
-from .stepper import NormalLoading, RunState, Shear, Stepper, step_controller
+from .stepper import NormalLoading, RimFollowing, RunState, Shear, Stepper, step_controller
 
 
 @dataclass
@@ -162,12 +162,17 @@ def build_mesh(scene) -> "mfem.Mesh":
         if region:
             params["contact_region_radius"] = region
         mesh = meshing.cached_mesh("sphere_cap", **params)
-        if nc_levels and d.rim_depth_layers > 0:
+        if nc_levels and d.rim_following:
+            # rim following: the static layer one level short; the adaptions add the last one
+            meshing.refine_surface_layer(mesh, 2.0 * d.rim_element_size, nc_levels - 1, region,
+                                         d.rim_depth_layers,
+                                         bulk_levels=min(d.rim_bulk_levels, nc_levels - 1))
+        elif nc_levels and d.rim_depth_layers > 0:
             # the same levels confined to a surface layer graded into the depth
             a = scene.hertz_radius
             band = (a * (1.0 - d.rim_band), a * (1.0 + d.rim_band)) if d.rim_band > 0 else None
             meshing.refine_surface_layer(mesh, d.rim_element_size, nc_levels, region,
-                                         d.rim_depth_layers, band=band)
+                                         d.rim_depth_layers, band=band, bulk_levels=d.rim_bulk_levels)
         elif nc_levels:
             # nc_levels hanging-node bisections of every element meeting the ball of radius
             # rim_refine_factor * a_H around the summit: rim_element_size * 2^L -> rim_element_size;
@@ -240,10 +245,10 @@ def newton_options(scene) -> newton.NewtonOptions:
 def build_contact_problem(scene, mesh=None) -> ContactProblem:
     """The contact problem of a scene: body, plane, friction law, only the unknowns it needs;
     on ``mesh`` when given (an adapted mesh), else on the scene's mesh."""
-    if scene.discretisation.rim_following:
+    if scene.discretisation.rim_following and scene.geometry.type != "sphere_cap":
         raise InputError("discretisation.rim_following", True,
-                         "false (rim-following adaptive refinement is not implemented; use "
-                         "static refinement: rim_element_size, rim_nc_levels)")
+                         f"only for geometry.type = 'sphere_cap' (given {scene.geometry.type!r}); "
+                         "use the static refinement (rim_element_size, rim_nc_levels) or false")
     mesh = build_mesh(scene) if mesh is None else mesh
     body = make_body(scene, mesh)
     e = scene.effects
@@ -295,7 +300,13 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     elif ck_path.exists():
         ck_path.unlink()  # a fresh run: an old checkpoint must not be resumed onto its history
     _say_if_compiling(progress)
-    prob = build_contact_problem(scene)
+    if ck is not None and ck.get("mesh") is not None:
+        # an adapted mesh (rim following): the checkpoint's, with the exact geometry of the scene's
+        mesh = ckpt.mesh_of(str(ck["mesh"]))
+        meshing._attach(mesh, meshing.mesh_geometry(build_mesh(scene)))
+        prob = build_contact_problem(scene, mesh)
+    else:
+        prob = build_contact_problem(scene)
     opts = newton_options(scene)
     L = scene.loading
     size = memory_check(scene, prob)  # refuses, with its estimate, a run that will not fit
@@ -335,7 +346,13 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                          d_gross=None if ck["d_gross"] is None else float(ck["d_gross"]))
         info["resumed_at_step"] = n_rows
     write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
-    stepper = Stepper(scene, prob, solve, opts, rec, state, ck_path)
+    adaptivity = None
+    if scene.discretisation.rim_following:
+        adaptivity = RimFollowing(scene, lambda mesh: build_contact_problem(scene, mesh),
+                                  lambda p: linear_solver(scene, p))
+        if ck is not None:
+            adaptivity.adaptions = int(ck.get("adaptions") or 0)
+    stepper = Stepper(scene, prob, solve, opts, rec, state, ck_path, adaptivity)
     try:
         if state.phase == "normal":
             stepper.run(normal, progress)
@@ -358,6 +375,11 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                                      "total", "global_lift")}
     if stepper.ck_count:
         info.update(checkpoints=stepper.ck_count, checkpoint_time=stepper.ck_time)
+    if adaptivity is not None:
+        p = stepper.prob
+        info.update(adaptions=adaptivity.adaptions, final_unknowns=p.size, final_contact_nodes=p.n_c,
+                    final_elements=p.body.mesh.GetNE())
+    result.problem = stepper.prob
     info.update(wall_time=time.perf_counter() - rec.t_start, n_steps=len(result.history),
                 status=result.status)
     write_run_json(out_dir, scene.to_dict(), info)

@@ -149,6 +149,80 @@ class Shear:
                                        f"stick/slip {ev['n_stick']}/{ev['n_slip']}")
 
 
+class RimFollowing:
+    """Adaptive refinement after every committed step (``discretisation.rim_following``;
+    theory.md section 3.3): the finest level goes where the contact front is now, the
+    state is carried onto the adapted mesh, and the step is solved again there at the same
+    load (a zero increment: dt = 0, the plate where it is) before it counts.
+
+    ``rebuild(mesh)`` builds the contact problem on an adapted mesh, ``make_solve(prob)`` its
+    linear solver.  A failed re-equilibration raises SteppingError."""
+
+    def __init__(self, scene, rebuild, make_solve):
+        from .problems.adapt import AdaptSettings
+
+        self.settings = AdaptSettings.of_scene(scene)
+        self.rebuild, self.make_solve = rebuild, make_solve
+        self.adaptions = 0
+
+    def __call__(self, stepper: "Stepper", phase, inc: Increment, ev: dict) -> dict:
+        from dataclasses import replace
+
+        from .fem.meshing import _element_corners, element_levels
+        from .problems import adapt
+        from .solvers.stepping import SteppingError
+
+        prob, rec = stepper.prob, stepper.rec
+        u_vd = prob.body.prolong(prob.state.u) if self.settings.bulk_fraction > 0 else None
+        target = self.settings.target(prob, ev["state"], u_vd)
+        mesh = prob.body.mesh
+        levels, want = element_levels(mesh), target(_element_corners(mesh))
+        if not ((levels < want).any() or (self.settings.coarsen and (levels > want).any())):
+            return ev
+        true_fields = {}
+        if rec.u0 is not None:
+            true_fields["u0"] = rec.u0
+        if rec.static_u is not None:
+            true_fields["static_u"] = rec.static_u[prob.body.true_to_vdof_index()]
+        new, out, info = adapt.adapt(prob, prob.state, ev["state"], lambda p, s: target, self.rebuild,
+                                     true_fields=true_fields, coarsen=self.settings.coarsen)
+        if not info["refined"] and not info["derefined"]:
+            pass  # nothing changed in the end (derefinement blocked); the rebuilt problem is the same
+        solve = self.make_solve(new)
+        new.set_step(replace(inc.step, dt=0.0))
+        res = newton.solve(new, new.initial_guess(), solve, stepper.opts)
+        if not res.converged:
+            raise SteppingError(f"re-equilibration after the adaption at {inc.where} failed: {res.reason}")
+        stepper.prob, stepper.solve = new, solve
+        stepper.state.x = res.x
+        new.step = inc.step
+        ev = self._slip_at_the_limit(new, new.commit(res.x, inc.t))
+        in0 = A0 = None
+        if rec.u0 is not None:
+            in0, A0 = adapt.reference_on(new, out["u0"])
+        static_u = new.body.prolong(out["static_u"]) if "static_u" in out else None
+        rec.rebind(new, in0, A0, out.get("u0"), static_u)
+        rec.result.problem = new
+        self.adaptions += 1
+        return ev
+
+    @staticmethod
+    def _slip_at_the_limit(prob, ev: dict) -> dict:
+        """The re-equilibration is a zero increment, in which a node that slipped in the step
+        sits exactly on the slip limit and the law calls it sticking; the record counts the
+        nodes in contact on the limit (to 1e-8) as slipping, as the step itself did."""
+        from .physics.friction import STATE_SLIP, STATE_STICK, slip_limit
+
+        if not prob.has_T:
+            return ev
+        limit, _ = slip_limit(prob.law, ev["lam_N"], prob.sigma, prob.f)
+        on_limit = (ev["state"] == STATE_STICK) & \
+            (np.linalg.norm(ev["lam_T"], axis=1) >= (1.0 - 1e-8) * limit) & (limit > 0)
+        state = np.where(on_limit, STATE_SLIP, ev["state"])
+        return dict(ev, state=state, n_stick=int((state == STATE_STICK).sum()),
+                    n_slip=int((state == STATE_SLIP).sum()))
+
+
 class Stepper:
     """Advances a contact run one step of any phase: solve at the phase's next load; on
     failure cut back (:meth:`StepController.rejected`, which raises SteppingError when it
@@ -160,10 +234,11 @@ class Stepper:
     """
 
     def __init__(self, scene, prob: ContactProblem, solve, opts, rec: ContactRecorder,
-                 state: RunState, ck_path: Path):
+                 state: RunState, ck_path: Path, adaptivity: RimFollowing | None = None):
         from .io import checkpoint as ckpt
 
         self.scene, self.prob, self.solve, self.opts = scene, prob, solve, opts
+        self.adaptivity = adaptivity
         self.rec, self.state, self.ck_path = rec, state, ck_path
         self.ck_scene = dict(scene_hash=ckpt.scene_hash(scene),
                              scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
@@ -204,9 +279,12 @@ class Stepper:
 
         Adaptive refinement plugs in here: adapt the mesh around the committed state,
         transfer it, re-equilibrate at ``inc``'s load, set ``self.state.x`` and return the
-        new :meth:`ContactProblem.evaluate`.  Today: the committed state, unchanged.
+        new :meth:`ContactProblem.evaluate` (:class:`RimFollowing`); without it the
+        committed state, unchanged.
         """
-        return ev
+        if self.adaptivity is None:
+            return ev
+        return self.adaptivity(self, phase, inc, ev)
 
     def save(self) -> None:
         """The checkpoint of the step just committed (after its history row)."""
@@ -217,7 +295,10 @@ class Stepper:
         st, rec = self.state, self.rec
         t0 = time.perf_counter()
         rec.writer.sync()
-        data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x,
+        mesh = {}
+        if self.adaptivity is not None:  # the adapted mesh, with its refinement tree
+            mesh = dict(mesh=ckpt.mesh_text(self.prob.body.mesh), adaptions=self.adaptivity.adaptions)
+        data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x, **mesh,
                     phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
                     n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,
                     **ckpt.state_entries(self.prob.state), **ckpt.controller_entries(st.ctl),

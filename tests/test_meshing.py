@@ -420,6 +420,24 @@ def test_surface_layer_band_last_level_only():
     assert (_columns(m, 0.2e-3)[0] > 1.5 * size).all()
 
 
+def test_bulk_levels_refine_the_bulk_under_the_disc():
+    """The first bulk_levels levels refine everything under the disc down to the depth of the
+    region (the Hertz field), the others only the surface layer."""
+    size, levels, region = 0.1e-3, 2, 0.8e-3
+    m, _ = _layered_cap(levels, 2, size=size, region=region)
+    mb = M.sphere_cap_mesh(element_size=3e-3, contact_element_size=size * 2 ** levels,
+                           contact_region_radius=region)
+    M.refine_surface_layer(mb, size, levels, region, 2, bulk_levels=1)
+    assert mb.GetNE() > m.GetNE()
+    h, depth = _columns(mb, 0.3e-3)
+    mid = (depth > 0.3e-3) & (depth < 0.6e-3)  # under the layer, inside the region's depth
+    assert mid.any() and h[mid].max() <= 2.0 * size * 1.5
+    h0, depth0 = _columns(m, 0.3e-3)
+    assert h0[(depth0 > 0.3e-3) & (depth0 < 0.6e-3)].max() > 3.0 * size  # without: the base size
+    with pytest.raises(InputError, match="bulk_levels"):
+        M.SurfaceLayer(size, levels, region, 2, bulk_levels=3)
+
+
 def test_surface_layer_input_errors():
     m = M.sphere_cap_mesh(element_size=3e-3)
     with pytest.raises(InputError, match="depth_layers"):

@@ -176,11 +176,15 @@ def test_study_cases_and_their_mesh_settings():
         assert 1 <= L <= rs.MAX_NC_LEVELS and abs(math.log2(c.h * 2 ** L / (0.5 * c.aH))) <= 0.5
         assert c.overrides()["discretisation.locking"] == ("fbar" if c.order == 1 else "none")
         assert c.overrides()["discretisation.rim_depth_layers"] == rs.DEPTH_LAYERS
+        assert c.overrides()["discretisation.rim_bulk_levels"] == min(rs.BULK_LEVELS, L)
     # the check of the depth grading: its own labels and table keys
     deep = rs.cases([0.27], depth=4)[0]
     assert deep.label.endswith("_d4") and deep.key() != cs[0].key()
     assert deep.overrides()["discretisation.rim_depth_layers"] == 4
-    assert rs.row_key(dict(load_N=0.27, model="neohookean", order=1, h_rim_um=26)) == cs[0].key()
+    assert rs.row_key(dict(load_N=0.27, model="neohookean", order=1, h_rim_um=26, bulk_levels=2)) == cs[0].key()
+    # rows from before the bulk levels are the bulk-free variant, labelled _b0
+    legacy = rs.row_key(dict(load_N=0.27, model="neohookean", order=1, h_rim_um=26))
+    assert legacy == rs.cases([0.27], bulk=0)[0].key() and rs.cases([0.27], bulk=0)[0].label.endswith("_b0")
 
 
 def test_convergence_plot_from_a_table(tmp_path):
@@ -191,7 +195,7 @@ def test_convergence_plot_from_a_table(tmp_path):
             for h in (26.0, 13.0, 6.5):
                 rows.append(dict(load_N=load, model="neohookean", order=order, h_rim_um=h * order,
                                  node_spacing_um=h, As_over_A0=0.75 + 0.01 * h ** (order + 0.0),
-                                 Qs=0.3 + 0.001 * h, ds=0.4e-3, status="ok"))
+                                 Qs=0.3 + 0.001 * h, ds=0.4e-3, status="ok", bulk_levels=2))
     lines = rs.plot(rows, tmp_path / "c.png")
     assert (tmp_path / "c.png").stat().st_size > 1000
     ext = rs.extrapolations(rows)

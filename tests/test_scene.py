@@ -576,7 +576,10 @@ def valid_scene_dicts(draw):
     put("discretisation", "rim_element_size", hsz * draw(pos(0, 1)))
     put("discretisation", "rim_refine_factor", draw(pos(1.01, 5)))
     put("discretisation", "refine_uniform", draw(st.integers(0, 3)))
-    put("discretisation", "rim_following", draw(st.booleans()))
+    if draw(st.booleans()):  # rim following needs the rim refinement it adapts
+        d["discretisation"].update(rim_following=True, rim_element_size=hsz * draw(pos(0.01, 1)),
+                                   rim_nc_levels=draw(st.integers(1, 4)),
+                                   rim_depth_layers=draw(st.integers(1, 8)))
     put("solver", "linear_solver", draw(st.sampled_from(["direct", "krylov"])))
     put("solver", "newton_max_iterations", draw(st.integers(1, 100)))
     put("solver", "newton_rtol", draw(pos(1e-14, 0.5)))

@@ -906,7 +906,11 @@ class SurfaceLayer:
     coarser size (below the finest layer an element's size is about
     2 / ``depth_layers`` times its depth).  The refined volume grows as the
     refined area (h^-2), where the refined ball of :func:`refine_near` grows as
-    its volume (h^-3).
+    its volume (h^-3).  The first ``bulk_levels`` levels are not confined to the
+    layer: they refine everything under the disc down to the depth ``region``, so
+    that the bulk under the contact (the Hertz field, with its subsurface stress peak
+    at about half the contact radius) is resolved at size 2^(levels - bulk_levels) h
+    whatever the layer does.
     """
 
     size: float
@@ -914,12 +918,15 @@ class SurfaceLayer:
     region: float
     depth_layers: int
     band: tuple[float, float] | None = None
+    bulk_levels: int = 0
 
     def __post_init__(self):
         _positive("size", self.size)
         _positive("region", self.region)
         if int(self.depth_layers) < 1:
             raise InputError("depth_layers", self.depth_layers, "an integer >= 1")
+        if not 0 <= int(self.bulk_levels) <= int(self.levels):
+            raise InputError("bulk_levels", self.bulk_levels, f"an integer in [0, levels = {self.levels}]")
 
     def zone(self, k: int, corners: np.ndarray, geometry, band=None) -> np.ndarray:
         """Elements (corners (NE, 8, 3)) meeting Z_k; ``band`` replaces the cylinder if given."""
@@ -930,6 +937,8 @@ class SurfaceLayer:
         inside = lo <= self.region
         if band is not None:
             inside &= (hi >= band[0]) & (lo <= min(band[1], self.region))
+        if k <= int(self.bulk_levels):  # the bulk under the contact: as deep as the region is wide
+            return inside & (depth < self.region)
         return inside & (depth < (int(self.depth_layers) - 0.5) * s_k)
 
     def target_levels(self, corners: np.ndarray, geometry) -> np.ndarray:
@@ -978,10 +987,11 @@ def refine_to_levels(mesh, target: Callable, geometry=None, max_passes: int = 16
 
 
 def refine_surface_layer(mesh, size: float, levels: int, region: float, depth_layers: int,
-                         band: tuple[float, float] | None = None, geometry=None) -> list[int]:
+                         band: tuple[float, float] | None = None, geometry=None,
+                         bulk_levels: int = 0) -> list[int]:
     """Hanging-node refinement (in place) to the :class:`SurfaceLayer` of these parameters,
     from a base mesh of ``size`` 2^levels near the axis; returns the elements marked per pass."""
-    rule = SurfaceLayer(size, int(levels), region, int(depth_layers), band)
+    rule = SurfaceLayer(size, int(levels), region, int(depth_layers), band, int(bulk_levels))
     geom = geometry if geometry is not None else mesh_geometry(mesh)
     if geom is None or not hasattr(geom, "top_height"):
         raise InputError("geometry", geom, "a body with a top surface (sphere cap)")

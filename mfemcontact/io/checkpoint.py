@@ -114,6 +114,29 @@ def write(path: Path, data: dict) -> float:
     return time.perf_counter() - t0
 
 
+def mesh_text(mesh) -> str:
+    """An MFEM mesh as text (the NC format keeps the refinement tree, so that a resumed run
+    can derefine what it refined)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mesh.mesh"
+        mesh.Print(str(path), 17)
+        return path.read_text()
+
+
+def mesh_of(text: str):
+    """The MFEM mesh of :func:`mesh_text`."""
+    import tempfile
+
+    import mfem.ser as mfem
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mesh.mesh"
+        path.write_text(text)
+        return mfem.Mesh(str(path), 1, 1)
+
+
 def read(path: Path) -> dict:
     """The entries of a checkpoint: 0-d arrays as Python scalars, None entries restored."""
     path = Path(path)

@@ -136,10 +136,14 @@ class SurfaceSnapshots:
     contact node ``state`` (0 open, 1 stick, 2 slip, 3 decaying), ``active``,
     ``A`` (m^2), ``lam_N`` (Pa), ``lam_T`` (n, 2) (Pa), ``in0`` (contact at d = 0;
     all false during the normal loading).  Areas are those of the modelled
-    (half) body.
+    (half) body.  On an adapted mesh (rim following, ``version`` K >= 1) the reference
+    of that mesh is ``reference_vK.npz`` and its step files add ``mesh_version``,
+    ``primary`` and the d = 0 state on that mesh: ``x0_all`` (positions) and ``A0``.
     """
 
-    def __init__(self, out_dir: Path, surface, z_plane: float):
+    def __init__(self, out_dir: Path, surface, z_plane: float, version: int = 0):
+        self.version = int(version)  # the mesh version (rim following: one per adapted mesh)
+        self.extra: dict = {}        # per-step arrays of adapted meshes (primary, x0_all, A0)
         self.folder = Path(out_dir) / "surface"
         self.folder.mkdir(parents=True, exist_ok=True)
         self.nodes_all = surface.all_nodes
@@ -159,11 +163,13 @@ class SurfaceSnapshots:
         """``X`` reference coordinates of all scalar dofs (m), ``u_full`` vdof displacement."""
         if self._X is None:
             self._X = X[self.nodes_all]
-            np.savez_compressed(self.folder / "reference.npz", X_all=self._X, **self.reference)
+            name = "reference.npz" if self.version == 0 else f"reference_v{self.version}.npz"
+            np.savez_compressed(self.folder / name, X_all=self._X, **self.reference)
         x_all = self._X + u_full.reshape(-1, 3)[self.nodes_all]
         n = ev["active"].size
+        more = dict(mesh_version=self.version, **self.extra) if self.version else {}
         np.savez_compressed(
             self.folder / f"step_{step:04d}.npz", t=t, d=d, plate=np.asarray(plate, float),
             x_all=x_all, state=ev["state"].astype(np.int8), active=ev["active"], A=ev["areas"],
             lam_N=ev["lam_N"], lam_T=ev["lam_T"],
-            in0=np.zeros(n, bool) if in0 is None else in0)
+            in0=np.zeros(n, bool) if in0 is None else in0, **more)

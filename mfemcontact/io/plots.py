@@ -85,7 +85,10 @@ def plot_mechanisms(rows: list[dict], out: Path, title: str = "") -> Path:
 def load_surface(run_dir: Path) -> tuple[dict, list[dict]]:
     """The ``surface/`` snapshots of a run: (reference, [step dicts sorted by step])."""
     folder = Path(run_dir) / "surface"
-    ref = dict(np.load(folder / "reference.npz"))
+    first = folder / "reference.npz"
+    if not first.exists():  # rim following adapted before the first record: the first version's
+        first = min(folder.glob("reference_v*.npz"), key=lambda p: int(p.stem.split("_v")[1]))
+    ref = dict(np.load(first))
     steps = [dict(np.load(p)) for p in sorted(folder.glob("step_*.npz"))]
     return ref, steps
 
@@ -112,7 +115,6 @@ def plot_contact_maps(run_dir: Path, d_values, out: Path, half: bool = True, tit
     from ..physics.friction import STATE_SLIP, STATE_STICK
 
     ref, steps = load_surface(run_dir)
-    prim = ref["primary"]
     shear = [s for s in steps if s["in0"].any()]
     if not shear:
         raise ValueError(f"{run_dir}: no shear snapshots")
@@ -122,8 +124,13 @@ def plot_contact_maps(run_dir: Path, d_values, out: Path, half: bool = True, tit
     fig, axes = plt.subplots(1, len(picks), figsize=(3.2 * len(picks), 3.4), squeeze=False)
     # the contour at d = 0 from the last normal-loading snapshot (plate frame = lab frame there)
     normal = [s for s in steps if not s["in0"].any()]
-    x_ref0 = (normal[-1] if normal else s0)["x_all"][prim, :2]
+    last0 = normal[-1] if normal else s0
+    prim = last0.get("primary", ref["primary"])
+    x_ref0 = last0["x_all"][prim, :2]
     for ax, s in zip(axes[0], picks):
+        if "mesh_version" in s:  # an adapted mesh: its own nodes and d = 0 positions
+            prim = s["primary"]
+            x_ref0 = s["x0_all"][prim, :2] if "x0_all" in s else x_ref0
         xy = s["x_all"][prim, :2] - s["plate"][None, :]
         st, act, in0 = s["state"], s["active"], s["in0"]
         box = 1e3 * np.abs(x_ref0[in0]).max() * 1.6 if in0.any() else None
@@ -151,11 +158,13 @@ def plot_contact_maps(run_dir: Path, d_values, out: Path, half: bool = True, tit
 def plot_surface_dilation(run_dir: Path, d: float, out: Path, half: bool = True, title: str = "") -> Path:
     """``surface_dilation.png``: (A^i - A^i_0)/A^i_0 of the nodes in contact at d and d = 0, plate frame."""
     ref, steps = load_surface(run_dir)
-    prim = ref["primary"]
     shear = [s for s in steps if s["in0"].any()]
     normal = [s for s in steps if not s["in0"].any()]
+    prim = (normal[-1] if normal else shear[0]).get("primary", ref["primary"])
     A0 = normal[-1]["A"] if normal else shear[0]["A"]
     s = shear[int(np.argmin(np.abs(np.array([float(t["d"]) for t in shear]) - d)))]
+    if "mesh_version" in s:  # an adapted mesh: its own nodes and d = 0 areas
+        prim, A0 = s["primary"], s.get("A0", A0)
     both = s["in0"] & s["active"]
     xy = (s["x_all"][prim, :2] - s["plate"][None, :])[both] * 1e3
     val = (s["A"][both] - A0[both]) / A0[both]

@@ -537,8 +537,34 @@ class Discretisation(_Section):
                                   used=lambda s: s.geometry.type == "sphere_cap"
                                   and s.discretisation.rim_nc_levels > 0
                                   and s.discretisation.rim_element_size > 0)
-    rim_following: bool = _spec(False, "adaptive refinement following the moving contact rim",
+    rim_bulk_levels: int = _spec(0, "sphere, with rim_depth_layers > 0: the first this many "
+                                 "hanging-node levels refine the whole bulk under the refined "
+                                 "disc (as deep as the disc is wide), the others only the surface "
+                                 "layer; <= rim_nc_levels", type="int", interval="[0, 8]",
+                                 used=lambda s: s.geometry.type == "sphere_cap"
+                                 and s.discretisation.rim_depth_layers > 0
+                                 and s.discretisation.rim_nc_levels > 0)
+    rim_following: bool = _spec(False, "sphere: adaptive hanging-node refinement that follows the "
+                                "moving contact rim: the surface layer is built one level short "
+                                "(2 rim_element_size, no band) and after every committed step "
+                                "the last level is put where the contact front is now and taken "
+                                "away where it left (problems/adapt.py); needs rim_element_size, "
+                                "rim_nc_levels >= 1 and rim_depth_layers >= 1",
                                 type="bool", used=_kind("contact"))
+    amr_margin: float = _spec(2.0, "rim following: the finest level covers the elements within "
+                              "this many rim_element_size of the flagged faces (the rim moves "
+                              "between adaptions)", "-", interval="[0, 100]",
+                              used=lambda s: s.discretisation.rim_following)
+    amr_traction_jump: float = _spec(0.0, "rim following: also flag the faces over which "
+                                     "lambda_N varies by more than this fraction of its "
+                                     "maximum; 0 = off", "-", interval="[0, 1]",
+                                     used=lambda s: s.discretisation.rim_following)
+    amr_bulk_fraction: float = _spec(0.0, "rim following: also flag the elements whose "
+                                     "Zienkiewicz-Zhu strain error exceeds this fraction of the "
+                                     "largest; 0 = off", "-", interval="[0, 1]",
+                                     used=lambda s: s.discretisation.rim_following)
+    amr_coarsen: bool = _spec(True, "rim following: merge the finest elements the front left",
+                              type="bool", used=lambda s: s.discretisation.rim_following)
     quadrature_order: int = _spec(0, "order of the volume quadrature; 0 = automatic (exact "
                                   "for the element order)", type="int", interval="[0, inf)")
 
@@ -551,6 +577,15 @@ class Discretisation(_Section):
             raise InputError("discretisation.rim_element_size", self.rim_element_size,
                              f"must not exceed discretisation.element_size = "
                              f"{self.element_size!r}")
+        if self.rim_bulk_levels > self.rim_nc_levels:
+            raise InputError("discretisation.rim_bulk_levels", self.rim_bulk_levels,
+                             f"at most rim_nc_levels = {self.rim_nc_levels}")
+        if self.rim_following and (self.rim_element_size <= 0 or self.rim_nc_levels < 1
+                                   or self.rim_depth_layers < 1):
+            raise InputError("discretisation.rim_following", True,
+                             f"needs rim_element_size > 0, rim_nc_levels >= 1 and rim_depth_layers "
+                             f">= 1 (given {self.rim_element_size:g}, {self.rim_nc_levels}, "
+                             f"{self.rim_depth_layers}); set them or rim_following = false")
 
 
 @dataclass(frozen=True)

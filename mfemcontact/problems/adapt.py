@@ -266,6 +266,7 @@ class AdaptSettings:
     traction_jump: float = 0.0
     bulk_fraction: float = 0.0
     coarsen: bool = True
+    bulk_levels: int = 0
 
     @classmethod
     def of_scene(cls, scene) -> "AdaptSettings":
@@ -274,12 +275,15 @@ class AdaptSettings:
                    region=d.rim_refine_factor * scene.rim_radius,
                    depth_layers=max(1, getattr(d, "rim_depth_layers", 2) or 2),
                    margin=getattr(d, "amr_margin", 2.0), traction_jump=getattr(d, "amr_traction_jump", 0.0),
-                   bulk_fraction=getattr(d, "amr_bulk_fraction", 0.0), coarsen=getattr(d, "amr_coarsen", True))
+                   bulk_fraction=getattr(d, "amr_bulk_fraction", 0.0), coarsen=getattr(d, "amr_coarsen", True),
+                   bulk_levels=getattr(d, "rim_bulk_levels", 0))
 
     @property
     def base(self) -> SurfaceLayer:
         """The static part: the surface layer one level short of the finest (size 2 h)."""
-        return SurfaceLayer(2.0 * self.size, max(0, self.levels - 1), self.region, self.depth_layers)
+        base = max(0, self.levels - 1)
+        return SurfaceLayer(2.0 * self.size, base, self.region, self.depth_layers,
+                            bulk_levels=min(self.bulk_levels, base))
 
     def flagged_points(self, prob, node_state, u_vdofs=None) -> np.ndarray:
         """Reference points (k, 3) the finest level must cover: the contact front, the

@@ -1,0 +1,100 @@
+"""Rim-following adaptive refinement in a whole run (discretisation.rim_following): the demo
+sphere on a coarse mesh adapts after every committed step, reaches gross sliding on
+Q = sigma A, keeps the mechanism split an exact partition on every adapted mesh, writes
+snapshots per mesh version, and a run killed after adaptions resumes (the checkpoint holds
+the adapted mesh with its refinement tree) to the same history."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import assert_same_history, demo_scene_toml
+from mfemcontact.errors import InputError
+from mfemcontact.io import checkpoint
+from mfemcontact.io.output import read_history
+from mfemcontact.io.scene import load_scene
+from mfemcontact.runner import build_contact_problem, run_contact
+
+OVER = {"discretisation.rim_element_size": 0.3e-3, "discretisation.rim_nc_levels": 2,
+        "discretisation.rim_depth_layers": 2, "discretisation.rim_following": True,
+        "loading.shear_distance": 0.8e-3}
+
+
+def _scene(tmp_path, **more):
+    p = tmp_path / "scene.toml"
+    p.write_text(demo_scene_toml("rim_following", {**OVER, **more}))
+    return load_scene(p)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("rim_following")
+    scene = _scene(folder)
+    res = run_contact(scene, folder / "out", progress=False)
+    return scene, folder / "out", res
+
+
+def test_adaptive_run_reaches_gross_sliding_with_an_exact_split(reference):
+    scene, out, res = reference
+    assert res.status == "ok"
+    info = json.loads((out / "run.json").read_text())
+    assert info["adaptions"] >= 3 and info["final_unknowns"] != info["n_unknowns"]
+    rows = res.history
+    shear = [r for r in rows if r["phase"] == "shear"]
+    assert any(r["n_stick"] == 0 and r["n_contact"] > 0 for r in shear)  # gross sliding
+    last = rows[-1]
+    assert last["Q"] == pytest.approx(scene.effects.shear_strength * last["A"], rel=0.01)
+    for r in shear:  # lift + lay + dil + comp = total, on whatever mesh the row was recorded
+        assert r["lift"] + r["lay"] + r["dil"] + r["comp"] == pytest.approx(r["total"], abs=1e-10)
+    # the load is carried on every adapted mesh
+    assert all(r["P_contact"] == pytest.approx(scene.loading.normal_load, rel=1e-6) for r in shear)
+
+
+def test_snapshots_carry_their_mesh_version(reference):
+    _, out, res = reference
+    versions = []
+    for k in range(1, len(res.history) + 1):
+        z = np.load(out / "surface" / f"step_{k:04d}.npz")
+        v = int(z["mesh_version"]) if "mesh_version" in z.files else 0
+        versions.append(v)
+        if v:
+            ref = np.load(out / "surface" / f"reference_v{v}.npz")
+            assert z["x_all"].shape == ref["X_all"].shape and z["primary"].size == z["A"].size
+    assert versions == sorted(versions) and versions[-1] >= 3
+
+
+def test_killed_after_adaptions_resumes_to_the_same_history(reference, tmp_path):
+    scene, ref_out, _ = reference
+    out = tmp_path / "killed"
+
+    class Killed(Exception):
+        pass
+
+    def on_step(prob, ev, row):  # after the row, before the checkpoint of a shear step
+        if row["phase"] == "shear" and row["d"] >= 0.3e-3:
+            raise Killed
+
+    with pytest.raises(Killed):
+        run_contact(scene, out, progress=False, on_step=on_step)
+    ck = checkpoint.read(out / checkpoint.FILENAME)
+    assert ck["mesh"] is not None and ck["adaptions"] >= 1
+    res = run_contact(scene, out, resume=True, progress=False)
+    assert res.status == "ok" and res.info["resumed_at_step"] == ck["n_rows"]
+    assert_same_history(ref_out / "history.csv", out / "history.csv", rtol=1e-10)
+
+
+def test_rim_following_needs_its_settings(tmp_path):
+    with pytest.raises(InputError, match="rim_following"):
+        _scene(tmp_path, **{"discretisation.rim_depth_layers": 0})
+    scene = _scene(tmp_path, **{"discretisation.rim_following": False})
+    static = build_contact_problem(scene)  # composition: the static band is what it was
+    again = build_contact_problem(_scene(tmp_path, **{"discretisation.rim_following": False}))
+    assert static.body.mesh.GetNE() == again.body.mesh.GetNE()
+    adaptive = build_contact_problem(_scene(tmp_path))
+    assert adaptive.body.mesh.GetNE() < static.body.mesh.GetNE()  # one level short
+
+
+def test_history_columns_unchanged(reference):
+    _, out, res = reference
+    assert list(read_history(out / "history.csv")[0]) == list(res.history[0])
