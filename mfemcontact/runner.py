@@ -378,7 +378,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     if adaptivity is not None:
         p = stepper.prob
         info.update(adaptions=adaptivity.adaptions, final_unknowns=p.size, final_contact_nodes=p.n_c,
-                    final_elements=p.body.mesh.GetNE())
+                    final_elements=p.body.mesh.GetNE(),
+                    peak_unknowns=max(adaptivity.peak_unknowns, prob.size, p.size))
     result.problem = stepper.prob
     info.update(wall_time=time.perf_counter() - rec.t_start, n_steps=len(result.history),
                 status=result.status)

@@ -164,6 +164,7 @@ class RimFollowing:
         self.settings = AdaptSettings.of_scene(scene)
         self.rebuild, self.make_solve = rebuild, make_solve
         self.adaptions = 0
+        self.peak_unknowns = 0  # the largest problem the run solved
 
     def __call__(self, stepper: "Stepper", phase, inc: Increment, ev: dict) -> dict:
         from dataclasses import replace
@@ -204,6 +205,7 @@ class RimFollowing:
         rec.rebind(new, in0, A0, out.get("u0"), static_u)
         rec.result.problem = new
         self.adaptions += 1
+        self.peak_unknowns = max(self.peak_unknowns, new.size)
         return ev
 
     @staticmethod

@@ -98,3 +98,23 @@ def test_rim_following_needs_its_settings(tmp_path):
 def test_history_columns_unchanged(reference):
     _, out, res = reference
     assert list(read_history(out / "history.csv")[0]) == list(res.history[0])
+
+
+def test_amr_study_compares_band_and_adaptive_at_the_same_finest_size():
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("amr_study", root / "drivers" / "amr_study.py")
+    amr = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(amr)
+    band, adaptive = (amr.overrides(2.12, m, 16.0) for m in ("band", "adaptive"))
+    assert band["discretisation.rim_element_size"] == adaptive["discretisation.rim_element_size"]
+    assert adaptive["discretisation.rim_following"] and not band.get("discretisation.rim_following")
+    assert band["discretisation.rim_band"] > 0 and adaptive["discretisation.rim_band"] == 0
+    import resolution_study as rs
+
+    for over in (band, adaptive):  # both are valid scenes
+        load_scene(rs.study_scene(2.12)).with_overrides(over)
+    assert {"load_N", "method", "h_min_um", "peak_unknowns", "cpu_s", "peak_MB", "As_over_A0", "Qs",
+            "ds"} <= set(amr.COLUMNS)

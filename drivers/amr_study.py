@@ -1,0 +1,120 @@
+"""Rim-following adaptive refinement against the static rim band at the same finest rim element.
+
+Sample runs:
+    python drivers/amr_study.py --rim-factor 16              # a_H/16 at 0.27 and 2.12 N (minutes)
+    python drivers/amr_study.py --rim-factor 74 --loads 2.12 # the published rim size at 2.12 N
+    python drivers/amr_study.py --table-only
+
+The neo-Hookean study scenes (drivers/sphere_shear.py: bottom clamped but for the rigid
+translation w that carries P, symmetry plane y = 0, the plate pressed on the summit and
+moved in x at V) on the resolution study's surface layer (two layers of the rim element h
+under the surface, the bulk under the disc at ~a_H/8, levels to ~a_H/2), h = a_H / rim-factor:
+
+- ``band``: the static band |rho - a_H| <= 0.35 a_H (0.45 at 0.27 N) at h, the rest at 2 h;
+- ``adaptive``: ``discretisation.rim_following``: the layer at 2 h, and after every
+  committed step h within ``amr_margin`` = 2 h of the current contact front.
+
+Each run is a child process (mfemcontact.costs.run_case: wall, CPU time and peak memory
+from the OS; a killed run resumes).  ``results/amr/table.csv``: one row per run as it
+finishes (rows with status "ok" are not run again), columns load_N, method, h_min_um,
+peak_unknowns, cpu_s, peak_MB, As_over_A0, Qs, ds (the static point interpolated to the
+release of the last sticking node) and the run's counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "drivers"))
+
+COLUMNS = ["load_N", "method", "h_min_um", "rim_factor", "peak_unknowns", "cpu_s", "peak_MB", "As_over_A0", "Qs",
+           "ds", "wall_s", "steps", "newton_its", "adaptions", "n_unknowns_start", "status", "case"]
+METHODS = ("band", "adaptive")
+
+
+def overrides(load: float, method: str, rim_factor: float) -> dict:
+    """The scene fields of one run (the resolution study's mesh settings at h = a_H / rim_factor)."""
+    import resolution_study as rs
+    from mfemcontact.io.scene import load_scene
+
+    aH = load_scene(rs.study_scene(load)).hertz_radius
+    case = rs.Case(load, 1, float(f"{aH / rim_factor:.3g}"), aH)
+    over = case.overrides()
+    if method == "adaptive":
+        over.update({"discretisation.rim_following": True, "discretisation.rim_band": 0.0})
+    return over
+
+
+def label(load: float, method: str, rim_factor: float) -> str:
+    return f"P{load:g}_{method}_aH{rim_factor:g}"
+
+
+def result_row(load, method, rim_factor, cost: dict, folder: Path) -> dict:
+    from mfemcontact.io.output import read_history
+    from mfemcontact.io.summary import reference_row, release_point
+
+    info = json.loads((folder / "run.json").read_text()) if (folder / "run.json").exists() else {}
+    over = overrides(load, method, rim_factor)
+    row = dict(load_N=load, method=method, h_min_um=round(over["discretisation.rim_element_size"] * 1e6, 3),
+               rim_factor=rim_factor, peak_unknowns=info.get("peak_unknowns", info.get("n_unknowns")),
+               cpu_s=cost.get("cpu_s"), peak_MB=cost.get("peak_MB"), wall_s=cost.get("wall_s"),
+               steps=cost.get("n_steps"), newton_its=cost.get("newton_its"), adaptions=info.get("adaptions", 0),
+               n_unknowns_start=info.get("n_unknowns"), status=cost.get("status"),
+               case=label(load, method, rim_factor))
+    hist = folder / "history.csv"
+    rows = read_history(hist) if hist.exists() else []
+    s = release_point(rows) if rows else None
+    if s is None:
+        row["status"] = "no gross sliding" if row["status"] == "ok" else row["status"]
+        return row
+    row.update(As_over_A0=s["A"] / reference_row(rows)["A"], Qs=s["Q"], ds=s["d"])
+    return row
+
+
+def main(argv=None) -> int:
+    import resolution_study as rs
+    from mfemcontact.costs import run_case
+    from mfemcontact.io.output import read_history, write_table
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--loads", type=float, nargs="+", default=[0.27, 2.12])
+    ap.add_argument("--rim-factor", type=float, default=16.0, help="h = a_H / rim-factor")
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    ap.add_argument("--table-only", action="store_true")
+    ap.add_argument("--runs", default=str(ROOT / "runs" / "amr"))
+    ap.add_argument("--out", default=str(ROOT / "results" / "amr"))
+    args = ap.parse_args(argv)
+    table = Path(args.out) / "table.csv"
+    rows = read_history(table) if table.exists() else []
+    done = {r["case"] for r in rows if r.get("status") == "ok"}
+    if not args.table_only:
+        for load in args.loads:
+            for method in args.methods:
+                name = label(load, method, args.rim_factor)
+                if name in done:
+                    print(f"{name}: in the table, skipped", flush=True)
+                    continue
+                print(f"{name}:", flush=True)
+                folder = Path(args.runs) / name
+                cost = run_case(rs.study_scene(load), folder, overrides(load, method, args.rim_factor), resume=True)
+                rows = [r for r in rows if r["case"] != name] + [result_row(load, method, args.rim_factor, cost, folder)]
+                rows.sort(key=lambda r: (float(r["load_N"]), float(r["rim_factor"]), str(r["method"])))
+                write_table(table, rows, COLUMNS)
+    for r in rows:
+        def f(k, fmt):
+            v = r.get(k)
+            return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "-"
+        print(f"P = {r['load_N']:g} N {r['method']:8s} h {f('h_min_um', '.3g')} um: peak unknowns "
+              f"{r.get('peak_unknowns')}, CPU {f('cpu_s', '.0f')} s, A_s/A_0 {f('As_over_A0', '.4f')}, "
+              f"Q_s {f('Qs', '.4f')} N, d_s {f('ds', '.3g')} m ({r.get('status')})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
