@@ -102,11 +102,17 @@ class Case:
     def nc_levels(self) -> int:
         return int(min(MAX_NC_LEVELS, max(1, round(math.log2(0.5 * self.aH / self.h)))))
 
+    @property
+    def bulk_levels(self) -> int:
+        """rim_bulk_levels: the bulk under the disc at the node spacing of p = 1's a_H / 8
+        (one level fewer at p = 2, whose elements are twice as large)."""
+        return int(min(max(0, self.bulk - (self.order - 1)), self.nc_levels))
+
     def overrides(self) -> dict:
         over = {"discretisation.rim_element_size": self.h, "discretisation.rim_nc_levels": self.nc_levels,
                 "discretisation.rim_band": BAND.get(self.load, DEFAULT_BAND),
                 "discretisation.rim_depth_layers": self.depth,
-                "discretisation.rim_bulk_levels": min(self.bulk, self.nc_levels),
+                "discretisation.rim_bulk_levels": self.bulk_levels,
                 "discretisation.order": self.order,
                 "discretisation.locking": "fbar" if self.order == 1 else "none"}
         if DT_RELEASE:
@@ -238,7 +244,7 @@ def print_size(c: Case, s: dict) -> None:
 
 SIZE_COLUMNS = ["case", "load_N", "order", "h_rim_um", "node_spacing_um", "rim_nc_levels", "rim_band",
                 "smallest_contact_element_um", "n_contact_nodes", "n_unknowns", "estimated_peak_MB", "predicted",
-                "fits"]
+                "fits", "depth_layers", "bulk_levels"]
 
 
 def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
@@ -253,8 +259,13 @@ def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
                          rim_band=o["discretisation.rim_band"], smallest_contact_element_um=s.get("rim_element_um"),
                          n_contact_nodes=s["n_contact_nodes"], n_unknowns=s["n_unknowns"],
                          estimated_peak_MB=s["estimated_peak_MB"], predicted=bool(s.get("predicted")),
-                         fits=bool(s.get("fits", True))))
-    write_table(path, rows, SIZE_COLUMNS)
+                         fits=bool(s.get("fits", True)), depth_layers=c.depth, bulk_levels=c.bulk))
+    # the other cases' rows stay (a dry run of a few cases updates theirs)
+    from mfemcontact.io.output import read_history
+
+    new = {r["case"] for r in rows}
+    old = [r for r in read_history(path) if r["case"] not in new] if Path(path).exists() else []
+    write_table(path, old + rows, SIZE_COLUMNS)
 
 
 def result_row(case: Case, cost: dict, folder: Path) -> dict:

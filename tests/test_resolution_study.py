@@ -176,7 +176,7 @@ def test_study_cases_and_their_mesh_settings():
         assert 1 <= L <= rs.MAX_NC_LEVELS and abs(math.log2(c.h * 2 ** L / (0.5 * c.aH))) <= 0.5
         assert c.overrides()["discretisation.locking"] == ("fbar" if c.order == 1 else "none")
         assert c.overrides()["discretisation.rim_depth_layers"] == rs.DEPTH_LAYERS
-        assert c.overrides()["discretisation.rim_bulk_levels"] == min(rs.BULK_LEVELS, L)
+        assert c.overrides()["discretisation.rim_bulk_levels"] == min(rs.BULK_LEVELS - (c.order - 1), L)
     # the check of the depth grading: its own labels and table keys
     deep = rs.cases([0.27], depth=4)[0]
     assert deep.label.endswith("_d4") and deep.key() != cs[0].key()

@@ -342,7 +342,44 @@ def virtual_experiment() -> str:
     return table(head + ["tracers found / kept"], out)
 
 
+def _depth(r: dict) -> str:
+    d = r.get("depth_layers") or "2"
+    b = r.get("bulk_levels") or "0"
+    return f"{int(float(d))} / {int(float(b))}"
+
+
+def resolution() -> str:
+    """The runs of the resolution study (results/resolution/table.csv), coarse to fine."""
+    rows = sorted(read_csv(RESULTS / "resolution" / "table.csv"),
+                  key=lambda r: (float(r["load_N"]), int(float(r["order"])), -float(r["node_spacing_um"]),
+                                 r.get("bulk_levels") or "0", r.get("depth_layers") or "2"))
+    out = []
+    for r in rows:
+        ok = r["status"] == "ok"
+        out.append([r["load_N"], r["order"], g(r["h_rim_um"]), _depth(r), thousands(r["n_unknowns"]),
+                    thousands(r["n_contact_nodes"]), f"{r['steps']} / {r['newton_its']}",
+                    thousands(r["cpu_s"]), thousands(r["peak_MB"]),
+                    f(r["As_over_A0"], 4) if ok else "-", f(r["Qs"], 3) if ok else "-",
+                    f(1e3 * float(r["ds"]), 3) if ok else "-", r["status"]])
+    return table(["P [N]", "p", "rim h [um]", "depth layers / bulk levels", "unknowns", "contact nodes",
+                  "steps / Newton its", "CPU [s]", "peak [MB]", "A_s/A_0", "Q_s [N]", "d_s [mm]", "status"], out)
+
+
+def resolution_sizes() -> str:
+    """What each case of the resolution study costs before it runs (results/resolution/sizes.csv)."""
+    rows = read_csv(RESULTS / "resolution" / "sizes.csv")
+    out = []
+    for r in rows:
+        mark = "~" if r["predicted"] == "True" else ""
+        out.append([r["load_N"], r["order"], g(r["h_rim_um"]), g(r["node_spacing_um"]), r["rim_nc_levels"],
+                    mark + thousands(r["n_contact_nodes"]), mark + thousands(r["n_unknowns"]),
+                    mark + f(float(r["estimated_peak_MB"]) / 1024, 1), "yes" if r["fits"] == "True" else "no"])
+    return table(["P [N]", "p", "rim h [um]", "node spacing [um]", "levels", "contact nodes", "unknowns",
+                  "est. peak [GB]", "fits in 24 GB"], out)
+
+
 BLOCKS = {
+    "resolution": resolution, "resolution_sizes": resolution_sizes,
     "demo": demo, "study_cost": study_cost, "study": study, "mesh_independence": mesh_independence,
     "accuracy_cost": accuracy_cost, "step_bench": step_bench, "stability": stability,
     "line_search": line_search, "linear_solvers": linear_solvers, "assembly": assembly,
@@ -351,6 +388,8 @@ BLOCKS = {
 
 #: the files each block reads (for the reader of the README and the test)
 SOURCES = {
+    "resolution": ["results/resolution/table.csv"],
+    "resolution_sizes": ["results/resolution/sizes.csv"],
     "demo": ["results/demo/run.json", "results/demo/history.csv"],
     "study_cost": [f"results/sphere/{c}/run.json" for c in STUDY_CASES],
     "study": ["results/summary.csv"],

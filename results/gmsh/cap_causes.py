@@ -9,7 +9,6 @@ the built-in cap at the same order and symmetry.  Writes results/gmsh/cap_causes
     python results/gmsh/cap_causes.py
 """
 
-import csv
 import math
 import sys
 import tempfile
@@ -21,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from mfemcontact import runner  # noqa: E402
+from mfemcontact.io.output import write_table  # noqa: E402
 from mfemcontact.fem import meshing  # noqa: E402
 from mfemcontact.identify import pressure_moment_area  # noqa: E402
 from mfemcontact.io.scene import load_scene  # noqa: E402
@@ -98,11 +98,7 @@ def main():
             print({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in r.items()}, flush=True)
             rows.append(r)
     out = ROOT / "results" / "gmsh" / "cap_causes.csv"
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_table(out, rows, list(rows[0]))
     print(f"wrote {out}")
 
 

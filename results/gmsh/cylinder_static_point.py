@@ -10,7 +10,6 @@ Writes results/gmsh/cylinder_static_point.csv:
     python results/gmsh/cylinder_static_point.py
 """
 
-import csv
 import math
 import sys
 import tempfile
@@ -20,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from mfemcontact import runner  # noqa: E402
+from mfemcontact.io.output import write_table  # noqa: E402
 from mfemcontact.io.scene import load_scene  # noqa: E402
 
 BASE = dict(R=5e-3, L=10e-3, lc=1.5e-3, lc_contact=0.08e-3)
@@ -59,11 +59,7 @@ def main():
             rows.append(run(*case, Path(tmp) / f"case{k}"))
             print(rows[-1], flush=True)
     out = ROOT / "results" / "gmsh" / "cylinder_static_point.csv"
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_table(out, rows, list(rows[0]))
     print(f"wrote {out}")
 
 

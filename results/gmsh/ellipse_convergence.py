@@ -12,7 +12,6 @@ results/gmsh/ellipse_convergence.csv and .png:
     python results/gmsh/ellipse_convergence.py
 """
 
-import csv
 import math
 import sys
 import tempfile
@@ -24,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from mfemcontact import runner  # noqa: E402
+from mfemcontact.io.output import write_table  # noqa: E402
 from mfemcontact.physics import analytic  # noqa: E402
 from mfemcontact.io.scene import load_scene  # noqa: E402
 
@@ -77,11 +77,7 @@ def main():
                  b_rate=fits["b_err"] if r["mesh"] == "structured" else "",
                  a_hertz_mm=1e3 * aH, b_hertz_mm=1e3 * bH)
     out = ROOT / "results" / "gmsh" / "ellipse_convergence.csv"
-    with open(out, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_table(out, rows, list(rows[0]))
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
