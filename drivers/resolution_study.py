@@ -13,7 +13,7 @@ and p = 2 at twice those element sizes (the same node spacing).  Mesh settings
 (:func:`Case.overrides`): ``rim_element_size`` = h; ``rim_nc_levels`` = L with the
 graded contact region at h 2^L ~ a_H / 2 (L <= 6); the levels confined to a surface
 layer graded into the depth (``rim_depth_layers`` = 2: two layers of h under the surface,
-then one of each coarser size, :func:`mfemcontact.fem.meshing.refine_surface_layer`); the rim
+then one of each coarser size, :func:`mfemcontact.fem.refinement.refine_surface_layer`); the rim
 band ``rim_band`` (0.45 a_H at 0.27 N, where the trailing edge lifts nodes down to 0.63 a_H,
 0.35 a_H otherwise) at h and the rest of the 1.3 a_H disc at 2 h; ``loading.dt_release``
 caps the step near gross sliding so that d_s is bracketed within 0.01 mm (see below).

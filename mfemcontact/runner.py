@@ -22,7 +22,7 @@ from pathlib import Path
 import mfem.ser as mfem
 import numpy as np
 
-from .fem import meshing
+from .fem import meshing, refinement
 from .solvers import newton
 from .fem.body import ElasticBody, StaticProblem
 from .costs import memory_check
@@ -127,14 +127,14 @@ def _gmsh_mesh(scene) -> "mfem.Mesh":
                    contact=True) as gb:
         mesh = gb.mesh
         if d.rim_element_size > 0 and scene.rim_radius:
-            meshing.refine_near(mesh, gb.summit, d.rim_refine_factor * scene.rim_radius,
+            refinement.refine_near(mesh, gb.summit, d.rim_refine_factor * scene.rim_radius,
                                 math.sqrt(2.0) * d.rim_element_size, nonconforming=True,
                                 geometry=gb.geometry,
                                 max_passes=d.rim_nc_levels or GMSH_RIM_PASSES)
         for _ in range(d.refine_uniform):
             mesh.UniformRefinement()
             if gb.geometry is not None:
-                meshing.snap_to_geometry(mesh, gb.geometry)
+                refinement.snap_to_geometry(mesh, gb.geometry)
         mesh.NodesUpdated()
     return mesh
 
@@ -164,24 +164,24 @@ def build_mesh(scene) -> "mfem.Mesh":
         mesh = meshing.cached_mesh("sphere_cap", **params)
         if nc_levels and d.rim_following:
             # rim following: the static layer one level short; the adaptions add the last one
-            meshing.refine_surface_layer(mesh, 2.0 * d.rim_element_size, nc_levels - 1, region,
+            refinement.refine_surface_layer(mesh, 2.0 * d.rim_element_size, nc_levels - 1, region,
                                          d.rim_depth_layers,
                                          bulk_levels=min(d.rim_bulk_levels, nc_levels - 1))
         elif nc_levels and d.rim_depth_layers > 0:
             # the same levels confined to a surface layer graded into the depth
             a = scene.hertz_radius
             band = (a * (1.0 - d.rim_band), a * (1.0 + d.rim_band)) if d.rim_band > 0 else None
-            meshing.refine_surface_layer(mesh, d.rim_element_size, nc_levels, region,
+            refinement.refine_surface_layer(mesh, d.rim_element_size, nc_levels, region,
                                          d.rim_depth_layers, band=band, bulk_levels=d.rim_bulk_levels)
         elif nc_levels:
             # nc_levels hanging-node bisections of every element meeting the ball of radius
             # rim_refine_factor * a_H around the summit: rim_element_size * 2^L -> rim_element_size;
             # with a rim band, the ball stops one level earlier and the band gets the last one
             band = d.rim_band > 0
-            meshing.refine_near(mesh, (0.0, 0.0, 0.0), region, 1e-3 * d.rim_element_size,
+            refinement.refine_near(mesh, (0.0, 0.0, 0.0), region, 1e-3 * d.rim_element_size,
                                 nonconforming=True, max_passes=nc_levels - 1 if band else nc_levels)
             if band:
-                meshing.refine_towards_circle(mesh, scene.hertz_radius, d.rim_element_size,
+                refinement.refine_towards_circle(mesh, scene.hertz_radius, d.rim_element_size,
                                               d.rim_band * scene.hertz_radius, graded=False,
                                               max_passes=1)
     elif g.type == "box":
@@ -194,7 +194,7 @@ def build_mesh(scene) -> "mfem.Mesh":
     for _ in range(d.refine_uniform):
         mesh.UniformRefinement()
         if g.type == "sphere_cap":
-            meshing.snap_to_geometry(mesh)
+            refinement.snap_to_geometry(mesh)
     return mesh
 
 

@@ -169,7 +169,7 @@ class RimFollowing:
     def __call__(self, stepper: "Stepper", phase, inc: Increment, ev: dict) -> dict:
         from dataclasses import replace
 
-        from .fem.meshing import _element_corners, element_levels
+        from .fem.refinement import _element_corners, element_levels
         from .problems import adapt
         from .solvers.stepping import SteppingError
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import mfem.ser as mfem
 
-from mfemcontact.fem.meshing import SurfaceLayer, element_levels, mesh_geometry
+from mfemcontact.fem.meshing import mesh_geometry
+from mfemcontact.fem.refinement import SurfaceLayer, element_levels
 from mfemcontact.fem.spaces import node_coordinates
 from mfemcontact.io.scene import load_scene
 from mfemcontact.physics.friction import STATE_OPEN, STATE_SLIP, STATE_STICK
@@ -135,7 +136,7 @@ def test_settings_target_the_front_one_level_finer_than_the_layer(tmp_path):
     st = adapt.AdaptSettings.of_scene(scene)
     assert st.base.size == pytest.approx(2 * st.size) and st.base.levels == st.levels - 1
     geom = mesh_geometry(prob.body.mesh)
-    from mfemcontact.fem.meshing import _element_corners
+    from mfemcontact.fem.refinement import _element_corners
 
     C = _element_corners(prob.body.mesh)
     front = np.array([[0.8e-3, 0.0, 0.0]])

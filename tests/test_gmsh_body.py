@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mfemcontact.fem import gmsh_body, meshing
+from mfemcontact.fem import gmsh_body, meshing, refinement
 from mfemcontact.fem.body import ElasticBody, StaticProblem
 from mfemcontact.errors import InputError
 from mfemcontact.physics.materials import MaterialLaw
@@ -140,7 +140,7 @@ def test_regions_and_groups_by_name(tmp_path):
         assert b.regions == {"soft": 1, "stiff": 2}
         assert gmsh_body.mesh_regions(mesh) == b.regions
         attrs = np.array([mesh.GetAttribute(e) for e in range(mesh.GetNE())])
-        C = meshing._element_corners(mesh).mean(axis=1)
+        C = refinement._element_corners(mesh).mean(axis=1)
         assert np.array_equal(attrs, np.where(C[:, 0] < 1e-3, 1, 2))
         assert set(meshing.boundary_areas(mesh)) == {meshing.BOTTOM, meshing.CONTACT, meshing.FREE}
         # the interface x = 1 mm is no boundary
@@ -307,10 +307,10 @@ def test_rim_refinement_puts_new_nodes_on_the_exact_surface():
     geo = ROOT / "meshes" / "pdms_cap.geo"
     with gmsh_body.open_body(geo, COARSE_CAP) as b:
         ne0 = b.mesh.GetNE()
-        meshing.refine_near(b.mesh, b.summit, 1.5e-3, 0.4e-3, geometry=b.geometry)
+        refinement.refine_near(b.mesh, b.summit, 1.5e-3, 0.4e-3, geometry=b.geometry)
         mesh = b.mesh
         assert mesh.GetNE() > 2 * ne0 and mesh.Nonconforming()
-        nodes, fes, X, _ = meshing._node_view(mesh)
+        nodes, fes, X, _ = refinement._node_view(mesh)
         ids = sorted({d for i in range(mesh.GetNBE()) if mesh.GetBdrAttribute(i) == meshing.CONTACT
                       for d in fes.GetBdrElementDofs(i)})
         R = to_scipy(fes.GetConformingRestriction())

@@ -8,6 +8,7 @@ import mfem.ser as mfem
 
 from mfemcontact import InputError
 from mfemcontact.fem import meshing as M
+from mfemcontact.fem import refinement as R
 
 
 # ---------------------------------------------------------------- helpers
@@ -167,11 +168,11 @@ def test_cap_full_model():
 def test_cap_grading_fine_in_contact_region(cap1):
     hf, c, hc = 1.5e-3 / 4, 2.5e-3, 1.5e-3
     g = M.mesh_geometry(cap1)
-    C = M._element_corners(cap1)
+    C = R._element_corners(cap1)
     rho = np.hypot(C[..., 0], C[..., 1])
     on_top = C[..., 2].max(axis=1) > (g.top_height(rho)).max(axis=1) - 1e-12
     inside = on_top & (rho.max(axis=1) <= c * (1 + 1e-9))
-    size = M.element_sizes(cap1)
+    size = R.element_sizes(cap1)
     assert inside.sum() > 40
     assert size[inside].max() < 1.05 * hf
     assert size.max() < 1.25 * hc
@@ -208,11 +209,11 @@ def test_halfspace_default_mesh(hs1):
     assert np.hypot(X[:, 0], X[:, 1]).max() == pytest.approx(20e-3, rel=1e-13)
     assert rel(M.mesh_volume(hs1), g.exact_volume()) < 5e-3
     # element size on the loaded disc
-    C = M._element_corners(hs1)
+    C = R._element_corners(hs1)
     rho = np.hypot(C[..., 0], C[..., 1]).max(axis=1)
     on_disc = (C[..., 2].max(axis=1) > -1e-15) & (rho <= 1e-3 * (1 + 1e-9))
     assert on_disc.sum() > 50
-    assert M.element_sizes(hs1)[on_disc].max() < 1.3 * 1e-3 / 8
+    assert R.element_sizes(hs1)[on_disc].max() < 1.3 * 1e-3 / 8
 
 
 def test_halfspace_curved_areas_and_normals():
@@ -279,7 +280,7 @@ def test_snap_after_uniform_refinement():
     e0 = rel(M.mesh_volume(m), g.exact_volume())
     m.UniformRefinement()
     assert rel(M.mesh_volume(m), g.exact_volume()) == pytest.approx(e0, rel=1e-6)  # same polyhedron
-    moved = M.snap_to_geometry(m)
+    moved = R.snap_to_geometry(m)
     assert 0 < moved < 1e-4
     assert rel(M.mesh_volume(m), g.exact_volume()) < e0 / 3
     _, X = node_coords(m)
@@ -298,7 +299,7 @@ def test_snap_halfspace_disc_edge():
     g = M.mesh_geometry(m)
     m.UniformRefinement()
     a0 = rel(M.boundary_areas(m)[M.CONTACT], g.exact_boundary_areas()[M.CONTACT])
-    M.snap_to_geometry(m)
+    R.snap_to_geometry(m)
     a1 = rel(M.boundary_areas(m)[M.CONTACT], g.exact_boundary_areas()[M.CONTACT])
     assert a1 < a0 / 3
     _, X = node_coords(m)
@@ -312,7 +313,7 @@ def test_refine_near_nonconforming(order):
     e0 = rel(M.mesh_volume(m), g.exact_volume())
     ne0 = m.GetNE()
     radius, target = 1.2e-3, 0.2e-3
-    passes = M.refine_near(m, [0.0, 0.0, 0.0], radius, target)
+    passes = R.refine_near(m, [0.0, 0.0, 0.0], radius, target)
     assert passes >= 1 and m.GetNE() > ne0 and m.Nonconforming()
     # hanging nodes exist: conforming H1 space is smaller than the broken one
     fec = mfem.H1_FECollection(order, 3)
@@ -320,10 +321,10 @@ def test_refine_near_nonconforming(order):
     assert fes.GetConformingVSize() < fes.GetVSize()
     assert fes.GetConformingProlongation() is not None
     # every element meeting the ball is small enough
-    C = M._element_corners(m)
+    C = R._element_corners(m)
     lo, hi = C.min(axis=1), C.max(axis=1)
     meets = np.linalg.norm(np.maximum(0, np.maximum(lo, -hi)), axis=1) <= radius
-    assert M.element_sizes(m)[meets].max() <= target * (1 + 1e-9)
+    assert R.element_sizes(m)[meets].max() <= target * (1 + 1e-9)
     # geometry still right: volume, positive Jacobians, true cap nodes on the sphere
     assert rel(M.mesh_volume(m), g.exact_volume()) <= e0 * 1.001 + 1e-7
     assert M.mesh_quality(m)["min_detJ"] > 0
@@ -346,18 +347,18 @@ def test_refine_near_nonconforming(order):
 def _layered_cap(levels, depth_layers, band=None, size=0.1e-3, region=1.2e-3):
     m = M.sphere_cap_mesh(element_size=3e-3, contact_element_size=size * 2 ** levels,
                           contact_region_radius=region)
-    marked = M.refine_surface_layer(m, size, levels, region, depth_layers, band=band)
+    marked = R.refine_surface_layer(m, size, levels, region, depth_layers, band=band)
     return m, marked
 
 
 def _columns(m, rho0):
     """Sizes and depths (top corner) of the elements whose corners straddle rho = rho0 on y ~ 0."""
     g = M.mesh_geometry(m)
-    C = M._element_corners(m)
+    C = R._element_corners(m)
     rho = np.hypot(C[..., 0], C[..., 1])
     hit = (rho.min(axis=1) <= rho0) & (rho.max(axis=1) >= rho0) & (C[..., 1].min(axis=1) <= 1e-12)
     depth = (g.top_height(rho) - C[..., 2]).min(axis=1)
-    return M.element_sizes(m)[hit], depth[hit]
+    return R.element_sizes(m)[hit], depth[hit]
 
 
 @pytest.mark.parametrize("depth_layers", [2, 4])
@@ -393,7 +394,7 @@ def test_surface_layer_grows_as_the_area_not_the_volume():
         base = M.sphere_cap_mesh(element_size=3e-3, contact_element_size=0.4e-3,
                                  contact_region_radius=region)
         n0 = base.GetNE()
-        M.refine_surface_layer(base, 0.4e-3 / 2 ** levels, levels, region, 2)
+        R.refine_surface_layer(base, 0.4e-3 / 2 ** levels, levels, region, 2)
         ne.append(base.GetNE() - n0)
     assert 3.0 < ne[1] / ne[0] < 5.5
     ball = []
@@ -401,7 +402,7 @@ def test_surface_layer_grows_as_the_area_not_the_volume():
         base = M.sphere_cap_mesh(element_size=3e-3, contact_element_size=0.4e-3,
                                  contact_region_radius=region)
         n0 = base.GetNE()
-        M.refine_near(base, [0.0, 0.0, 0.0], region, 1e-9, max_passes=passes)
+        R.refine_near(base, [0.0, 0.0, 0.0], region, 1e-9, max_passes=passes)
         ball.append(base.GetNE() - n0)
     assert ball[1] / ball[0] > 6.0
 
@@ -410,9 +411,9 @@ def test_surface_layer_band_last_level_only():
     """With a band, the last level refines only the band: no finest element away from it."""
     size, levels, band = 0.1e-3, 2, (0.5e-3, 0.8e-3)
     m, _ = _layered_cap(levels, 2, band=band, size=size)
-    C = M._element_corners(m)
+    C = R._element_corners(m)
     rho = np.hypot(C[..., 0], C[..., 1])
-    fine = M.element_sizes(m) <= 1.5 * size
+    fine = R.element_sizes(m) <= 1.5 * size
     assert fine.any()
     # a finest element either meets the band or is a 2:1 transition neighbour of one
     assert rho.min(axis=1)[fine].min() >= band[0] - 4 * size
@@ -427,7 +428,7 @@ def test_bulk_levels_refine_the_bulk_under_the_disc():
     m, _ = _layered_cap(levels, 2, size=size, region=region)
     mb = M.sphere_cap_mesh(element_size=3e-3, contact_element_size=size * 2 ** levels,
                            contact_region_radius=region)
-    M.refine_surface_layer(mb, size, levels, region, 2, bulk_levels=1)
+    R.refine_surface_layer(mb, size, levels, region, 2, bulk_levels=1)
     assert mb.GetNE() > m.GetNE()
     h, depth = _columns(mb, 0.3e-3)
     mid = (depth > 0.3e-3) & (depth < 0.6e-3)  # under the layer, inside the region's depth
@@ -435,15 +436,15 @@ def test_bulk_levels_refine_the_bulk_under_the_disc():
     h0, depth0 = _columns(m, 0.3e-3)
     assert h0[(depth0 > 0.3e-3) & (depth0 < 0.6e-3)].max() > 3.0 * size  # without: the base size
     with pytest.raises(InputError, match="bulk_levels"):
-        M.SurfaceLayer(size, levels, region, 2, bulk_levels=3)
+        R.SurfaceLayer(size, levels, region, 2, bulk_levels=3)
 
 
 def test_surface_layer_input_errors():
     m = M.sphere_cap_mesh(element_size=3e-3)
     with pytest.raises(InputError, match="depth_layers"):
-        M.refine_surface_layer(m, 1e-4, 2, 1e-3, 0)
+        R.refine_surface_layer(m, 1e-4, 2, 1e-3, 0)
     with pytest.raises(InputError, match="size"):
-        M.refine_surface_layer(m, -1e-4, 2, 1e-3, 2)
+        R.refine_surface_layer(m, -1e-4, 2, 1e-3, 2)
 
 
 # ---------------------------------------------------------------- cache

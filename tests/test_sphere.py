@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from mfemcontact.physics import analytic
-from mfemcontact.fem import meshing
+from mfemcontact.fem import meshing, refinement
 from mfemcontact.io.output import read_history
 from mfemcontact.runner import build_mesh, run_contact
 from mfemcontact.io.scene import load_scene
@@ -45,7 +45,7 @@ def test_nonconforming_rim_refinement_of_the_study_mesh():
                                     discretisation__rim_nc_levels=0))
     mesh = build_mesh(scene)
     assert mesh.Nonconforming() and not base.Nonconforming()
-    assert meshing.element_sizes(mesh).min() == pytest.approx(0.5 * meshing.element_sizes(base).min(),
+    assert refinement.element_sizes(mesh).min() == pytest.approx(0.5 * refinement.element_sizes(base).min(),
                                                               rel=0.05)
     assert mesh.GetNE() >= base.GetNE() + 7 * 30  # the ~40 elements meeting the ball split into 8
     assert meshing.mesh_quality(mesh)["min_detJ"] > 0

@@ -51,7 +51,8 @@ from mfemcontact.fem.body import ElasticBody, direct_solve
 from mfemcontact.problems.surface import RigidPlane
 from mfemcontact.physics.friction import STATE_STICK, FrictionLaw
 from mfemcontact.physics.materials import MaterialLaw
-from mfemcontact.fem.meshing import element_sizes, halfspace_cylinder_mesh, snap_to_geometry, sphere_cap_mesh
+from mfemcontact.fem.meshing import halfspace_cylinder_mesh, sphere_cap_mesh
+from mfemcontact.fem.refinement import element_sizes, snap_to_geometry
 from mfemcontact.problems.contact_problem import BOTTOM, ContactProblem, Step
 
 G, NU, SIGMA = 0.6e6, 0.499, 0.03e6

@@ -1,6 +1,7 @@
 """Finite elements on MFEM: meshes, spaces, the body and its energy (theory.md section 2).
 
-- :mod:`.meshing`     sample geometries as hexahedral meshes, snapping, local refinement, the mesh cache
+- :mod:`.meshing`     sample geometries as hexahedral meshes, their exact geometries, measures, the mesh cache
+- :mod:`.refinement`  snapping onto the exact geometry, local hanging-node refinement, the surface layer
 - :mod:`.gmsh_body`   bodies from gmsh (``.geo`` / ``.msh``); :mod:`.geo_safety` refuses unsafe ``.geo`` scripts
 - :mod:`.spaces`      the thin layer over MFEM: spaces, quadrature data, prolongation, matrices
 - :mod:`.assembly`    element kernel and batched assembly of energy, residual and tangent

@@ -61,7 +61,7 @@ def mesh_regions(mesh) -> dict:
 
 
 class GmshSurfaceGeometry:
-    """Exact contact surface of a gmsh model, for :func:`meshing.snap_to_geometry`.
+    """Exact contact surface of a gmsh model, for :func:`refinement.snap_to_geometry`.
 
     Valid only while the gmsh model is loaded (inside :func:`open_body`).
     """

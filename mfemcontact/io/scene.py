@@ -530,7 +530,7 @@ class Discretisation(_Section):
     rim_depth_layers: int = _spec(0, "sphere: hanging-node levels confined to a surface layer "
                                   "graded into the depth: this many layers (rounded up to even) "
                                   "of rim_element_size under the surface, then half as many of "
-                                  "each coarser size (meshing.refine_surface_layer); the last "
+                                  "each coarser size (refinement.refine_surface_layer); the last "
                                   "level only in the rim band when rim_band > 0; 0 = every level "
                                   "refines the whole rim_refine_factor * a_H ball", type="int",
                                   interval="[0, 16]",

@@ -14,7 +14,7 @@ Where (the indicator, from a converged state):
 The flagged faces and elements are widened to every element whose corners come
 within ``margin`` (m) of them, laterally, because the rim moves between adaptions.
 The target level of an element (:class:`FrontRule`) is the static surface layer's
-(:class:`mfemcontact.fem.meshing.SurfaceLayer`) plus one on the front zone, near the
+(:class:`mfemcontact.fem.refinement.SurfaceLayer`) plus one on the front zone, near the
 surface (the same depth rule as the layer's finest level).  Elements below their
 target are bisected (``Mesh.GeneralRefinement``), groups of siblings all above it
 are merged (``Mesh.DerefineByError``), never below the static layer.
@@ -41,8 +41,8 @@ import numpy as np
 import mfem.ser as mfem
 
 from ..errors import InputError
-from ..fem.meshing import (SurfaceLayer, _element_corners, element_levels, mesh_geometry,
-                           refine_to_levels, snap_to_geometry)
+from ..fem.meshing import mesh_geometry
+from ..fem.refinement import SurfaceLayer, _element_corners, element_levels, refine_to_levels, snap_to_geometry
 from ..fem.spaces import vector_space
 from ..physics.friction import STATE_OPEN, STATE_STICK
 

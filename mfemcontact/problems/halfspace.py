@@ -33,7 +33,7 @@ builder's ``refinement``; the geometry stays exact).  With
 ``discretisation.rim_nc_levels`` = L > 0 the disc is meshed at
 rim_element_size 2^L and then refined with hanging nodes towards the disc
 edge, where the traction jumps, to rim_element_size within
-(``rim_refine_factor`` - 1) r of the edge (:func:`meshing.refine_towards_circle`, graded).
+(``rim_refine_factor`` - 1) r of the edge (:func:`refinement.refine_towards_circle`, graded).
 
 Accuracy (linear, nu = 0.49, README): the surface u_z is a (1 - 2 nu) = 0.02
 effect, about 1/50 of |u|, so 2 % of u_z needs the whole displacement to
@@ -61,7 +61,8 @@ from ..physics import analytic
 from ..solvers import newton
 from ..fem.body import ElasticBody, StaticProblem, direct_solve
 from ..physics.materials import MaterialLaw
-from ..fem.meshing import halfspace_cylinder_mesh, refine_towards_circle
+from ..fem.meshing import halfspace_cylinder_mesh
+from ..fem.refinement import refine_towards_circle
 from .traction import SurfaceTraction
 
 ATTR_SYMMETRY, ATTR_DISC, ATTR_TOP, ATTR_TRUNCATION = 2, 3, 4, 5
@@ -179,7 +180,7 @@ def mesh_parameters(scene) -> dict:
 def build_mesh(scene, growth: float = 1.25):
     """The scene's graded mesh; with ``rim_nc_levels`` > 0 refined towards the disc edge.
 
-    Edge refinement (:func:`meshing.refine_towards_circle`, graded): to ``rim_element_size`` (divided by
+    Edge refinement (:func:`refinement.refine_towards_circle`, graded): to ``rim_element_size`` (divided by
     2^refine_uniform) within (``rim_refine_factor`` - 1) r of the edge circle.
     """
     mesh = halfspace_cylinder_mesh(growth=growth, **mesh_parameters(scene))
