@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from mfemcontact import runner  # noqa: E402
 from mfemcontact.io.output import write_table  # noqa: E402
-from mfemcontact.fem import meshing  # noqa: E402
+from mfemcontact.fem import refinement  # noqa: E402
 from mfemcontact.identify import pressure_moment_area  # noqa: E402
 from mfemcontact.io.scene import load_scene  # noqa: E402
 
@@ -61,8 +61,8 @@ def mesh_measures(prob, scene):
     Xc = X[s.nodes]
     rho = np.hypot(Xc[:, 0], Xc[:, 1])
     m = prob.body.mesh
-    size = meshing.element_sizes(m)
-    centre = meshing._element_corners(m).mean(axis=1)
+    size = refinement.element_sizes(m)
+    centre = refinement._element_corners(m).mean(axis=1)
     near = (np.hypot(centre[:, 0], centre[:, 1]) < 1.2e-3) & (centre[:, 2] > -0.5e-3)
     cap = 2 * math.pi * R * H_CAP / 2
     return dict(n_elements=m.GetNE(), n_unknowns=prob.size,
