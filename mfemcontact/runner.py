@@ -14,6 +14,7 @@ contact, no tangential multipliers without friction.  A contact run advances thr
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
