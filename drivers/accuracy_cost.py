@@ -13,8 +13,8 @@ element a_H/8 in the refined ball, dt_max = 0.3 s, direct solver):
 - rim element a_H/4, a_H/16 (hanging-node refinement of the ball 1.4 a_H);
 - rim band: the ball at a_H/8 and a band 0.35 a_H on either side of the Hertz
   rim circle at a_H/16 (``discretisation.rim_band``: static refinement along
-  the path the rim sweeps during shear; rim-following adaptive refinement is
-  not implemented); at 0.27 N, where the trailing edge lifts nodes down to
+  the path the rim sweeps during shear; the adaptive alternative,
+  ``discretisation.rim_following``, is compared in drivers/amr_study.py); at 0.27 N, where the trailing edge lifts nodes down to
   0.63 a_H, also a band of 0.45 a_H;
 - p = 2 (rim element a_H/4 and a_H/8: the node spacing of p = 1 at a_H/8, a_H/16)
   and, at 0.27 N, p = 2 with the ball at a_H/4 and a 0.45 a_H rim band at a_H/8, and
