@@ -137,13 +137,16 @@ def cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS) -> list[Cas
     return out
 
 
+def _int_or(value, default: int) -> int:
+    """A table cell as an int; an empty or missing cell is ``default``."""
+    missing = value in (None, "") or (isinstance(value, float) and math.isnan(value))
+    return default if missing else int(float(value))
+
+
 def row_key(r: dict) -> tuple:
-    depth = r.get("depth_layers")
-    depth = DEPTH_LAYERS if depth in (None, "") or (isinstance(depth, float) and math.isnan(depth)) else int(float(depth))
-    bulk = r.get("bulk_levels")  # rows from before the bulk levels: none
-    bulk = 0 if bulk in (None, "") or (isinstance(bulk, float) and math.isnan(bulk)) else int(float(bulk))
+    # rows from before the bulk levels have none (0)
     return (round(float(r["load_N"]), 6), str(r["model"]), int(float(r["order"])), round(float(r["h_rim_um"]), 3),
-            depth, bulk)
+            _int_or(r.get("depth_layers"), DEPTH_LAYERS), _int_or(r.get("bulk_levels"), 0))
 
 
 def read_table(path: Path) -> list[dict]:

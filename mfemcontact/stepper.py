@@ -165,30 +165,35 @@ class RimFollowing:
         self.rebuild, self.make_solve = rebuild, make_solve
         self.adaptions = 0
         self.peak_unknowns = 0  # the largest problem the run solved
+        self._mesh_text = None  # (adaptions, the mesh as checkpoint text): printed once per mesh
+
+    def checkpoint_entries(self, prob) -> dict:
+        """The adapted mesh (MFEM's NC format, with its refinement tree) and the adaption count."""
+        from .io import checkpoint as ckpt
+
+        if self._mesh_text is None or self._mesh_text[0] != self.adaptions:
+            self._mesh_text = (self.adaptions, ckpt.mesh_text(prob.body.mesh))
+        return dict(mesh=self._mesh_text[1], adaptions=self.adaptions)
 
     def __call__(self, stepper: "Stepper", phase, inc: Increment, ev: dict) -> dict:
         from dataclasses import replace
 
-        from .fem.refinement import _element_corners, element_levels
         from .problems import adapt
         from .solvers.stepping import SteppingError
 
         prob, rec = stepper.prob, stepper.rec
         u_vd = prob.body.prolong(prob.state.u) if self.settings.bulk_fraction > 0 else None
         target = self.settings.target(prob, ev["state"], u_vd)
-        mesh = prob.body.mesh
-        levels, want = element_levels(mesh), target(_element_corners(mesh))
-        if not ((levels < want).any() or (self.settings.coarsen and (levels > want).any())):
-            return ev
         true_fields = {}
         if rec.u0 is not None:
             true_fields["u0"] = rec.u0
         if rec.static_u is not None:
             true_fields["static_u"] = rec.static_u[prob.body.true_to_vdof_index()]
-        new, out, info = adapt.adapt(prob, prob.state, ev["state"], lambda p, s: target, self.rebuild,
-                                     true_fields=true_fields, coarsen=self.settings.coarsen)
-        if not info["refined"] and not info["derefined"]:
-            pass  # nothing changed in the end (derefinement blocked); the rebuilt problem is the same
+        adapted = adapt.adapt(prob, prob.state, target, self.rebuild, true_fields=true_fields,
+                              coarsen=self.settings.coarsen)
+        if adapted is None:  # the mesh is already at its targets: the step counts as solved
+            return ev
+        new, out, _ = adapted
         solve = self.make_solve(new)
         new.set_step(replace(inc.step, dt=0.0))
         res = newton.solve(new, new.initial_guess(), solve, stepper.opts)
@@ -297,9 +302,7 @@ class Stepper:
         st, rec = self.state, self.rec
         t0 = time.perf_counter()
         rec.writer.sync()
-        mesh = {}
-        if self.adaptivity is not None:  # the adapted mesh, with its refinement tree
-            mesh = dict(mesh=ckpt.mesh_text(self.prob.body.mesh), adaptions=self.adaptivity.adaptions)
+        mesh = {} if self.adaptivity is None else self.adaptivity.checkpoint_entries(self.prob)
         data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x, **mesh,
                     phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
                     n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,

@@ -98,7 +98,7 @@ def test_refined_converged_state_re_solves_in_two_iterations(tmp_path):
         return lambda C: rule.target_levels(C, geom)
 
     ne0, n_c0 = prob.body.mesh.GetNE(), prob.n_c
-    new, extra, info = adapt.adapt(prob, prob.state, ev["state"], target_of,
+    new, extra, info = adapt.adapt(prob, prob.state, target_of(prob, ev["state"]),
                                    lambda m: build_contact_problem(scene, m), coarsen=False,
                                    true_fields={"u0": prob.state.u},
                                    surface_fields={"lamN0": prob.state.lam_N})

@@ -225,26 +225,37 @@ class SurfaceLayer:
         if not 0 <= int(self.bulk_levels) <= int(self.levels):
             raise InputError("bulk_levels", self.bulk_levels, f"an integer in [0, levels = {self.levels}]")
 
-    def zone(self, k: int, corners: np.ndarray, geometry, band=None) -> np.ndarray:
-        """Elements (corners (NE, 8, 3)) meeting Z_k; ``band`` replaces the cylinder if given."""
-        s_k = self.size * 2.0 ** (int(self.levels) - k)
-        rho = np.hypot(corners[..., 0], corners[..., 1])
-        depth = (geometry.top_height(rho) - corners[..., 2]).min(axis=1)
-        lo, hi = rho.min(axis=1), rho.max(axis=1)
+    def zone(self, k: int, extent: tuple, band=None) -> np.ndarray:
+        """Elements meeting Z_k, from their :func:`radial_extent_and_depth`; ``band``
+        replaces the cylinder if given."""
+        lo, hi, depth = extent
         inside = lo <= self.region
         if band is not None:
             inside &= (hi >= band[0]) & (lo <= min(band[1], self.region))
         if k <= int(self.bulk_levels):  # the bulk under the contact: as deep as the region is wide
             return inside & (depth < self.region)
-        return inside & (depth < (int(self.depth_layers) - 0.5) * s_k)
+        return inside & (depth < self.layer_depth(self.size * 2.0 ** (int(self.levels) - k)))
+
+    def layer_depth(self, size: float) -> float:
+        """Depth (m) of the zone of the level that makes elements of ``size``."""
+        return (int(self.depth_layers) - 0.5) * size
 
     def target_levels(self, corners: np.ndarray, geometry) -> np.ndarray:
         """Wanted level of each element (0 = the base mesh)."""
         L = int(self.levels)
+        extent = radial_extent_and_depth(corners, geometry)
         t = np.zeros(len(corners), dtype=np.int64)
         for k in range(1, L + 1):
-            t += self.zone(k, corners, geometry, self.band if k == L else None)
+            t += self.zone(k, extent, self.band if k == L else None)
         return t
+
+
+def radial_extent_and_depth(corners: np.ndarray, geometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per element (corners (NE, 8, 3)): the smallest and largest corner distance from the
+    axis and the depth of the shallowest corner below the top surface (m)."""
+    rho = np.hypot(corners[..., 0], corners[..., 1])
+    depth = (geometry.top_height(rho) - corners[..., 2]).min(axis=1)
+    return rho.min(axis=1), rho.max(axis=1), depth
 
 
 def element_levels(mesh) -> np.ndarray:

@@ -24,8 +24,10 @@ stopped``                     (time t, the plate travel at gross sliding d_gross
                               :class:`~mfemcontact.solvers.stepping.StepController` (h, bounds,
                               factors, consecutive and total cut-backs)
 ``rec.*``                     the recorder's reference state at d = 0 (``in0, A0_nodes,
-                              w0``), the static-point displacement ``static_u`` and the
-                              step counter ``step``
+                              w0, u0``), the static-point displacement ``static_u``, the
+                              step counter ``step`` and the snapshots' ``mesh_version``
+``mesh``, ``adaptions``       rim following only: the adapted mesh (:func:`mesh_text`) and
+                              the number of adaptions so far
 ``n_rows``                    the number of history rows this state belongs to
 ``wall_time``                 run time (s) up to this step, carried over by a resume
 ``none_keys``                 names of the entries whose value is None

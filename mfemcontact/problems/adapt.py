@@ -42,7 +42,8 @@ import mfem.ser as mfem
 
 from ..errors import InputError
 from ..fem.meshing import mesh_geometry
-from ..fem.refinement import SurfaceLayer, _element_corners, element_levels, refine_to_levels, snap_to_geometry
+from ..fem.refinement import (SurfaceLayer, _element_corners, element_levels, radial_extent_and_depth,
+                               refine_to_levels, snap_to_geometry)
 from ..fem.spaces import vector_space
 from ..physics.friction import STATE_OPEN, STATE_STICK
 
@@ -107,18 +108,17 @@ def bulk_errors(fes: "mfem.FiniteElementSpace", u_vdofs: np.ndarray) -> np.ndarr
 
 @dataclass(frozen=True)
 class FrontRule:
-    """Target levels: the static ``layer`` plus ``extra`` levels within ``margin`` (m,
-    laterally) of the points ``front`` (k, 3) and less than (depth_layers - 1/2) times the
-    finest size below the surface; lengths in m."""
+    """Target levels: the static ``layer`` plus one level within ``margin`` (m, laterally) of
+    the points ``front`` (k, 3) and as shallow as a level of half the layer's finest size
+    would be (:meth:`SurfaceLayer.layer_depth`); lengths in m."""
 
     layer: SurfaceLayer
     front: np.ndarray
     margin: float
-    extra: int = 1
 
     def target_levels(self, corners: np.ndarray, geometry) -> np.ndarray:
         t = self.layer.target_levels(corners, geometry)
-        if len(self.front) == 0 or self.extra <= 0:
+        if len(self.front) == 0:
             return t
         from scipy.spatial import cKDTree
 
@@ -127,11 +127,9 @@ class FrontRule:
         half = 0.5 * np.linalg.norm(corners.max(axis=1)[:, :2] - corners.min(axis=1)[:, :2], axis=1)
         d, _ = tree.query(centre)
         near = d - half <= self.margin
-        rho = np.hypot(corners[..., 0], corners[..., 1])
-        depth = (geometry.top_height(rho) - corners[..., 2]).min(axis=1)
-        finest = self.layer.size / 2.0 ** self.extra
-        shallow = depth < (int(self.layer.depth_layers) - 0.5) * finest * 2.0 ** (self.extra - 1)
-        return t + self.extra * (near & shallow)
+        _, _, depth = radial_extent_and_depth(corners, geometry)
+        shallow = depth < self.layer.layer_depth(0.5 * self.layer.size)
+        return t + (near & shallow)
 
 
 # ------------------------------------------------------------------------ transfer
@@ -198,18 +196,19 @@ def _surface_to_vdofs(prob, values: np.ndarray) -> np.ndarray:
     return body.prolong(true)
 
 
-def adapt(prob, state, node_state: np.ndarray, target_of: Callable, rebuild: Callable,
-          true_fields: dict | None = None, surface_fields: dict | None = None,
-          coarsen: bool = True):
+def adapt(prob, state, target: Callable, rebuild: Callable, true_fields: dict | None = None,
+          surface_fields: dict | None = None, coarsen: bool = True):
     """Adapt ``prob``'s mesh in place and carry the committed ``state`` onto it.
 
-    ``target_of(prob, node_state)`` returns the target-level function of the corners
-    (e.g. a :class:`FrontRule`'s ``target_levels`` bound to the geometry);
+    ``target(corners)``: the target level of each element (e.g. a :class:`FrontRule`'s
+    ``target_levels`` bound to the geometry, :meth:`AdaptSettings.target`);
     ``rebuild(mesh)`` builds the contact problem of the adapted mesh.
     ``true_fields``: true-dof arrays (e.g. the displacement at d = 0); ``surface_fields``:
-    per-contact-node arrays (n_c, k <= 3) (e.g. lambda_N at d = 0).  Returns
-    (new problem with the transferred state, {name: transferred field}, adapt_mesh info).
-    The old problem must not be used afterwards (its mesh changed)."""
+    per-contact-node arrays (n_c, k <= 3) (e.g. lambda_N at d = 0).  Returns (new problem
+    with the transferred state, {name: transferred field}, adapt_mesh info), or None when
+    the mesh is already at its targets (no element to refine, no sibling group to merge:
+    ``prob`` stays valid).  Otherwise the old problem must not be used afterwards (its
+    mesh changed)."""
     from .contact_problem import ContactState
 
     body, mesh = prob.body, prob.body.mesh
@@ -222,9 +221,10 @@ def adapt(prob, state, node_state: np.ndarray, target_of: Callable, rebuild: Cal
         v = np.asarray(v, float)
         shapes[k] = v.shape[1:] if v.ndim > 1 else ()
         fields["s:" + k] = _surface_to_vdofs(prob, v)
-    target = target_of(prob, node_state)
     carried = NodalFields(mesh, body.order, fields)
     info = adapt_mesh(mesh, target, carried, coarsen=coarsen)
+    if not info["refined"] and not info["derefined"]:
+        return None
     new = rebuild(mesh)
     nb = new.body
     if nb.n_vdofs != carried.fes.GetVSize():
@@ -272,11 +272,9 @@ class AdaptSettings:
     def of_scene(cls, scene) -> "AdaptSettings":
         d = scene.discretisation
         return cls(size=d.rim_element_size, levels=d.rim_nc_levels,
-                   region=d.rim_refine_factor * scene.rim_radius,
-                   depth_layers=max(1, getattr(d, "rim_depth_layers", 2) or 2),
-                   margin=getattr(d, "amr_margin", 2.0), traction_jump=getattr(d, "amr_traction_jump", 0.0),
-                   bulk_fraction=getattr(d, "amr_bulk_fraction", 0.0), coarsen=getattr(d, "amr_coarsen", True),
-                   bulk_levels=getattr(d, "rim_bulk_levels", 0))
+                   region=d.rim_refine_factor * scene.rim_radius, depth_layers=d.rim_depth_layers,
+                   margin=d.amr_margin, traction_jump=d.amr_traction_jump, bulk_fraction=d.amr_bulk_fraction,
+                   coarsen=d.amr_coarsen, bulk_levels=d.rim_bulk_levels)
 
     @property
     def base(self) -> SurfaceLayer:
@@ -300,12 +298,12 @@ class AdaptSettings:
             err = bulk_errors(prob.body.fes, u_vdofs)
             big = np.flatnonzero(err > self.bulk_fraction * err.max())
             pts.append(_element_corners(prob.body.mesh)[big].mean(axis=1))
-        return np.concatenate(pts) if pts else np.zeros((0, 3))
+        return np.concatenate(pts)
 
     def target(self, prob, node_state, u_vdofs=None) -> Callable:
         geom = mesh_geometry(prob.body.mesh)
         rule = FrontRule(self.base, self.flagged_points(prob, node_state, u_vdofs),
-                         margin=self.margin * self.size, extra=1)
+                         margin=self.margin * self.size)
         return lambda C: rule.target_levels(C, geom)
 
 
