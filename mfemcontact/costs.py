@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+from .io.toml_text import _toml_value
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -37,8 +39,8 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
         prior = json.loads(cost_file.read_text())
     cmd = [sys.executable, str(ROOT / "drivers" / "sphere_shear.py"), "--scene", str(scene), "--out", str(out),
            "--no-progress"] + (["--resume"] if resume else [])
-    for k, v in (overrides or {}).items():
-        cmd += ["--set", f"{k}={v}"]
+    for k, v in (overrides or {}).items():  # TOML literals: true, 1e-05, "text", [0, 1]
+        cmd += ["--set", f"{k}={v if isinstance(v, str) else _toml_value(v)}"]
     t0 = time.perf_counter()
     with open(out / "stdout.log", "w") as fh:
         p = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)

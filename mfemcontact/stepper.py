@@ -156,7 +156,9 @@ class RimFollowing:
     load (a zero increment: dt = 0, the plate where it is) before it counts.
 
     ``rebuild(mesh)`` builds the contact problem on an adapted mesh, ``make_solve(prob)`` its
-    linear solver.  A failed re-equilibration raises SteppingError."""
+    linear solver.  A failed re-equilibration cuts the step back: the state it started from
+    is carried onto the adapted mesh instead and the step is redone there with a shorter
+    increment."""
 
     def __init__(self, scene, rebuild, make_solve):
         from .problems.adapt import AdaptSettings
@@ -166,6 +168,7 @@ class RimFollowing:
         self.adaptions = 0
         self.peak_unknowns = 0  # the largest problem the run solved
         self._mesh_text = None  # (adaptions, the mesh as checkpoint text): printed once per mesh
+        self.failure = None  # why the last re-equilibration failed (None: it did not)
 
     def checkpoint_entries(self, prob) -> dict:
         """The adapted mesh (MFEM's NC format, with its refinement tree) and the adaption count."""
@@ -175,34 +178,58 @@ class RimFollowing:
             self._mesh_text = (self.adaptions, ckpt.mesh_text(prob.body.mesh))
         return dict(mesh=self._mesh_text[1], adaptions=self.adaptions)
 
-    def __call__(self, stepper: "Stepper", phase, inc: Increment, ev: dict) -> dict:
+    def __call__(self, stepper: "Stepper", phase, inc: Increment, ev: dict, before) -> dict | None:
+        """Adapt around the state just committed at ``inc`` and re-equilibrate it there.
+
+        Returns the evaluation to record, or None when the re-equilibration failed: the
+        state the step started from (``before``, at the load ``before_step``) is then carried
+        onto the adapted mesh instead, re-equilibrated at its own load, and the step is cut
+        back and redone from it on the adapted mesh (``self.failure`` says why)."""
         from dataclasses import replace
 
         from .problems import adapt
+        from .problems.contact_problem import ContactState
         from .solvers.stepping import SteppingError
 
         prob, rec = stepper.prob, stepper.rec
         u_vd = prob.body.prolong(prob.state.u) if self.settings.bulk_fraction > 0 else None
         target = self.settings.target(prob, ev["state"], u_vd)
-        true_fields = {}
+        true_fields = {"before_u": before.u}
         if rec.u0 is not None:
             true_fields["u0"] = rec.u0
         if rec.static_u is not None:
             true_fields["static_u"] = rec.static_u[prob.body.true_to_vdof_index()]
+        surface_fields = {"before_lam": np.column_stack([before.lam_T, before.lam_N])}
         adapted = adapt.adapt(prob, prob.state, target, self.rebuild, true_fields=true_fields,
-                              coarsen=self.settings.coarsen)
+                              surface_fields=surface_fields, coarsen=self.settings.coarsen)
         if adapted is None:  # the mesh is already at its targets: the step counts as solved
             return ev
         new, out, _ = adapted
         solve = self.make_solve(new)
         new.set_step(replace(inc.step, dt=0.0))
-        res = newton.solve(new, new.initial_guess(), solve, stepper.opts)
+        res = self.equilibrate(new, solve, stepper.opts)
+        self.failure = None
         if not res.converged:
-            raise SteppingError(f"re-equilibration after the adaption at {inc.where} failed: {res.reason}")
+            self.failure = f"re-equilibration after the adaption failed: {res.reason}"
+            lam = out["before_lam"]
+            new.state = ContactState(u=out["before_u"], w=before.w, lam_N=lam[:, 2], lam_T=lam[:, :2],
+                                     in_contact=lam[:, 2] < -1e-9 * max(float(np.abs(lam[:, 2]).max(initial=0.0)),
+                                                                         1e-300),
+                                     t=before.t, plate=before.plate.copy())
+            new.set_step(replace(stepper.before_step, dt=0.0))
+            res = self.equilibrate(new, solve, stepper.opts)
+            if not res.converged:
+                raise SteppingError(f"{inc.where}: {self.failure}; the state before the step "
+                                    f"does not re-equilibrate either: {res.reason}")
+            x = res.x
+            new.commit(x, before.t)
+            new.step = stepper.before_step
+        else:
+            x = res.x
+            new.step = inc.step
+            ev = self._slip_at_the_limit(new, new.commit(x, inc.t))
         stepper.prob, stepper.solve = new, solve
-        stepper.state.x = res.x
-        new.step = inc.step
-        ev = self._slip_at_the_limit(new, new.commit(res.x, inc.t))
+        stepper.state.x = x
         in0 = A0 = None
         if rec.u0 is not None:
             in0, A0 = adapt.reference_on(new, out["u0"])
@@ -211,7 +238,12 @@ class RimFollowing:
         rec.result.problem = new
         self.adaptions += 1
         self.peak_unknowns = max(self.peak_unknowns, new.size)
-        return ev
+        return ev if self.failure is None else None
+
+    @staticmethod
+    def equilibrate(prob, solve, opts):
+        """Newton at the problem's current (zero-increment) step from its carried state."""
+        return newton.solve(prob, prob.initial_guess(), solve, opts)
 
     @staticmethod
     def _slip_at_the_limit(prob, ev: dict) -> dict:
@@ -250,6 +282,7 @@ class Stepper:
         self.ck_scene = dict(scene_hash=ckpt.scene_hash(scene),
                              scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
         self.ck_time, self.ck_count = 0.0, 0
+        self.before_step = prob.step  # the load of the last committed state (set by advance)
 
     def run(self, phase, progress: bool) -> None:
         """Step ``phase`` until it is done."""
@@ -265,6 +298,7 @@ class Stepper:
         committed, None when it was cut back or is to be redone."""
         st, prob = self.state, self.prob
         inc = phase.propose(st)
+        self.before_step = prob.step  # the load of the committed state the step starts from
         prob.set_step(inc.step)
         res = newton.solve(prob, st.x, self.solve, self.opts)
         if not res.converged:
@@ -272,26 +306,32 @@ class Stepper:
             return None
         if phase.redo(prob, res, inc, st):
             return None
+        before = prob.state.copy()
         st.x = res.x
         ev = prob.commit(st.x, inc.t)
-        ev = self.after_commit(phase, inc, ev)
+        ev = self.after_commit(phase, inc, ev, before)
+        if ev is None:  # the adaption's re-equilibration failed: redo the step, shorter, on the new mesh
+            st.ctl.rejected(inc.where, self.adaptivity.failure)
+            return None
         phase.committed(st, inc, ev, self.rec)
         self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks)
         st.ctl.accepted(res.iterations)
         self.save()
         return inc, ev, res.iterations
 
-    def after_commit(self, phase, inc: Increment, ev: dict) -> dict:
-        """The hook between a commit and its record: returns the evaluation to record.
+    def after_commit(self, phase, inc: Increment, ev: dict, before) -> dict | None:
+        """The hook between a commit and its record: returns the evaluation to record, or
+        None when the step is to be redone (cut back) from ``self.state.x``.
 
         Adaptive refinement plugs in here: adapt the mesh around the committed state,
         transfer it, re-equilibrate at ``inc``'s load, set ``self.state.x`` and return the
-        new :meth:`ContactProblem.evaluate` (:class:`RimFollowing`); without it the
+        new :meth:`ContactProblem.evaluate`; if that fails, carry ``before`` (the state the
+        step started from) instead and return None (:class:`RimFollowing`).  Without it the
         committed state, unchanged.
         """
         if self.adaptivity is None:
             return ev
-        return self.adaptivity(self, phase, inc, ev)
+        return self.adaptivity(self, phase, inc, ev, before)
 
     def save(self) -> None:
         """The checkpoint of the step just committed (after its history row)."""

@@ -118,3 +118,41 @@ def test_amr_study_compares_band_and_adaptive_at_the_same_finest_size():
         load_scene(rs.study_scene(2.12)).with_overrides(over)
     assert {"load_N", "method", "h_min_um", "peak_unknowns", "cpu_s", "peak_MB", "As_over_A0", "Qs",
             "ds"} <= set(amr.COLUMNS)
+
+
+def test_failed_re_equilibration_is_cut_back_and_redone_on_the_adapted_mesh(reference, tmp_path,
+                                                                              monkeypatch):
+    """The first re-equilibration after an adaption in shear is made to fail: the step is cut
+    back (the state it started from carried onto the adapted mesh) and redone there; the run
+    still reaches gross sliding on Q = sigma A with an exact split, and its history follows
+    the reference run's A(Q) curve."""
+    from mfemcontact.stepper import RimFollowing
+
+    scene, ref_out, ref = reference
+    real = RimFollowing.equilibrate
+    failed = []
+
+    def flaky(prob, solve, opts):
+        res = real(prob, solve, opts)
+        if not failed and prob.step.plate[0] > 0.2e-3:  # once, in shear
+            failed.append(prob.step.plate[0])
+            res.converged, res.reason = False, "made to fail by the test"
+        return res
+
+    monkeypatch.setattr(RimFollowing, "equilibrate", staticmethod(flaky))
+    res = run_contact(scene, tmp_path / "out", progress=False)
+    assert failed and res.status == "ok"
+    rows = res.history
+    assert sum(r["cutbacks"] for r in rows) >= 1 + sum(r["cutbacks"] for r in ref.history)
+    d = [r["d"] for r in rows]
+    assert all(b > a for a, b in zip(d[5:], d[6:]))  # the shear steps advance
+    last = rows[-1]
+    assert last["Q"] == pytest.approx(scene.effects.shear_strength * last["A"], rel=0.01)
+    for r in rows:
+        if r["phase"] == "shear":
+            assert r["lift"] + r["lay"] + r["dil"] + r["comp"] == pytest.approx(r["total"], abs=1e-10)
+    ref_d = np.array([r["d"] for r in ref.history if r["phase"] == "shear"])
+    ref_Q = np.array([r["Q"] for r in ref.history if r["phase"] == "shear"])
+    for r in rows:  # the same A(Q) curve (to the resolution of the adapted meshes)
+        if r["phase"] == "shear" and ref_d[0] <= r["d"] <= ref_d[-1]:
+            assert r["Q"] == pytest.approx(np.interp(r["d"], ref_d, ref_Q), rel=0.02)
