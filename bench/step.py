@@ -54,7 +54,8 @@ class Timers(dict):
         return timed
 
 
-def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: int = 2) -> dict:
+def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: int = 2,
+            forcing: float | None = None) -> dict:
     from mfemcontact.solvers import newton
     from mfemcontact.problems.contact_problem import Step
     from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
@@ -64,6 +65,8 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     h = scene.hertz_radius / factor
     scene = scene.replace(discretisation__rim_element_size=h, discretisation__order=order,
                           solver__linear_solver=kind)
+    if forcing is not None and kind == "condensed":
+        scene = scene.replace(solver__newton_forcing=forcing)
     t0 = time.perf_counter()
     prob = build_contact_problem(scene)
     setup = time.perf_counter() - t0
@@ -81,6 +84,8 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
         return x
 
     solve = T.wrap("linear_solve", counted)
+    if hasattr(solve_inner, "set_forcing"):  # inexact Newton sets each solve's tolerance
+        solve.set_forcing = solve_inner.set_forcing
     setup += time.perf_counter() - t0
 
     class Timed:  # the system seen by Newton, timing linearise and residual as a whole

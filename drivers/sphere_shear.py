@@ -65,6 +65,7 @@ def run(scene, out: Path, progress: bool = True, resume: bool = False):
         chosen = list(scene.output.snapshots_d) or [0.0, 0.5 * ds, ds, rows[-1]["d"]]
         plots.plot_contact_maps(out, chosen, out, title=title)
         plots.plot_surface_dilation(out, ds, out, title=f"{title}: d = d_s")
+        plots.plot_surface_mesh(out, ds, out)
     if res.static_u is not None:
         body = res.problem.body
         plots.plot_stress_slices(body, res.static_u, out, title=f"{title}: Cauchy stress at d = d_s")

@@ -58,6 +58,7 @@ class ContactRecorder:
         self.A0_nodes = ev["areas"].copy()
         self.w0 = float(ev["w"])
         self.u0 = ev["u_true"].copy()
+        self._set_snapshot_reference()  # an adapted mesh's snapshots carry it from this step on
 
     def rebind(self, prob: ContactProblem, in0, A0_nodes, u0, static_u=None) -> None:
         """Record on the adapted problem ``prob`` from now on, with the d = 0 reference

@@ -233,6 +233,8 @@ def linear_solver(scene, problem=None):
         return solver.solve(K, r, block_offsets=offsets, near_nullspace=modes)
 
     solve.solver = solver
+    if hasattr(solver, "set_forcing"):  # inexact Newton (solver.newton_forcing)
+        solve.set_forcing = solver.set_forcing
     return solve
 
 
@@ -240,7 +242,8 @@ def newton_options(scene) -> newton.NewtonOptions:
     s = scene.solver
     return newton.NewtonOptions(max_iterations=s.newton_max_iterations, rtol=s.newton_rtol,
                                 atol=s.newton_atol, line_search=s.line_search,
-                                watchdog=s.watchdog if scene.needs_contact else 0)
+                                watchdog=s.watchdog if scene.needs_contact else 0,
+                                forcing=s.newton_forcing)
 
 
 def build_contact_problem(scene, mesh=None) -> ContactProblem:

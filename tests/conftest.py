@@ -48,13 +48,13 @@ def demo_scene_toml(name: str, overrides: dict) -> str:
     return dict_to_toml(d)
 
 
-def assert_same_history(a: Path, b: Path, rtol: float = 1e-10) -> None:
+def assert_same_history(a: Path, b: Path, rtol: float = 1e-10, ignore: tuple = ()) -> None:
     """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
     (Q_y, round-off around zero, to rtol of Q's; area fractions also to 1e-12 absolute)."""
     ra, rb = read_history(a), read_history(b)
     assert len(ra) == len(rb) > 0
     for k in ra[0]:
-        if k == "wall_time":
+        if k == "wall_time" or k in ignore:
             continue
         x, y = [r[k] for r in ra], [r[k] for r in rb]
         if isinstance(x[0], str):

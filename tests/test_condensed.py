@@ -121,6 +121,56 @@ def test_condensed_run_has_the_direct_history(tmp_path):
     assert_same_history(tmp_path / "direct" / "history.csv", tmp_path / "condensed" / "history.csv", rtol=1e-7)
 
 
+def test_inexact_newton_has_the_same_history_with_fewer_krylov_iterations(tmp_path):
+    """solver.newton_forcing = 0.01: each linear solve only to min(0.01, |r_k|/|r_ref|). The
+    history is the exact-solve history to the Newton tolerance, Newton still converges
+    quadratically at the end of every step, and FGMRES needs fewer iterations in all."""
+    from mfemcontact.solvers import newton
+
+    runs = {}
+    for forcing in (0.0, 0.01):
+        scene = _scene(tmp_path, **{"solver.linear_solver": "condensed", "solver.newton_forcing": forcing})
+        counted = {"its": 0, "rtols": []}
+        real = newton.solve
+
+        def spy(system, x0, linear_solve, options=newton.NewtonOptions(), verbose=False):
+            inner = linear_solve
+
+            def wrapped(K, r):
+                x = inner(K, r)
+                st = inner.solver.stats
+                counted["its"] += st.iterations
+                counted["rtols"].append(st.extra["rtol"])
+                return x
+
+            if hasattr(inner, "set_forcing"):
+                wrapped.set_forcing = inner.set_forcing
+            res = real(system, x0, wrapped, options, verbose)
+            r = res.residual_norms
+            if res.converged and len(r) >= 4 and r[-2] < 1e-4 * r[0]:  # the last iterations: quadratic
+                assert r[-1] <= 1e3 * r[-2] ** 2 / r[0] + 1e-9 * r[0]
+            return res
+
+        import mfemcontact.stepper as stepper_module
+        stepper_module.newton.solve = spy
+        try:
+            res = run_contact(scene, tmp_path / f"f{forcing}", progress=False)
+        finally:
+            stepper_module.newton.solve = real
+        assert res.status == "ok"
+        runs[forcing] = (res, counted)
+    (exact, ce), (inexact, ci) = runs[0.0], runs[0.01]
+    assert max(ce["rtols"]) == pytest.approx(1e-10) and max(ci["rtols"]) == pytest.approx(0.01)
+    assert ci["its"] < 0.8 * ce["its"]
+    assert len(exact.history) == len(inexact.history)
+    its_e = sum(r["newton_its"] for r in exact.history)
+    its_i = sum(r["newton_its"] for r in inexact.history)
+    assert its_i <= 1.25 * its_e  # at most one more Newton iteration in a few steps
+    assert_same_history(tmp_path / "f0.0" / "history.csv", tmp_path / "f0.01" / "history.csv", rtol=1e-7,
+                        ignore=("newton_its",))
+    print(f"FGMRES iterations {ce['its']} -> {ci['its']}, Newton iterations {its_e} -> {its_i}")
+
+
 def test_condensed_frictionless_scene_builds_no_tangential_rows(tmp_path):
     scene = _scene(tmp_path, **{"effects.friction": "none", "solver.linear_solver": "condensed"})
     prob = build_contact_problem(scene)
@@ -176,3 +226,12 @@ def test_kept_factorisation_is_reused_and_refreshed(rng):
     assert S.stats.iterations > 4 or S.factorisations == 2
     S.solve(A, rng.standard_normal(n))
     assert S.factorisations == 2
+    # a loose solve (inexact Newton) is judged by the iterations its rate needs for rtol:
+    # 2 iterations to 1e-2 at a rate that needs 10 to 1e-10 call for a refresh
+    A2 = A.copy()
+    A2.data = A2.data * (1.0 + 0.9 * rng.uniform(size=A2.nnz))
+    S.set_forcing(1e-2)
+    S.solve(A2, rng.standard_normal(n))
+    assert S.stats.extra["rtol"] == 1e-2 and S.stats.residual <= 1e-2
+    assert np.linalg.norm(A2 @ S.solve(A2, b) - b) <= 1e-9 * np.linalg.norm(b)  # forcing was once
+    assert S.factorisations == 3

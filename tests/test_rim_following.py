@@ -61,6 +61,8 @@ def test_snapshots_carry_their_mesh_version(reference):
         if v:
             ref = np.load(out / "surface" / f"reference_v{v}.npz")
             assert z["x_all"].shape == ref["X_all"].shape and z["primary"].size == z["A"].size
+            if z["in0"].any():  # from d = 0 on: the d = 0 reference on this mesh
+                assert z["x0_all"].shape == z["x_all"].shape and z["A0"].size == z["A"].size
     assert versions == sorted(versions) and versions[-1] >= 3
 
 

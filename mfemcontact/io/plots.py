@@ -1,4 +1,5 @@
-"""Figures of a run's history: Q and A against d, A against Q with the line Q = sigma A."""
+"""Figures of a run: Q and A against d, A against Q with the line Q = sigma A, the mechanisms,
+contact maps, the surface dilation, the surface mesh with the contact state, stress slices."""
 
 from __future__ import annotations
 
@@ -179,6 +180,64 @@ def plot_surface_dilation(run_dir: Path, d: float, out: Path, half: bool = True,
     ax.set_ylabel("y [mm]")
     ax.set_title(title or f"surface dilation at d = {1e3 * float(s['d']):.3f} mm", fontsize=9)
     return save_figure(fig, Path(out) / "surface_dilation.png")
+
+
+def _reference_of(run_dir: Path, snap: dict) -> dict:
+    """The reference (faces, nodes) of the mesh a snapshot was recorded on."""
+    v = int(snap.get("mesh_version", 0))
+    name = "reference.npz" if v == 0 else f"reference_v{v}.npz"
+    return dict(np.load(Path(run_dir) / "surface" / name))
+
+
+def plot_surface_mesh(run_dir: Path, d: float, out: Path, half: bool = True, title: str = "",
+                      name: str = "surface_mesh.png") -> Path:
+    """``surface_mesh.png``: the contact surface's faces at the snapshot nearest ``d`` seen from
+    the plate (plate frame, mm), each face coloured by the contact state of its corner nodes:
+    stick (blue), slip (red), the front (a face whose corners disagree on contact, yellow),
+    open (white); the edges show the (adapted) refinement."""
+    from matplotlib.collections import PolyCollection
+
+    from ..physics.friction import STATE_SLIP, STATE_STICK
+
+    _, steps = load_surface(run_dir)
+    s = steps[int(np.argmin(np.abs(np.array([float(t["d"]) for t in steps]) - d)))]
+    ref = _reference_of(run_dir, s)
+    prim = s.get("primary", ref["primary"])
+    n_all = ref["X_all"].shape[0]
+    code = np.full(n_all, -1, dtype=np.int8)  # -1: a hanging node (not a contact node)
+    act, st = s["active"], s["state"]
+    code[prim] = np.where(~act, 0, np.where(st == STATE_STICK, 1, np.where(st == STATE_SLIP, 2, 3)))
+    corners = ref["face_nodes"][:, :4]
+    c = code[corners]
+    known = c >= 0
+    n_known = known.sum(axis=1)
+    n_open = ((c == 0) & known).sum(axis=1)
+    n_stick = (c == 1).sum(axis=1)
+    face = np.where(n_open == n_known, 0, np.where(n_open > 0, 3, np.where(n_stick == n_known, 1, 2)))
+    xy = (s["x_all"][:, :2] - s["plate"][None, :]) * 1e3
+    polys = xy[corners]
+    colours = np.array(["white", "C0", "C3", "gold"])[face]
+    fig, ax = plt.subplots(figsize=(5.2, 5.0))
+    for sign in ((1.0, -1.0) if half else (1.0,)):
+        ax.add_collection(PolyCollection(polys * [1.0, sign], facecolors=colours, edgecolors="k",
+                                         linewidths=0.15))
+    inside = xy[prim][act] if act.any() else xy
+    cx = 0.5 * (inside[:, 0].min() + inside[:, 0].max())
+    reach = 1.3 * max(np.abs(inside[:, 0] - cx).max(), np.abs(inside[:, 1]).max())
+    ax.set_xlim(cx - reach, cx + reach)
+    ax.set_ylim(-reach, reach)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x - d [mm]")
+    ax.set_ylabel("y [mm]")
+    from matplotlib.patches import Patch
+
+    ax.legend(handles=[Patch(fc=f, ec="k", lw=0.3, label=lab) for f, lab in
+                       (("C0", "stick"), ("C3", "slip"), ("gold", "front"), ("white", "open"))],
+              fontsize=7, loc="upper right")
+    n_el = len(corners)
+    ax.set_title(title or f"surface mesh at d = {1e3 * float(s['d']):.3f} mm ({n_el} faces, "
+                 f"mesh version {int(s.get('mesh_version', 0))})", fontsize=9)
+    return save_figure(fig, Path(out) / name)
 
 
 def plot_stress_slices(body, u_full: np.ndarray, out: Path, title: str = "") -> Path:

@@ -8,6 +8,7 @@ load steps as the preconditioner of MFEM's FGMRES (:class:`PardisoFactor`,
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 
@@ -319,7 +320,12 @@ class ReusedFactorSolver:
         self._pattern = None
         self._refresh = False
         self.factorisations = 0
+        self.forcing = None  # inexact Newton: this solve's relative tolerance (set_forcing), once
         self.stats = SolveStats(kind=self.kind, backend="pardiso+fgmres")
+
+    def set_forcing(self, eta: float) -> None:
+        """The next solve only to the relative residual max(eta, rtol) (inexact Newton)."""
+        self.forcing = float(eta)
 
     def release(self):
         if self._factor is not None:
@@ -342,7 +348,7 @@ class ReusedFactorSolver:
         self.factorisations += 1
         return time.perf_counter() - ts
 
-    def _fgmres(self, A, b, maxiter):
+    def _fgmres(self, A, b, maxiter, rtol):
         mfem = _get_mfem()
         n = A.shape[0]
         M = _mfem_sparse(A)
@@ -351,7 +357,7 @@ class ReusedFactorSolver:
         solver = mfem.FGMRESSolver()
         solver.SetOperator(M)
         solver.SetPreconditioner(prec)
-        solver.SetRelTol(self.rtol)
+        solver.SetRelTol(rtol)
         solver.SetAbsTol(0.0)
         solver.SetMaxIter(int(maxiter))
         solver.SetKDim(self.kdim)
@@ -378,7 +384,9 @@ class ReusedFactorSolver:
             t_setup += self._factorise(A)
             refactored = True
             self._refresh = False
-        x, its, conv = self._fgmres(A, b, self.max_iterations)
+        rtol = self.rtol if self.forcing is None else max(self.rtol, self.forcing)
+        self.forcing = None
+        x, its, conv = self._fgmres(A, b, self.max_iterations, rtol)
         total_its = its
         for fallback in ("refactorise", "double precision"):
             if conv:
@@ -392,19 +400,23 @@ class ReusedFactorSolver:
                 self._new_factor(A)
             t_setup += self._factorise(A)
             refactored = True
-            x, its, conv = self._fgmres(A, b, self.max_iterations)
+            x, its, conv = self._fgmres(A, b, self.max_iterations, rtol)
             total_its += its
-        if conv and its > self.refresh_iterations and not refactored:
-            self._refresh = True
         t_solve = time.perf_counter() - t0 - t_setup
         res = _relres(A, x, b)
+        # the quality of the kept factors: the iterations this solve's contraction rate would
+        # need for the full tolerance rtol (= its when the solve was asked for rtol)
+        equivalent = its if rtol <= self.rtol or its == 0 else \
+            its * math.log(self.rtol) / math.log(max(min(res, rtol), 1e-300))
+        if conv and equivalent > self.refresh_iterations and not refactored:
+            self._refresh = True
         self.stats = SolveStats(
             kind=self.kind, backend="pardiso+fgmres", n=A.shape[0], nnz=A.nnz,
             wall_time=time.perf_counter() - t0, setup_time=t_setup, solve_time=t_solve,
             iterations=total_its, converged=conv, residual=res,
             reuse="factorization" if not refactored else ("symbolic" if same else "none"),
             memory_mb=self._factor.memory_mb,
-            extra={"refactorised": refactored, "factorisations": self.factorisations,
+            extra={"refactorised": refactored, "factorisations": self.factorisations, "rtol": rtol,
                    "perturbed_pivots": self._factor.perturbed_pivots, "precision": self.precision})
         if not conv or not np.all(np.isfinite(x)):
             raise LinearSolverError(f"FGMRES with a fresh factorisation did not converge in {its} "

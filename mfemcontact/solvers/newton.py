@@ -27,6 +27,12 @@ contact change makes the first full step raise ||r|| although the next
 steps converge quadratically, and the monotone search then crawls with
 step 1/16 for many iterations (measured at nu = 0.4999, README).
 
+Inexact Newton (``forcing = eta_max > 0``, for a linear solver with a settable relative
+tolerance ``linear_solve.set_forcing(eta)``): the k-th linear solve is asked for the relative
+residual eta_k = min(eta_max, ||r_k|| / max(||r_0||, scale)) only (Dembo, Eisenstat and Steihaug
+1982: eta_k = O(||r_k||) keeps the convergence quadratic); the solver's own tolerance is the
+floor.  Convergence is always judged on the true nonlinear residual.
+
 Convergence: ||r|| <= atol + rtol * max(||r_0||, scale), or a full Newton step
 with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  A residual containing
 NaN (an inverted element) makes the line search cut the step; the iteration
@@ -58,6 +64,7 @@ class NewtonOptions:
     xtol: float = 1e-11  # increment criterion: a full step with |dx| <= xtol |x| has converged
     watchdog: int = 0  # relaxed (non-monotone) full steps in a row before backtracking; 0 = monotone
     watchdog_growth: float = 1e3  # a relaxed step may not raise |r| above this times the verified |r|
+    forcing: float = 0.0  # inexact Newton: the linear solve to eta = min(forcing, |r| / ref); 0 = off
 
 
 @dataclass
@@ -96,6 +103,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     if not math.isfinite(rn):
         result.reason = "non-finite residual at the initial guess (inverted element?)"
         return result
+    ref_norm = max(rn if math.isfinite(rn) else 0.0, scale)
+    forcing = getattr(linear_solve, "set_forcing", None) if options.forcing > 0 else None
     use_watchdog = options.watchdog > 0 and options.line_search and getattr(system, "energy", None) is None
     watch = None  # (x, r, K, |r|, dx) of the last verified iterate while relaxed steps are taken
     relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
@@ -103,6 +112,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         if rn <= tol:
             result.converged = True
             break
+        if forcing is not None:
+            forcing(min(options.forcing, rn / ref_norm) if ref_norm > 0 else options.forcing)
         try:
             dx = -linear_solve(K, r)
         except LinearSolverError as exc:  # a failed iteration: the caller cuts the step back
