@@ -194,6 +194,8 @@ class RimFollowing:
         prob, rec = stepper.prob, stepper.rec
         u_vd = prob.body.prolong(prob.state.u) if self.settings.bulk_fraction > 0 else None
         target = self.settings.target(prob, ev["state"], u_vd)
+        if target is None:  # the front is still covered: keep the mesh
+            return ev
         true_fields = {"before_u": before.u}
         if rec.u0 is not None:
             true_fields["u0"] = rec.u0
@@ -205,6 +207,9 @@ class RimFollowing:
         if adapted is None:  # the mesh is already at its targets: the step counts as solved
             return ev
         new, out, _ = adapted
+        old = getattr(stepper.solve, "solver", None)
+        if hasattr(old, "release"):  # the old mesh's factors (MKL memory, not Python's)
+            old.release()
         solve = self.make_solve(new)
         new.set_step(replace(inc.step, dt=0.0))
         res = self.equilibrate(new, solve, stepper.opts)

@@ -263,6 +263,7 @@ class AdaptSettings:
     region: float
     depth_layers: int
     margin: float = 2.0
+    buffer: float = 0.0
     traction_jump: float = 0.0
     bulk_fraction: float = 0.0
     coarsen: bool = True
@@ -273,7 +274,7 @@ class AdaptSettings:
         d = scene.discretisation
         return cls(size=d.rim_element_size, levels=d.rim_nc_levels,
                    region=d.rim_refine_factor * scene.rim_radius, depth_layers=d.rim_depth_layers,
-                   margin=d.amr_margin, traction_jump=d.amr_traction_jump, bulk_fraction=d.amr_bulk_fraction,
+                   margin=d.amr_margin, buffer=d.amr_buffer, traction_jump=d.amr_traction_jump, bulk_fraction=d.amr_bulk_fraction,
                    coarsen=d.amr_coarsen, bulk_levels=d.rim_bulk_levels)
 
     @property
@@ -300,11 +301,27 @@ class AdaptSettings:
             pts.append(_element_corners(prob.body.mesh)[big].mean(axis=1))
         return np.concatenate(pts)
 
-    def target(self, prob, node_state, u_vdofs=None) -> Callable:
+    def target(self, prob, node_state, u_vdofs=None) -> Callable | None:
+        """The target levels of an adaption, or None when the mesh is to be kept: the
+        flagged points are covered within ``margin`` and no finest element lies farther than
+        ``margin + 2 buffer`` from them (hysteresis: an adaption then refines to
+        ``margin + buffer``, so the front can move by about ``buffer`` before the next)."""
         geom = mesh_geometry(prob.body.mesh)
-        rule = FrontRule(self.base, self.flagged_points(prob, node_state, u_vdofs),
-                         margin=self.margin * self.size)
-        return lambda C: rule.target_levels(C, geom)
+        pts = self.flagged_points(prob, node_state, u_vdofs)
+        h = self.size
+
+        def rule(margin):
+            r = FrontRule(self.base, pts, margin=margin * h)
+            return lambda C: r.target_levels(C, geom)
+
+        if self.buffer > 0:
+            C = _element_corners(prob.body.mesh)
+            levels = element_levels(prob.body.mesh)
+            covered = (levels >= rule(self.margin)(C)).all()
+            lean = (levels <= rule(self.margin + 2.0 * self.buffer)(C)).all()
+            if covered and (lean or not self.coarsen):
+                return None
+        return rule(self.margin + self.buffer)
 
 
 def reference_on(prob, u0_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -275,8 +275,11 @@ class PardisoFactor:
     def perturbed_pivots(self) -> int:
         return int(self._ps.iparm[13])
 
+    def __del__(self):  # pragma: no cover - best effort: MKL frees the factors only on phase -1
+        self.release()
+
     def release(self) -> None:
-        if self.a is not None:
+        if getattr(self, "a", None) is not None:
             try:
                 self._call(-1)
             except Exception:  # pragma: no cover
