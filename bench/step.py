@@ -10,8 +10,9 @@ timed in place (wrappers around the instance methods, no change to the code):
 - contact: gaps, tributary areas and their derivatives, the Alart-Curnier laws
   (``ContactProblem._contact``);
 - linear solve: the scene's linear solver, with the condensed right-hand side and
-  the recovery of the multipliers (``condensed``, the default) or PARDISO on the full
-  block system (``direct``);
+  the recovery of the multipliers (``condensed``, the default, with inexact Newton;
+  ``condensed-exact``: every solve to 1e-10) or PARDISO on the full block system
+  (``direct``);
 - bookkeeping: the rest of ``linearise``/``residual`` (the Newton matrix from the
   element values) and of Newton.
 
@@ -26,6 +27,7 @@ over the sizes (numpy.polyfit on log-log).  Writes results/bench/step.csv.
     python bench/step.py --factors 8 16 24 32 40 --direct-max 24   # the committed table
     python bench/step.py --factors 48 --solvers condensed --merge   # add a size to it
     python bench/step.py --orders 2 --factors 4 8 --merge           # p = 2
+    python bench/step.py --factors 16 24 --solvers condensed condensed-exact --out /tmp/f.csv
 """
 
 from __future__ import annotations
@@ -61,6 +63,9 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
     from mfemcontact.io.scene import load_scene
 
+    label = kind
+    if kind == "condensed-exact":  # the condensed path with exact linear solves (no inexact Newton)
+        kind, forcing = "condensed", 0.0
     scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
     h = scene.hertz_radius / factor
     scene = scene.replace(discretisation__rim_element_size=h, discretisation__order=order,
@@ -121,7 +126,7 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
 
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB (Linux)
     lin = getattr(solve_inner, "solver", None)
-    return dict(factor=factor, solver=kind, order=order, status="ok", h_rim=h, n_unknowns=prob.size,
+    return dict(factor=factor, solver=label, order=order, status="ok", h_rim=h, n_unknowns=prob.size,
                 n_contact=prob.n_c, setup_s=setup, newton_its=its, peak_MB=peak,
                 factorisations=getattr(lin, "factorisations", its), linear_its=lin_its,
                 **{f"{k}_s_per_it": v / its for k, v in parts.items()}, total_s_per_it=t_newton / its)

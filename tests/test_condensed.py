@@ -111,8 +111,8 @@ def test_condensed_run_has_the_direct_history(tmp_path):
     """Same scene, direct (full block LU) and condensed (kept LU + FGMRES): the same steps and
     the same history to the Newton tolerance (rtol 1e-9 on the residual -> 1e-7 on the columns)."""
     out = {}
-    for kind in ("direct", "condensed"):
-        scene = _scene(tmp_path, **{"solver.linear_solver": kind})
+    for kind in ("direct", "condensed"):  # exact linear solves (no inexact Newton): the same iterations
+        scene = _scene(tmp_path, **{"solver.linear_solver": kind, "solver.newton_forcing": 0.0})
         res = run_contact(scene, tmp_path / kind, progress=False)
         assert res.status == "ok", res.status
         out[kind] = res

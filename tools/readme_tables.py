@@ -378,7 +378,41 @@ def resolution_sizes() -> str:
                   "est. peak [GB]", "fits in 24 GB"], out)
 
 
+def amr() -> str:
+    """Rim following against the static band at the same finest element (results/amr/table.csv):
+    per load the band's row, then the adaptive row with its ratios to the band."""
+    rows = read_csv(RESULTS / "amr" / "table.csv")
+    out = []
+    for load in sorted({r["load_N"] for r in rows}, key=float):
+        for factor in sorted({r["rim_factor"] for r in rows if r["load_N"] == load}, key=float):
+            pair = {r["method"]: r for r in rows if r["load_N"] == load and r["rim_factor"] == factor}
+            band = pair.get("band")
+            for method in ("band", "adaptive"):
+                r = pair.get(method)
+                if r is None:
+                    continue
+                ok = r["status"] == "ok"
+                rel = band is not None and band["status"] == "ok" and ok and method == "adaptive"
+
+                def ratio(k):
+                    return f" ({float(r[k]) / float(band[k]):.2f}x)" if rel else ""
+
+                def diff(k):
+                    return f" ({100 * (float(r[k]) / float(band[k]) - 1):+.2f} %)" if rel else ""
+
+                out.append([load, g(r["h_min_um"]), method, r.get("adaptions") or "0",
+                            (thousands(r["peak_unknowns"]) + ratio("peak_unknowns")) if ok else "-",
+                            (thousands(r["cpu_s"]) + ratio("cpu_s")) if ok else "-",
+                            (thousands(r["peak_MB"]) + ratio("peak_MB")) if ok else "-",
+                            (f(r["As_over_A0"], 4) + diff("As_over_A0")) if ok else "-",
+                            (f(r["Qs"], 4) + diff("Qs")) if ok else "-",
+                            f(1e3 * float(r["ds"]), 3) if ok else "-", r["status"]])
+    return table(["P [N]", "finest h [um]", "method", "adaptions", "peak unknowns", "CPU [s]", "peak [MB]",
+                  "A_s/A_0", "Q_s [N]", "d_s [mm]", "status"], out)
+
+
 BLOCKS = {
+    "amr": amr,
     "resolution": resolution, "resolution_sizes": resolution_sizes,
     "demo": demo, "study_cost": study_cost, "study": study, "mesh_independence": mesh_independence,
     "accuracy_cost": accuracy_cost, "step_bench": step_bench, "stability": stability,
@@ -388,6 +422,7 @@ BLOCKS = {
 
 #: the files each block reads (for the reader of the README and the test)
 SOURCES = {
+    "amr": ["results/amr/table.csv"],
     "resolution": ["results/resolution/table.csv"],
     "resolution_sizes": ["results/resolution/sizes.csv"],
     "demo": ["results/demo/run.json", "results/demo/history.csv"],

@@ -613,7 +613,7 @@ class Solver(_Section):
                                            "factorisation is refreshed for the next solve", type="int",
                                            interval="[1, 200]",
                                            used=lambda s: s.solver.linear_solver == "condensed")
-    newton_forcing: float = _spec(0.0, "inexact Newton: the k-th linear solve only to the relative "
+    newton_forcing: float = _spec(0.01, "inexact Newton: the k-th linear solve only to the relative "
                                   "residual min(newton_forcing, |r_k| / |r_ref|) (0 = to the solver's "
                                   "own tolerance); for the kept factorisation (condensed)", "-",
                                   interval="[0, 0.5]",
