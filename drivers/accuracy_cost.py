@@ -5,6 +5,7 @@ Sample runs:
     python drivers/accuracy_cost.py                         # P = 0.27 and 2.12 N (hours on 2 cores)
     python drivers/accuracy_cost.py --cases band_aH/16      # one setting at both loads
     python drivers/accuracy_cost.py --table-only            # table and Pareto plot from finished runs
+    python drivers/accuracy_cost.py --plot-only             # pareto.png from the tables (+ AMR study)
 
 The neo-Hookean study scenes (drivers/sphere_shear.py for the boundary conditions)
 are run with one setting changed at a time from the study default (p = 1, rim
@@ -175,7 +176,11 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", default=str(ROOT / "runs" / "accuracy_cost"))
     ap.add_argument("--out", default=str(ROOT / "results" / "accuracy_cost"))
     ap.add_argument("--table-only", action="store_true")
+    ap.add_argument("--plot-only", action="store_true",
+                    help="redraw pareto.png from table.csv and results/amr/table.csv (no runs needed)")
     args = ap.parse_args(argv)
+    if args.plot_only:
+        return plot_from_tables(Path(args.out), args.loads)
     from mfemcontact.costs import run_case
     from mfemcontact.io.output import read_history, write_table
     from mfemcontact.io.scene import load_scene
@@ -184,6 +189,7 @@ def main(argv=None) -> int:
     runs, out = Path(args.runs), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     table = []
+    ref_As = {}  # the reference run's A_s/A_0 per load (for the AMR study's points on the plot)
     for load in args.loads:
         study = ROOT / "scenes" / f"sphere_shear_P{load:g}_neohookean.toml"
         aH = load_scene(study).hertz_radius
@@ -217,6 +223,7 @@ def main(argv=None) -> int:
         if ref_label is None:
             continue
         ref = done[ref_label]
+        ref_As[load] = ref[2]["As_over_A0"]
         second = next((k for k in SECOND[ref_label] if k in done), None)
         rows_load = []
         for label, (cost, rows, s, opts) in done.items():
@@ -259,13 +266,35 @@ def main(argv=None) -> int:
                                  f"{100 * both[0]['err_As_vs_other_order']:.2f} %, {both[0]['cpu_s']:.0f} CPU s)"
                                  if both else "none"))
     write_table(out / "table.csv", table, COLUMNS)
-    plot(table, args.loads, out / "pareto.png")
+    amr_csv = ROOT / "results" / "amr" / "table.csv"
+    amr = read_history(amr_csv) if amr_csv.exists() else []
+    plot(table, args.loads, out / "pareto.png", amr=amr, ref_As=ref_As)
     print(f"wrote {out / 'table.csv'}, {out / 'pareto.png'} ({len(table)} rows)")
     return 0
 
 
-def plot(table, loads, path: Path) -> None:
-    """Error of A_s/A_0 against CPU time, the Pareto front of each load as a line.
+def plot_from_tables(out: Path, loads) -> int:
+    """pareto.png from the committed tables alone (the reference of a load: its row whose
+    case is one of REFERENCES)."""
+    from mfemcontact.io.output import read_history
+
+    table = read_history(out / "table.csv")
+    ref_As = {}
+    for label in reversed(REFERENCES):  # the first one present wins
+        ref_As.update({float(r["load_N"]): float(r["As_over_A0"]) for r in table if r["case"] == label})
+    amr_csv = ROOT / "results" / "amr" / "table.csv"
+    amr = read_history(amr_csv) if amr_csv.exists() else []
+    for r in table:
+        r["load_N"] = float(r["load_N"])
+    plot(table, loads, out / "pareto.png", amr=amr, ref_As=ref_As)
+    print(f"wrote {out / 'pareto.png'}")
+    return 0
+
+
+def plot(table, loads, path: Path, amr=(), ref_As=None) -> None:
+    """Error of A_s/A_0 against CPU time, the Pareto front of each load as a line; the runs of
+    the AMR study (``amr``: rows of results/amr/table.csv, errors against ``ref_As``, the
+    reference A_s/A_0 per load) as triangles (rim following) and diamonds (its static band).
 
     CPU time (user + system of the run's process, all threads), not wall time: part of
     the runs shared the 2 cores with other work, which inflates their wall time by up
@@ -294,6 +323,14 @@ def plot(table, loads, path: Path) -> None:
             if special:
                 ax.plot(c, e, "s" if r["case"] == "default" else "*", ms=10, mfc="none", color="k")
             ax.annotate(r["case"], (c, e), fontsize=6, xytext=(3, 3), textcoords="offset points")
+        for r in amr:
+            if float(r["load_N"]) != load or r["status"] != "ok" or not ref_As or load not in ref_As:
+                continue
+            e = 100 * abs(float(r["As_over_A0"]) / ref_As[load] - 1)
+            c = float(r["cpu_s"])
+            ax.loglog(c, max(e, 1e-3), "^" if r["method"] == "adaptive" else "D", color=f"C{j}", mfc="none")
+            ax.annotate(f"{r['method']} a_H/{float(r['rim_factor']):g} (AMR study)", (c, max(e, 1e-3)),
+                        fontsize=6, xytext=(3, -8), textcoords="offset points")
     ax.axhline(1.0, color="k", lw=0.7, ls="--")
     plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
     for axis in (ax.xaxis, ax.yaxis):
@@ -301,7 +338,8 @@ def plot(table, loads, path: Path) -> None:
         axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("CPU time [s] (2 threads; wall time on 2 free cores ~ CPU / 1.7)")
     ax.set_ylabel("error of $A_s/A_0$ [%] vs the finest run")
-    ax.set_title("square: study default, star: make demo, x: rim left the band; line: Pareto front", fontsize=8)
+    ax.set_title("square: study default, star: make demo, x: rim left the band; line: Pareto front;\n"
+                 "triangle: rim following, diamond: its static band (drivers/amr_study.py)", fontsize=8)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
