@@ -169,6 +169,7 @@ class RimFollowing:
         self.peak_unknowns = 0  # the largest problem the run solved
         self._mesh_text = None  # (adaptions, the mesh as checkpoint text): printed once per mesh
         self.failure = None  # why the last re-equilibration failed (None: it did not)
+        self.equilibration_its = []  # Newton iterations of each re-equilibration (this process)
 
     def checkpoint_entries(self, prob) -> dict:
         """The adapted mesh (MFEM's NC format, with its refinement tree) and the adaption count."""
@@ -213,6 +214,7 @@ class RimFollowing:
         solve = self.make_solve(new)
         new.set_step(replace(inc.step, dt=0.0))
         res = self.equilibrate(new, solve, stepper.opts)
+        self.equilibration_its.append(res.iterations)
         self.failure = None
         if not res.converged:
             self.failure = f"re-equilibration after the adaption failed: {res.reason}"
