@@ -1,7 +1,8 @@
 """Adaptive refinement between steps (mfemcontact.problems.adapt): the indicator, the transfer of
 nodal fields through MFEM refinement and derefinement (exact for fields the coarse space
-represents), and a converged contact state refined near the rim and re-solved at the same
-load (back to tolerance in <= 2 Newton iterations, the same forces)."""
+represents), a patch state (uniform pressure) refined and re-solved (no iteration needed), and
+a converged sphere state refined near the rim and re-solved at the same load (three
+quadratically convergent iterations, the same forces)."""
 
 import numpy as np
 import pytest
@@ -108,8 +109,11 @@ def test_refined_converged_state_re_solves_in_two_iterations(tmp_path):
     solve = linear_solver(scene, new)
     new.set_step(Step(P=P, dt=0.0, frictional=False))
     res = newton.solve(new, new.initial_guess(), solve, opts)
-    # at this coarse size the refined problem differs from the coarse one by 3 % in A: three
-    # quadratically convergent iterations (the refined problem is a different discrete one)
+    # the refined problem is a different discrete one: the carried state leaves a residual of
+    # 0.25 P (0.42 P with rim 0.125 mm, 4 levels: it does not fall with h; half of it is F-bar's
+    # element-mean J changing with the split, the rest the bulk one element under the contact),
+    # all in the momentum rows, so three quadratically convergent iterations.  An exactly
+    # represented state needs none (test_patch_state_survives_an_adaption_exactly)
     r = res.residual_norms
     assert res.converged and res.iterations <= 3
     assert all(b <= 10.0 * a * a / r[0] for a, b in zip(r[1:], r[2:]))
@@ -147,3 +151,40 @@ def test_settings_target_the_front_one_level_finer_than_the_layer(tmp_path):
     assert up.size and (t - base).max() == 1
     centre = C.mean(axis=1)
     assert np.hypot(centre[up, 0] - 0.8e-3, centre[up, 1]).max() < st.margin * st.size + 2 * st.base.size
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_patch_state_survives_an_adaption_exactly(order):
+    """The patch test's pressed block (uniform pressure P/A, a homogeneous deformation, which
+    every refinement represents) refined near the top corner (hanging nodes on the contact
+    face) and re-solved at the same load: the carried state is already the solution (no
+    Newton iteration beyond the first check), the multipliers are the uniform P/A on the new
+    contact nodes too, and the load is carried to round-off."""
+    from test_contact import block_problem, box, press_and_check_uniform_pressure
+
+    from mfemcontact.fem.body import direct_solve
+    from mfemcontact.physics.friction import FrictionLaw
+
+    _, prob = block_problem(box(3), FrictionLaw.FRICTIONLESS, order)
+    ev = press_and_check_uniform_pressure(prob)
+    top = float(prob.body.X[:, 2].max())
+
+    def target(C):  # one level on the elements of the top layer next to the corner x = y = 0
+        c = C.mean(axis=1)
+        return ((c[:, 0] < 0.5e-3) & (c[:, 1] < 0.5e-3) & (c[:, 2] > top - 0.4e-3)).astype(int)
+
+    new, _, info = adapt.adapt(prob, prob.state, target, lambda m: block_problem(m, FrictionLaw.FRICTIONLESS,
+                                                                                   order)[1], coarsen=False)
+    assert info["refined"] and new.body.P is not None and new.n_c > prob.n_c
+    p_uniform = -ev["lam_N"][0]
+    np.testing.assert_allclose(-new.state.lam_N, p_uniform, rtol=1e-10)
+    new.set_step(Step(P=0.1, dt=0.0, frictional=False))
+    x0 = new.initial_guess()
+    r0 = np.linalg.norm(new.residual(x0))
+    res = newton.solve(new, x0, direct_solve)
+    assert res.converged and res.iterations <= 1, res.residual_norms
+    print(f"p = {order}: |r| after the transfer {r0:.2e} N, Newton iterations {res.iterations}")
+    assert r0 <= 1e-8 * 0.1  # the carried state is the solution (N)
+    ev2 = new.commit(res.x, 0.0)
+    assert ev2["active"].all() and ev2["P_contact"] == pytest.approx(0.1, rel=1e-12)
+    np.testing.assert_allclose(-ev2["lam_N"], p_uniform, rtol=1e-8)
