@@ -124,3 +124,50 @@ def test_nonconforming_mesh_matches_mfem_nonlinear_form(rng):
     Kmf = to_scipy(nlf.GetGradientMatrix(x))
     assert Kmf.shape == Kc.shape
     assert abs(Kc - Kmf).max() <= 1e-12 * abs(Kc).max()
+
+
+@pytest.mark.parametrize("curved", [False, True])
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_node_coordinates_are_mfem_s_own_interpolation_of_the_geometry(order, curved):
+    """node_coordinates (ProjectGridFunction of the mesh nodes or vertices) equals MFEM's
+    projection of the identity x -> x evaluated per node (a Python coefficient), on a
+    hanging-node mesh, with straight (vertices only) and curved (order-2 nodes) geometry.
+    (Order 1 on a curved mesh: the vertices; order 3: the order-2 geometry at its nodes.)"""
+    import mfem.ser as mfem
+
+    mesh = mfem.Mesh.MakeCartesian3D(2, 2, 2, mfem.Element.HEXAHEDRON, 1.0, 2.0, 1.5)
+    mesh.EnsureNCMesh()
+    mesh.GeneralRefinement(mfem.intArray([0, 3]), 1, 0)
+    if curved:
+        mesh.SetCurvature(2)
+        v = mesh.GetNodes().GetDataArray()
+        v += 0.01 * np.sin(3.0 * v)  # a curved geometry (bent faces)
+
+    class Identity(mfem.VectorPyCoefficient):
+        def EvalValue(self, x):
+            return [x[i] for i in range(len(x))]
+
+    fec, fes = vector_space(mesh, order)
+    gf = mfem.GridFunction(fes)
+    gf.ProjectCoefficient(Identity(3))
+    ref = np.array(gf.GetDataArray()).reshape(-1, 3)
+    # the geometry (order 1 or 2) lies in every space of order >= 1 at its nodes: equal to round-off
+    np.testing.assert_allclose(node_coordinates(fes), ref, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("ordering", ["byVDIM", "byNODES"])
+@pytest.mark.parametrize("order", [1, 2])
+def test_element_vdofs_equal_mfem_s_per_element_vdofs(order, ordering):
+    """element_vdofs (read from the element-to-dof table at once) equals GetElementVDofs of
+    every element, on a hanging-node mesh, in both orderings."""
+    import mfem.ser as mfem
+
+    from mfemcontact.fem.spaces import element_vdofs
+
+    mesh = mfem.Mesh.MakeCartesian3D(3, 2, 2, mfem.Element.HEXAHEDRON, 1.0, 1.0, 1.0)
+    mesh.EnsureNCMesh()
+    mesh.GeneralRefinement(mfem.intArray([0, 5, 7]), 1, 0)
+    fec = mfem.H1_FECollection(order, 3)
+    fes = mfem.FiniteElementSpace(mesh, fec, 3, getattr(mfem.Ordering, ordering))
+    ref = np.array([list(fes.GetElementVDofs(e)) for e in range(fes.GetNE())])
+    np.testing.assert_array_equal(element_vdofs(fes), ref)

@@ -69,13 +69,36 @@ def centre_rule(geom: int):
     return mfem.IntRules.Get(geom, 1)
 
 
+def _table_arrays(table: "mfem.Table") -> tuple[np.ndarray, np.ndarray]:
+    """Copies of an ``mfem.Table``'s CSR arrays (I, J) (PyMFEM hands out raw pointers only)."""
+    import ctypes
+
+    n, nnz = table.Size(), table.Size_of_connections()
+    I = np.ctypeslib.as_array((ctypes.c_int * (n + 1)).from_address(int(table.GetI()))).astype(np.int64)
+    J = np.ctypeslib.as_array((ctypes.c_int * max(nnz, 1)).from_address(int(table.GetJ())))[:nnz].astype(np.int64)
+    return I, J
+
+
 def element_vdofs(fes: "mfem.FiniteElementSpace") -> np.ndarray:
-    """Vector dofs of every element, component-major: int array (ne, vdim * nd)."""
-    ne = fes.GetNE()
-    first = fes.GetElementVDofs(0)
-    out = np.empty((ne, len(first)), dtype=np.int64)
-    for e in range(ne):
-        out[e] = fes.GetElementVDofs(e)
+    """Vector dofs of every element, component-major: int array (ne, vdim * nd).
+
+    From the element-to-dof table at once (a Python call per element took 0.2 ms, 30 s at
+    150k elements); checked against ``GetElementVDofs`` on the first and the last element."""
+    ne, vdim = fes.GetNE(), fes.GetVDim()
+    I, J = _table_arrays(fes.GetElementToDofTable())
+    nd = int(I[1] - I[0]) if ne else 0
+    if ne == 0 or not np.all(np.diff(I) == nd) or (J < 0).any():
+        out = np.array([list(fes.GetElementVDofs(e)) for e in range(ne)], dtype=np.int64)
+    else:
+        dofs = J.reshape(ne, nd)
+        comp = np.arange(vdim)
+        if fes.GetOrdering() == mfem.Ordering.byVDIM:
+            out = (vdim * dofs[:, None, :] + comp[None, :, None]).reshape(ne, vdim * nd)
+        else:
+            out = (dofs[:, None, :] + fes.GetNDofs() * comp[None, :, None]).reshape(ne, vdim * nd)
+        for e in (0, ne - 1):
+            if not np.array_equal(out[e], np.asarray(list(fes.GetElementVDofs(e)))):
+                raise RuntimeError("the element-to-dof table and GetElementVDofs disagree")
     if (out < 0).any():  # MFEM encodes orientation flips as -1 - dof (not for H1 vertices/edges of hexes)
         raise RuntimeError("negative (orientation-flipped) vdofs are not supported")
     return out
@@ -105,20 +128,26 @@ def vertex_coordinates(mesh: "mfem.Mesh") -> np.ndarray:
 
 
 def node_coordinates(fes: "mfem.FiniteElementSpace") -> np.ndarray:
-    """Reference coordinates X of every scalar dof of the (vector) space: array (ndofs, 3), m.
+    """Reference coordinates X of every scalar dof of the (vector, byVDIM) space: (ndofs, 3), m.
 
-    Exact for the geometry of the mesh (interpolated from the mesh's nodes or
-    vertices into the space), via ``GridFunction.ProjectCoefficient``.
+    Exact for the geometry of the mesh: the mesh's nodes (curved meshes) or, without them, its
+    vertices as an order-1 field, projected into the space by ``GridFunction.ProjectGridFunction``
+    (element-wise interpolation in C++; an identity coefficient evaluated in Python per node
+    took 4 s for 30k nodes).
     """
-    coef = _IdentityCoefficient(fes.GetMesh().SpaceDimension())
+    mesh = fes.GetMesh()
     gf = mfem.GridFunction(fes)
-    gf.ProjectCoefficient(coef)
+    nodes = mesh.GetNodes()
+    keep = ()
+    if nodes is None:  # order-1 geometry: the vertices are the dofs of the order-1 space
+        fec1 = mfem.H1_FECollection(1, mesh.Dimension())
+        fes1 = mfem.FiniteElementSpace(mesh, fec1, mesh.SpaceDimension(), mfem.Ordering.byVDIM)
+        nodes = mfem.GridFunction(fes1)
+        nodes.Assign(np.ascontiguousarray(vertex_coordinates(mesh).ravel()))
+        keep = (fec1, fes1)
+    gf.ProjectGridFunction(nodes)
+    del keep
     return np.array(gf.GetDataArray(), copy=True).reshape(-1, fes.GetVDim())
-
-
-class _IdentityCoefficient(mfem.VectorPyCoefficient):
-    def EvalValue(self, x):
-        return [x[i] for i in range(len(x))]
 
 
 @dataclass
