@@ -146,7 +146,7 @@ def curve_error(c, ref):
     return float(np.max(np.abs(np.interp(grid, Q1, a1) - np.interp(grid, Q2, a2))))
 
 
-def rim_path(folder: Path, rows: list[dict]) -> tuple[float, float]:
+def rim_path(folder: Path, rows: list[dict], stick_fraction: float = 0.0) -> tuple[float, float]:
     """Smallest and largest reference radius (m) of the nodes whose contact state changed
     between d = 0 and the static point: where the rim went (out/surface snapshots, one per
     history row)."""
@@ -155,7 +155,7 @@ def rim_path(folder: Path, rows: list[dict]) -> tuple[float, float]:
     r = np.hypot(X[:, 0], X[:, 1])
     changed = np.zeros(len(r), bool)
     files = sorted((folder / "surface").glob("step_*.npz"))
-    for k in range(static_point(rows) + 1):
+    for k in range(static_point(rows, stick_fraction) + 1):
         if rows[k]["phase"] != "shear":
             continue
         z = np.load(files[k])

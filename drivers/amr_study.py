@@ -69,7 +69,9 @@ def result_row(load, method, rim_factor, cost: dict, folder: Path) -> dict:
                case=label(load, method, rim_factor))
     hist = folder / "history.csv"
     rows = read_history(hist) if hist.exists() else []
-    s = release_point(rows) if rows else None
+    import resolution_study as rs
+
+    s = release_point(rows, rs.STICK_FRACTION) if rows else None
     if s is None:
         row["status"] = "no gross sliding" if row["status"] == "ok" else row["status"]
         return row

@@ -69,6 +69,11 @@ MAX_NC_LEVELS = 6       # hanging-node levels: base contact region at h 2^L ~ a_
 DEPTH_LAYERS = 2        # rim_depth_layers: each level about two of its elements deep
 BULK_LEVELS = 2         # rim_bulk_levels: the bulk under the contact at h 2^(L-2) ~ a_H / 8
 DT_RELEASE = 0.05       # s: step cap near gross sliding (V dt = 5 um at 0.1 mm/s)
+#: gross sliding once at most 1 % of the nodes in contact stick: from 26 um on, a patch near the
+#: leading edge re-sticks and releases again (n_stick breathing between 0.2 and 5 % of the
+#: contact nodes over 0.03-0.04 mm of travel at 13 um), so "no sticking node" is reached late,
+#: at a travel that depends on the mesh, or not at all
+STICK_FRACTION = 0.01
 MODEL = "neohookean"
 
 
@@ -117,6 +122,7 @@ class Case:
                 "discretisation.locking": "fbar" if self.order == 1 else "none"}
         if DT_RELEASE:
             over["loading.dt_release"] = DT_RELEASE
+        over["loading.static_stick_fraction"] = STICK_FRACTION
         return over
 
     def key(self) -> tuple:
@@ -286,7 +292,7 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
         row["n_contact_nodes"] = json.loads(run_json.read_text()).get("n_contact_nodes")
     hist = folder / "history.csv"
     rows = read_history(hist) if hist.exists() else []
-    s = release_point(rows) if rows else None
+    s = release_point(rows, STICK_FRACTION) if rows else None
     if s is None:
         if row["status"] == "ok":
             row["status"] = "no gross sliding"
@@ -312,7 +318,7 @@ def rim_path(folder: Path, rows: list[dict]) -> tuple[float, float]:
         spec = importlib.util.spec_from_file_location("accuracy_cost", ROOT / "drivers" / "accuracy_cost.py")
         mod = sys.modules["accuracy_cost"] = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)
-    return mod.rim_path(folder, rows)
+    return mod.rim_path(folder, rows, STICK_FRACTION)
 
 
 def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | None = None, run_case=None, sizes: dict | None = None) -> list[dict]:
@@ -345,6 +351,10 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", "--only", nargs="+", dest="cases", help="case labels to run (default: all)")
     ap.add_argument("--dry-run", action="store_true", help="print each case's size and memory estimate only")
     ap.add_argument("--table-only", action="store_true", help="plot and extrapolate from the table only")
+    ap.add_argument("--rederive", action="store_true",
+                    help="recompute the rows of the finished runs of --cases (all settings of "
+                         "--depth-layers / --bulk-levels) from their run folders, e.g. after a "
+                         "change of the static-point rule; their cost columns are kept")
     ap.add_argument("--max-unknowns", type=int, help="skip cases with more unknowns")
     ap.add_argument("--depth-layers", type=int, default=DEPTH_LAYERS,
                     help=f"rim_depth_layers of the cases (default {DEPTH_LAYERS}; other values are the check "
@@ -372,6 +382,21 @@ def main(argv=None) -> int:
         write_sizes(todo, size_table(todo, args.max_build, runs), out / "sizes.csv")
         print(f"wrote {out / 'sizes.csv'}")
         return 0
+    if args.rederive:
+        for c in todo:
+            old = next((r for r in read_table(table) if row_key(r) == c.key()), None)
+            if old is None or not (runs / c.label / "history.csv").exists():
+                continue
+            cost = {k: old.get(k) for k in ("wall_s", "cpu_s", "peak_MB", "n_unknowns", "status")}
+            cost.update(n_steps=old.get("steps"), newton_its=old.get("newton_its"))
+            new = result_row(c, dict(cost, status="ok" if str(old["status"]).startswith("ok") else old["status"]),
+                             runs / c.label)
+            if str(old["status"]).startswith("ok") and new["status"] == "ok":
+                new["status"] = old["status"]
+            upsert(table, new)
+            print(f"{c.label}: A_s/A_0 {old.get('As_over_A0')} -> {new.get('As_over_A0')}, "
+                  f"d_s {old.get('ds')} -> {new.get('ds')}")
+        args.table_only = True
     if not args.table_only:
         left = [c for c in todo if c.key() not in finished(read_table(table))]
         sizes = size_table(left, args.max_build, runs)

@@ -57,8 +57,9 @@ def run(scene, out: Path, progress: bool = True, resume: bool = False):
     sigma = scene.effects.shear_strength
     title = scene.name
     plots.plot_history(rows, sigma, out, title=title)
-    row = summary_row(rows, scene.loading.normal_load, scene.material.model)
-    k = static_point(rows)
+    f = scene.loading.static_stick_fraction
+    row = summary_row(rows, scene.loading.normal_load, scene.material.model, f)
+    k = static_point(rows, f)
     if any(r.get("phase") == "shear" for r in rows):
         plots.plot_mechanisms(rows, out, title=title)
         ds = rows[k]["d"] if k is not None else rows[-1]["d"]

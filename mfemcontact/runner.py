@@ -372,7 +372,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     result.static_u = rec.static_u
     if result.history:
         from .io.summary import static_point
-        k = static_point(result.history)
+        k = static_point(result.history, scene.loading.static_stick_fraction)
         if k is not None:
             info["static_point"] = {key: result.history[k][key] for key in
                                     ("d", "Q", "A", "l_par", "l_perp", "lift", "lay", "dil", "comp",

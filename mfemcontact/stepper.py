@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .io.progress import StepProgress
+from .io.summary import sliding
 from .problems.contact_problem import ContactProblem, Step
 from .recorder import ContactRecorder
 from .solvers import newton
@@ -130,14 +131,14 @@ class Shear:
         if L.dt_release > 0 and state.d_gross is None and not self.releasing \
                 and inc.dt > L.dt_release * (1 + 1e-9):
             trial = prob.evaluate(res.x)
-            if trial["n_contact"] > 0 and trial["n_stick"] == 0:
+            if sliding(trial["n_contact"], trial["n_stick"], L.static_stick_fraction):
                 self.releasing = True
                 return True
         return False
 
     def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
         state.t = inc.t
-        if state.d_gross is None and ev["n_contact"] > 0 and ev["n_stick"] == 0:
+        if state.d_gross is None and sliding(ev["n_contact"], ev["n_stick"], self.L.static_stick_fraction):
             state.d_gross = inc.d
         elif state.d_gross is not None and \
                 inc.d >= state.d_gross + self.L.stop_after_gross_sliding * (1 - 1e-9):

@@ -70,6 +70,23 @@ def test_release_is_where_the_stick_count_line_reaches_zero():
     assert s["Q"] == pytest.approx(2.0 * ds, rel=1e-12) and s["A"] == pytest.approx(1.0 - ds, rel=1e-12)
 
 
+def test_release_with_a_stick_fraction_is_where_the_line_reaches_the_threshold():
+    """static_stick_fraction f: gross sliding once n_stick <= f n_contact; the release is
+    interpolated to n_stick = f n_contact; a stick count that never reaches zero (a patch
+    that re-sticks) still has a static point with f > 0 and none without."""
+    d = np.array([0.1, 0.2, 0.3, 0.4, 0.5]) * 1e-3
+    n = [60, 40, 20, 8, 30]  # of 100 in contact; falls by 20 per 0.1 mm, crosses 10 at 0.35 mm
+    rows = _rows(d, n, Q=2.0 * d)
+    assert release_point(rows) is None
+    s = release_point(rows, 0.1)
+    assert s["d"] == pytest.approx(0.35e-3, rel=1e-12) and s["Q"] == pytest.approx(0.7e-3, rel=1e-12)
+    assert (s["d_lo"], s["d_hi"]) == pytest.approx((0.3e-3, 0.4e-3))
+    from mfemcontact.io.summary import sliding, static_point
+
+    assert static_point(rows, 0.1) == 4 and sliding(100, 10, 0.1) and not sliding(100, 11, 0.1)
+    assert not sliding(0, 0, 0.1)
+
+
 def test_release_falls_back_to_the_midpoint_and_to_the_step_itself():
     d = np.array([0.1, 0.2, 0.3]) * 1e-3
     s = release_point(_rows(d, [5, 5, 0], Q=d))  # no falling stick count to extrapolate
@@ -99,9 +116,13 @@ def test_release_step_cap_brackets_the_static_point(tmp_path):
     assert coarse["d_lo"] - 1e-12 <= fine["d_lo"] <= fine["d"] <= fine["d_hi"] <= coarse["d_hi"] + 1e-12
     rs = _driver()  # the driver's row of that run; a Hertz radius 10 x too large puts the rim outside its band
     aH = load_scene(tmp_path / "cap0.2.toml").hertz_radius
+    from mfemcontact.io.output import read_history
+
+    driver = release_point(read_history(tmp_path / "out0.2" / "history.csv"), rs.STICK_FRACTION)
+    assert driver["d"] <= fine["d"]  # at most 1 % of the nodes sticking: no later than none
     for a, status in ((aH, None), (10 * aH, "rim leaves the band")):
         row = rs.result_row(rs.Case(0.27, 1, 0.4e-3, a), dict(status="ok"), tmp_path / "out0.2")
-        assert row["ds"] == pytest.approx(fine["d"]) and row["Qs"] == pytest.approx(fine["Q"])
+        assert row["ds"] == pytest.approx(driver["d"]) and row["Qs"] == pytest.approx(driver["Q"])
         assert status is None or row["status"] == status
 
 
@@ -139,7 +160,8 @@ def test_table_rows_as_runs_end_finished_skipped_killed_resumed(tmp_path):
     rows = read_history(table)  # the first run's row was written before the second was killed
     assert [r["case"] for r in rows] == [todo[0].label] and rows[0]["status"] == "ok"
     assert set(rs.COLUMNS) <= set(rows[0]) and rows[0]["n_contact_nodes"] == 7
-    assert rows[0]["As_over_A0"] == pytest.approx(1 - 0.8e-3 / 3)  # release at d = 0.2 + 0.2/3 mm
+    # the stick line through 49, 19 of the threshold (1 % of 100 nodes) crosses it at d = 0.2 + 0.1 * 19/30 mm
+    assert rows[0]["As_over_A0"] == pytest.approx(1 - (0.2e-3 + 0.1e-3 * 19 / 30))
     rs.run_study(todo, table, runs, run_case=fake)
     assert fake.calls[-1] == (todo[1].label, True)  # the killed run again, from its checkpoint
     assert todo[0].label not in [c for c, _ in fake.calls[2:]]  # the finished row is not run again

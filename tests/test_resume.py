@@ -29,9 +29,13 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1", OMP_NUM_THREADS="1",
            MPLBACKEND="Agg")
 
-# scenes/demo_shear.toml with a coarser rim and a shorter travel
+# scenes/demo_shear.toml with a coarser rim and a shorter travel; exact linear solves, so that
+# a resumed run repeats the uninterrupted one to round-off (with inexact Newton, the default,
+# the iterates depend on which factorisation the kept-factor solver holds, and a resumed run
+# starts with a fresh one: test_inexact_newton_resume_agrees_to_the_newton_tolerance)
 TINY = {"scene.description": "demo_shear on a tiny mesh: checkpoint / resume tests",
-        "loading.shear_distance": 0.8e-3, "discretisation.rim_element_size": 0.4e-3}
+        "loading.shear_distance": 0.8e-3, "discretisation.rim_element_size": 0.4e-3,
+        "solver.newton_forcing": 0.0}
 
 
 def _run_cmd(scene: Path, out: Path, *extra) -> list[str]:
@@ -174,3 +178,47 @@ def test_same_scene_fills_keys_added_since_the_run_with_their_defaults():
     d["material"]["nu"] = 0.499
     assert not checkpoint.same_scene(d, scene)
     assert not checkpoint.same_scene({"material": {"nu": 0.7}}, scene)  # invalid: not the same
+
+
+def test_a_field_added_since_the_checkpoint_is_accepted_at_its_default(tiny, capsys):
+    """A checkpoint written before a field existed (its scene JSON lacks the field) resumes
+    when the scene has the field at its default, and is refused when it does not."""
+    scene_path, _ = tiny
+    scene = load_scene(scene_path)
+    written = checkpoint.scene_fingerprint(scene)
+    written["loading"].pop("static_stick_fraction")
+    ck = {"scene_hash": "written by an older version", "scene": json.dumps(written)}
+    checkpoint.check_scene(ck, scene, Path("ck.npz"))
+    assert "loading.static_stick_fraction" in capsys.readouterr().out
+    with pytest.raises(InputError, match="static_stick_fraction"):
+        checkpoint.check_scene(ck, scene.with_overrides({"loading.static_stick_fraction": 0.01}),
+                               Path("ck.npz"))
+    with pytest.raises(InputError, match="shear_strength"):  # and other differences still count
+        checkpoint.check_scene(ck, scene.with_overrides({"effects.shear_strength": 0.42e6}), Path("ck.npz"))
+
+
+def test_inexact_newton_resume_agrees_to_the_newton_tolerance(tmp_path):
+    """With inexact Newton (the default) a killed and resumed run has the uninterrupted run's
+    history to the Newton tolerance (rtol 1e-9 on the residual: 1e-7 on the columns); an
+    iteration count may differ by one (the resumed run starts with fresh factors)."""
+    p = tmp_path / "inexact.toml"
+    p.write_text(demo_scene_toml("resume_inexact", {k: v for k, v in TINY.items() if k != "solver.newton_forcing"}))
+    scene = load_scene(p)
+    assert scene.solver.newton_forcing > 0
+    ref = run_contact(scene, tmp_path / "ref", progress=False)
+
+    class Killed(Exception):
+        pass
+
+    def on_step(prob, ev, row):
+        if row["phase"] == "shear" and row["d"] >= 0.3e-3:
+            raise Killed
+
+    with pytest.raises(Killed):
+        run_contact(scene, tmp_path / "killed", progress=False, on_step=on_step)
+    res = run_contact(scene, tmp_path / "killed", resume=True, progress=False)
+    assert res.status == ref.status == "ok"
+    its = [abs(a["newton_its"] - b["newton_its"]) for a, b in zip(ref.history, res.history)]
+    assert max(its) <= 1
+    assert_same_history(tmp_path / "ref" / "history.csv", tmp_path / "killed" / "history.csv", rtol=1e-7,
+                        ignore=("newton_its",))

@@ -18,7 +18,7 @@ from mfemcontact.runner import build_contact_problem, run_contact
 
 OVER = {"discretisation.rim_element_size": 0.3e-3, "discretisation.rim_nc_levels": 2,
         "discretisation.rim_depth_layers": 2, "discretisation.rim_following": True,
-        "loading.shear_distance": 0.8e-3}
+        "loading.shear_distance": 0.8e-3, "solver.newton_forcing": 0.0}  # exact solves: resume to round-off
 
 
 def _scene(tmp_path, **more):

@@ -177,12 +177,44 @@ def _differences(a: dict, b: dict, prefix: str = "") -> list[str]:
     return out
 
 
+def _added_at_default(current: dict, written: dict) -> list[str]:
+    """Fields of ``current`` the checkpoint's scene does not have (added to the schema since)
+    whose value is their schema default, as section.key."""
+    from .scene import _keyspec
+
+    out = []
+    for sec, fields in current.items():
+        if not isinstance(fields, dict) or not isinstance(written.get(sec), dict):
+            continue
+        for key, value in fields.items():
+            if key in written[sec]:
+                continue
+            try:
+                default = _keyspec(f"{sec}.{key}").default
+            except InputError:
+                continue
+            if default is not None and json.loads(json.dumps(default, default=str)) == value:
+                out.append(f"{sec}.{key}")
+    return out
+
+
 def check_scene(ck: dict, scene, path: Path) -> None:
-    """Refuse (``InputError``) a checkpoint written for another scene."""
+    """Refuse (``InputError``) a checkpoint written for another scene.
+
+    A field added to the scene schema after the checkpoint was written is no difference
+    when the scene has it at its default (the resumed run goes on with that default,
+    which is reported)."""
     if ck.get("scene_hash") == scene_hash(scene):
         return
     try:
-        diff = _differences(scene_fingerprint(scene), json.loads(ck.get("scene", "{}")))
+        current, written = scene_fingerprint(scene), json.loads(ck.get("scene", "{}"))
+        added = _added_at_default(current, written)
+        trimmed = {sec: ({k: v for k, v in f.items() if f"{sec}.{k}" not in added} if isinstance(f, dict) else f)
+                   for sec, f in current.items()}
+        if added and not _differences(trimmed, written):
+            print("resume: fields added since the checkpoint, at their defaults: " + ", ".join(added))
+            return
+        diff = _differences(current, written)
     except ValueError:
         diff = []
     detail = "; ".join(diff[:6]) + (" ..." if len(diff) > 6 else "") if diff else "scene hash differs"

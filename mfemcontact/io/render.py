@@ -90,13 +90,24 @@ def render_fields(vtu: str | Path, png: str | Path, component: str = DEFAULT_COM
     return png
 
 
+def _stick_fraction(run_dir: Path) -> float:
+    """The run's loading.static_stick_fraction (run.json; 0 without it)."""
+    import json
+
+    try:
+        scene = json.loads((run_dir / "run.json").read_text()).get("scene", {})
+        return float(scene.get("loading", {}).get("static_stick_fraction") or 0.0)
+    except (OSError, ValueError):
+        return 0.0
+
+
 def static_step(run_dir: Path) -> int:
     """Field-file step number of a run's static point (history row index + 1)."""
     from .output import read_history
     from .summary import static_point
 
     rows = read_history(Path(run_dir) / "history.csv")
-    k = static_point(rows)
+    k = static_point(rows, _stick_fraction(Path(run_dir)))
     if k is None:
         raise InputError("RUN_DIR", str(run_dir), "the run has no static point (no step "
                          "without a sticking node); give --step N")

@@ -458,6 +458,12 @@ class Loading(_Section):
                               "redone at dt_release, and so are the steps after it until gross "
                               "sliding (brackets d_s within V dt_release); 0 = off", "s",
                               interval="[0, inf)", used=_kind("contact"))
+    static_stick_fraction: float = _spec(0.0, "gross sliding (the static point d_s, the stop "
+                                         "after it, dt_release) once at most this fraction of the "
+                                         "nodes in contact stick; 0 = none.  On fine meshes a few "
+                                         "per cent of the nodes near the leading edge re-stick and "
+                                         "release again during sliding (README, the published "
+                                         "resolution)", "-", interval="[0, 0.5]", used=_kind("contact"))
     traction_ratios: tuple = _spec((0.1, 0.2, 0.4, 0.66), "halfspace: levels q_x/mu of the "
                                    "tangential traction, strictly increasing, each reported",
                                    interval="(0, inf)", type="floats", used=_kind("halfspace"))

@@ -19,10 +19,16 @@ SUMMARY_COLUMNS = ["load_N", "model", "A0", "As", "Qs", "As_over_A0", "ds", "lpa
 MODEL_NAMES = {"neo-hookean": "neohookean", "mooney-rivlin": "mooneyrivlin", "linear": "linear"}
 
 
-def static_point(rows: list[dict]) -> int | None:
-    """Index of the first shear row with contact and no sticking node, or None."""
+def sliding(n_contact: int, n_stick: int, stick_fraction: float = 0.0) -> bool:
+    """Gross sliding: nodes in contact, and at most ``stick_fraction`` of them sticking
+    (``loading.static_stick_fraction``; 0 = none)."""
+    return n_contact > 0 and n_stick <= stick_fraction * n_contact
+
+
+def static_point(rows: list[dict], stick_fraction: float = 0.0) -> int | None:
+    """Index of the first shear row of gross sliding (:func:`sliding`), or None."""
     for k, r in enumerate(rows):
-        if r.get("phase") == "shear" and r["n_contact"] > 0 and r["n_stick"] == 0:
+        if r.get("phase") == "shear" and sliding(r["n_contact"], r["n_stick"], stick_fraction):
             return k
     return None
 
@@ -35,11 +41,11 @@ def reference_row(rows: list[dict]) -> dict:
     return normal[-1]
 
 
-def summary_row(rows: list[dict], load: float, model: str) -> dict:
+def summary_row(rows: list[dict], load: float, model: str, stick_fraction: float = 0.0) -> dict:
     """The summary row of one run (SI units); NaN where the run did not reach gross sliding."""
     ref = reference_row(rows)
     out = dict(load_N=load, model=MODEL_NAMES.get(model, model), A0=ref["A"])
-    k = static_point(rows)
+    k = static_point(rows, stick_fraction)
     if k is None:
         out.update({c: math.nan for c in SUMMARY_COLUMNS if c not in out})
         return out
@@ -55,11 +61,13 @@ def summary_row(rows: list[dict], load: float, model: str) -> dict:
 RELEASE_COLUMNS = ("t", "d", "Q", "A", "l_par", "l_perp", "lift", "lay", "dil", "comp", "total", "global_lift")
 
 
-def release_point(rows: list[dict]) -> dict | None:
+def release_point(rows: list[dict], stick_fraction: float = 0.0) -> dict | None:
     """The static point interpolated to the release of the last sticking node.
 
     Between the last shear row with sticking nodes (k - 1) and the first without
-    (k, :func:`static_point`) the release is located on the stick-node count: in
+    (k, :func:`static_point`; with ``stick_fraction`` f: above and at most f n_contact
+    sticking nodes, the count measured from f n_contact) the release is located on the
+    stick-node count: in
     Cattaneo-Mindlin partial slip the stick area fraction falls linearly in d to
     zero at gross sliding, so the line through n_stick of rows k - 2 and k - 1 is
     extrapolated to n_stick = 0 and the crossing clipped to [d_{k-1}, d_k] (the
@@ -70,11 +78,15 @@ def release_point(rows: list[dict]) -> dict | None:
     point.  With no sticking shear row before k the row k itself is returned
     (d_lo = d_hi = d_k).
     """
-    k = static_point(rows)
+    k = static_point(rows, stick_fraction)
     if k is None:
         return None
     hi = rows[k]
-    prev = [j for j in range(k) if rows[j].get("phase") == "shear" and rows[j]["n_stick"] > 0]
+
+    def excess(r):  # sticking nodes above the gross-sliding threshold
+        return r["n_stick"] - stick_fraction * r["n_contact"]
+
+    prev = [j for j in range(k) if rows[j].get("phase") == "shear" and excess(rows[j]) > 0]
     if not prev or prev[-1] != k - 1:
         return {**{c: hi[c] for c in RELEASE_COLUMNS}, "d_lo": hi["d"], "d_hi": hi["d"], "d_err": 0.0}
     lo = rows[k - 1]
@@ -82,9 +94,9 @@ def release_point(rows: list[dict]) -> dict | None:
     d = 0.5 * (d0 + d1)
     if len(prev) >= 2 and prev[-2] == k - 2:
         a = rows[k - 2]
-        slope = (lo["n_stick"] - a["n_stick"]) / (lo["d"] - a["d"]) if lo["d"] > a["d"] else 0.0
+        slope = (excess(lo) - excess(a)) / (lo["d"] - a["d"]) if lo["d"] > a["d"] else 0.0
         if slope < 0:
-            d = min(max(lo["d"] - lo["n_stick"] / slope, d0), d1)
+            d = min(max(lo["d"] - excess(lo) / slope, d0), d1)
     w = (d - d0) / (d1 - d0) if d1 > d0 else 1.0
     out = {c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}
     out.update(d=d, d_lo=d0, d_hi=d1, d_err=0.5 * (d1 - d0))
