@@ -391,8 +391,8 @@ def main(argv=None) -> int:
             cost.update(n_steps=old.get("steps"), newton_its=old.get("newton_its"))
             new = result_row(c, dict(cost, status="ok" if str(old["status"]).startswith("ok") else old["status"]),
                              runs / c.label)
-            if str(old["status"]).startswith("ok") and new["status"] == "ok":
-                new["status"] = old["status"]
+            if old.get("note"):
+                new["note"] = old["note"]
             upsert(table, new)
             print(f"{c.label}: A_s/A_0 {old.get('As_over_A0')} -> {new.get('As_over_A0')}, "
                   f"d_s {old.get('ds')} -> {new.get('ds')}")
