@@ -89,11 +89,22 @@ def main(argv=None) -> int:
     ap.add_argument("--rim-factor", type=float, default=16.0, help="h = a_H / rim-factor")
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     ap.add_argument("--table-only", action="store_true")
+    ap.add_argument("--rederive", action="store_true",
+                    help="recompute the static point of the finished runs from their folders (costs kept)")
     ap.add_argument("--runs", default=str(ROOT / "runs" / "amr"))
     ap.add_argument("--out", default=str(ROOT / "results" / "amr"))
     args = ap.parse_args(argv)
     table = Path(args.out) / "table.csv"
     rows = read_history(table) if table.exists() else []
+    if args.rederive:
+        for i, r in enumerate(rows):
+            folder = Path(args.runs) / r["case"]
+            if r.get("status") == "ok" and (folder / "history.csv").exists():
+                cost = dict(status="ok", cpu_s=r["cpu_s"], peak_MB=r["peak_MB"], wall_s=r["wall_s"],
+                            n_steps=r["steps"], newton_its=r["newton_its"])
+                rows[i] = result_row(float(r["load_N"]), r["method"], float(r["rim_factor"]), cost, folder)
+        write_table(table, rows, COLUMNS)
+        args.table_only = True
     done = {r["case"] for r in rows if r.get("status") == "ok"}
     if not args.table_only:
         for load in args.loads:

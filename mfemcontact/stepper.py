@@ -151,15 +151,14 @@ class Shear:
 
 
 class RimFollowing:
-    """Adaptive refinement after every committed step (``discretisation.rim_following``;
+    """Adaptive refinement after a committed step (``discretisation.rim_following``;
     theory.md section 3.3): the finest level goes where the contact front is now, the
-    state is carried onto the adapted mesh, and the step is solved again there at the same
-    load (a zero increment: dt = 0, the plate where it is) before it counts.
+    states at the start and the end of the step are carried onto the adapted mesh, and the
+    step is solved again there before it counts.
 
     ``rebuild(mesh)`` builds the contact problem on an adapted mesh, ``make_solve(prob)`` its
-    linear solver.  A failed re-equilibration cuts the step back: the state it started from
-    is carried onto the adapted mesh instead and the step is redone there with a shorter
-    increment."""
+    linear solver.  If the step fails on the adapted mesh it is cut back and redone there
+    from the state it started from with a shorter increment."""
 
     def __init__(self, scene, rebuild, make_solve):
         from .problems.adapt import AdaptSettings
@@ -169,8 +168,8 @@ class RimFollowing:
         self.adaptions = 0
         self.peak_unknowns = 0  # the largest problem the run solved
         self._mesh_text = None  # (adaptions, the mesh as checkpoint text): printed once per mesh
-        self.failure = None  # why the last re-equilibration failed (None: it did not)
-        self.equilibration_its = []  # Newton iterations of each re-equilibration (this process)
+        self.failure = None  # why the last step on an adapted mesh failed (None: it did not)
+        self.equilibration_its = []  # Newton iterations of each step solved again (this process)
 
     def checkpoint_entries(self, prob) -> dict:
         """The adapted mesh (MFEM's NC format, with its refinement tree) and the adaption count."""
@@ -181,17 +180,17 @@ class RimFollowing:
         return dict(mesh=self._mesh_text[1], adaptions=self.adaptions)
 
     def __call__(self, stepper: "Stepper", phase, inc: Increment, ev: dict, before) -> dict | None:
-        """Adapt around the state just committed at ``inc`` and re-equilibrate it there.
+        """Adapt around the state just committed at ``inc`` and solve the step again there.
 
-        Returns the evaluation to record, or None when the re-equilibration failed: the
-        state the step started from (``before``, at the load ``before_step``) is then carried
-        onto the adapted mesh instead, re-equilibrated at its own load, and the step is cut
-        back and redone from it on the adapted mesh (``self.failure`` says why)."""
-        from dataclasses import replace
-
+        The step is solved again on the adapted mesh as a whole: from the state it started
+        from (``before``: displacement, tractions and plate, the friction history of the
+        increment, carried through the adaption), with the committed state carried over as
+        the initial guess.  A zero-increment re-solve of the committed state instead would
+        leave the new nodes (interpolated tractions below the slip limit) sticking.
+        Returns the evaluation to record, or None when that solve failed: the step is then
+        cut back and redone from ``before`` on the adapted mesh (``self.failure`` says why)."""
         from .problems import adapt
         from .problems.contact_problem import ContactState
-        from .solvers.stepping import SteppingError
 
         prob, rec = stepper.prob, stepper.rec
         u_vd = prob.body.prolong(prob.state.u) if self.settings.bulk_fraction > 0 else None
@@ -213,29 +212,22 @@ class RimFollowing:
         if hasattr(old, "release"):  # the old mesh's factors (MKL memory, not Python's)
             old.release()
         solve = self.make_solve(new)
-        new.set_step(replace(inc.step, dt=0.0))
-        res = self.equilibrate(new, solve, stepper.opts)
+        guess = new.initial_guess()  # the committed state, carried
+        lam = out["before_lam"]
+        new.state = ContactState(u=out["before_u"], w=before.w, lam_N=lam[:, 2], lam_T=lam[:, :2],
+                                 in_contact=lam[:, 2] < -1e-9 * max(float(np.abs(lam[:, 2]).max(initial=0.0)), 1e-300),
+                                 t=before.t, plate=before.plate.copy())
+        new.set_step(inc.step)
+        res = self.equilibrate(new, guess, solve, stepper.opts)
         self.equilibration_its.append(res.iterations)
         self.failure = None
-        if not res.converged:
-            self.failure = f"re-equilibration after the adaption failed: {res.reason}"
-            lam = out["before_lam"]
-            new.state = ContactState(u=out["before_u"], w=before.w, lam_N=lam[:, 2], lam_T=lam[:, :2],
-                                     in_contact=lam[:, 2] < -1e-9 * max(float(np.abs(lam[:, 2]).max(initial=0.0)),
-                                                                         1e-300),
-                                     t=before.t, plate=before.plate.copy())
-            new.set_step(replace(stepper.before_step, dt=0.0))
-            res = self.equilibrate(new, solve, stepper.opts)
-            if not res.converged:
-                raise SteppingError(f"{inc.where}: {self.failure}; the state before the step "
-                                    f"does not re-equilibrate either: {res.reason}")
+        if res.converged:
             x = res.x
-            new.commit(x, before.t)
+            ev = new.commit(x, inc.t)
+        else:  # redo the step shorter from ``before`` (the state set above)
+            self.failure = f"the step on the adapted mesh failed: {res.reason}"
+            x = new.initial_guess()
             new.step = stepper.before_step
-        else:
-            x = res.x
-            new.step = inc.step
-            ev = self._slip_at_the_limit(new, new.commit(x, inc.t))
         stepper.prob, stepper.solve = new, solve
         stepper.state.x = x
         in0 = A0 = None
@@ -249,25 +241,9 @@ class RimFollowing:
         return ev if self.failure is None else None
 
     @staticmethod
-    def equilibrate(prob, solve, opts):
-        """Newton at the problem's current (zero-increment) step from its carried state."""
-        return newton.solve(prob, prob.initial_guess(), solve, opts)
-
-    @staticmethod
-    def _slip_at_the_limit(prob, ev: dict) -> dict:
-        """The re-equilibration is a zero increment, in which a node that slipped in the step
-        sits exactly on the slip limit and the law calls it sticking; the record counts the
-        nodes in contact on the limit (to 1e-8) as slipping, as the step itself did."""
-        from .physics.friction import STATE_SLIP, STATE_STICK, slip_limit
-
-        if not prob.has_T:
-            return ev
-        limit, _ = slip_limit(prob.law, ev["lam_N"], prob.sigma, prob.f)
-        on_limit = (ev["state"] == STATE_STICK) & \
-            (np.linalg.norm(ev["lam_T"], axis=1) >= (1.0 - 1e-8) * limit) & (limit > 0)
-        state = np.where(on_limit, STATE_SLIP, ev["state"])
-        return dict(ev, state=state, n_stick=int((state == STATE_STICK).sum()),
-                    n_slip=int((state == STATE_SLIP).sum()))
+    def equilibrate(prob, x0, solve, opts):
+        """Newton at the problem's current step from ``x0``."""
+        return newton.solve(prob, x0, solve, opts)
 
 
 class Stepper:
@@ -277,7 +253,7 @@ class Stepper:
 
     :meth:`after_commit` is the place for what changes the committed state before it is
     recorded and checkpointed (adaptive refinement: adapt the mesh, transfer the state,
-    re-equilibrate at the same load); today it returns the committed state unchanged.
+    solve the step again there).
     """
 
     def __init__(self, scene, prob: ContactProblem, solve, opts, rec: ContactRecorder,
@@ -318,7 +294,7 @@ class Stepper:
         st.x = res.x
         ev = prob.commit(st.x, inc.t)
         ev = self.after_commit(phase, inc, ev, before)
-        if ev is None:  # the adaption's re-equilibration failed: redo the step, shorter, on the new mesh
+        if ev is None:  # the step failed on the adapted mesh: redo it, shorter, there
             st.ctl.rejected(inc.where, self.adaptivity.failure)
             return None
         phase.committed(st, inc, ev, self.rec)
@@ -332,7 +308,7 @@ class Stepper:
         None when the step is to be redone (cut back) from ``self.state.x``.
 
         Adaptive refinement plugs in here: adapt the mesh around the committed state,
-        transfer it, re-equilibrate at ``inc``'s load, set ``self.state.x`` and return the
+        transfer it, solve the step again there, set ``self.state.x`` and return the
         new :meth:`ContactProblem.evaluate`; if that fails, carry ``before`` (the state the
         step started from) instead and return None (:class:`RimFollowing`).  Without it the
         committed state, unchanged.

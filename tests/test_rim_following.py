@@ -122,20 +122,20 @@ def test_amr_study_compares_band_and_adaptive_at_the_same_finest_size():
             "ds"} <= set(amr.COLUMNS)
 
 
-def test_failed_re_equilibration_is_cut_back_and_redone_on_the_adapted_mesh(reference, tmp_path,
-                                                                              monkeypatch):
-    """The first re-equilibration after an adaption in shear is made to fail: the step is cut
-    back (the state it started from carried onto the adapted mesh) and redone there; the run
+def test_a_step_failing_on_the_adapted_mesh_is_cut_back_and_redone_there(reference, tmp_path,
+                                                                           monkeypatch):
+    """The first step solved again on an adapted mesh in shear is made to fail: it is cut back
+    (from the state it started from, carried onto the adapted mesh) and redone there; the run
     still reaches gross sliding on Q = sigma A with an exact split, and its history follows
-    the reference run's A(Q) curve."""
+    the reference run's Q(d) curve."""
     from mfemcontact.stepper import RimFollowing
 
     scene, ref_out, ref = reference
     real = RimFollowing.equilibrate
     failed = []
 
-    def flaky(prob, solve, opts):
-        res = real(prob, solve, opts)
+    def flaky(prob, x0, solve, opts):
+        res = real(prob, x0, solve, opts)
         if not failed and prob.step.plate[0] > 0.2e-3:  # once, in shear
             failed.append(prob.step.plate[0])
             res.converged, res.reason = False, "made to fail by the test"
