@@ -18,7 +18,8 @@ from mfemcontact.runner import build_contact_problem, run_contact
 
 OVER = {"discretisation.rim_element_size": 0.3e-3, "discretisation.rim_nc_levels": 2,
         "discretisation.rim_depth_layers": 2, "discretisation.rim_following": True,
-        "loading.shear_distance": 0.8e-3, "solver.newton_forcing": 0.0}  # exact solves: resume to round-off
+        "loading.shear_distance": 0.8e-3, "solver.newton_forcing": 0.0,  # exact solves: resume to round-off
+        "discretisation.amr_buffer": 0.0}  # adapt whenever the target changes: many adaptions to test
 
 
 def _scene(tmp_path, **more):
@@ -160,3 +161,16 @@ def test_a_step_failing_on_the_adapted_mesh_is_cut_back_and_redone_there(referen
     dev = [abs(r["Q"] / np.interp(r["d"], ref_d, ref_Q) - 1.0) for r in rows
            if r["phase"] == "shear" and ref_d[0] <= r["d"] <= ref_d[-1]]
     assert dev and max(dev) < 0.05
+
+
+def test_hysteresis_keeps_the_mesh_while_the_front_is_covered(reference, tmp_path):
+    """amr_buffer = 2 (the default): an adaption refines 2 rim elements beyond the margin, and
+    the mesh is kept while the front stays covered: fewer adaptions than with amr_buffer = 0,
+    and still gross sliding on Q = sigma A within 1 % of the reference run's final Q."""
+    scene, _, ref = reference
+    res = run_contact(_scene(tmp_path, **{"discretisation.amr_buffer": 2.0}), tmp_path / "out", progress=False)
+    assert res.status == "ok"
+    assert 1 <= res.info["adaptions"] < ref.info["adaptions"]
+    last = res.history[-1]
+    assert last["Q"] == pytest.approx(scene.effects.shear_strength * last["A"], rel=0.01)
+    assert last["Q"] == pytest.approx(ref.history[-1]["Q"], rel=0.03)

@@ -562,9 +562,8 @@ class Discretisation(_Section):
                               "between adaptions)", "-", interval="[0, 100]",
                               used=lambda s: s.discretisation.rim_following)
     amr_buffer: float = _spec(2.0, "rim following: an adaption refines this many rim_element_size "
-                              "beyond amr_margin, and the mesh is kept while the flagged faces stay "
-                              "covered within amr_margin and at most a tenth of the finest elements "
-                              "lie farther than amr_margin + 2 amr_buffer from them (0 = adapt "
+                              "beyond amr_margin (and merges what lies beyond), and the mesh is kept "
+                              "while the flagged faces stay covered within amr_margin (0 = adapt "
                               "whenever the target changes)", "-", interval="[0, 100]",
                               used=lambda s: s.discretisation.rim_following)
     amr_traction_jump: float = _spec(0.0, "rim following: also flag the faces over which "

@@ -250,11 +250,6 @@ def adapt(prob, state, target: Callable, rebuild: Callable, true_fields: dict | 
 # ------------------------------------------------------------------------ a run's adaption
 
 
-#: the mesh is coarsened once more than this share of its finest elements lie beyond
-#: margin + 2 buffer from the flagged points (:meth:`AdaptSettings.target`)
-COARSEN_SHARE = 0.1
-
-
 @dataclass(frozen=True)
 class AdaptSettings:
     """The scene's adaptive-refinement settings (``discretisation.amr_*``; lengths in m).
@@ -307,10 +302,10 @@ class AdaptSettings:
         return np.concatenate(pts)
 
     def target(self, prob, node_state, u_vdofs=None) -> Callable | None:
-        """The target levels of an adaption, or None when the mesh is to be kept: the
-        flagged points are covered within ``margin`` and at most COARSEN_SHARE of the finest
-        elements lie farther than ``margin + 2 buffer`` from them (hysteresis: an adaption then refines to
-        ``margin + buffer``, so the front can move by about ``buffer`` before the next)."""
+        """The target levels of an adaption, or None when the mesh is to be kept because the
+        flagged points are covered within ``margin`` (hysteresis: an adaption refines to
+        ``margin + buffer`` and merges what lies beyond, so the front can move by about
+        ``buffer`` before the next)."""
         geom = mesh_geometry(prob.body.mesh)
         pts = self.flagged_points(prob, node_state, u_vdofs)
         h = self.size
@@ -320,16 +315,9 @@ class AdaptSettings:
             return lambda C: r.target_levels(C, geom)
 
         if self.buffer > 0:
-            C = _element_corners(prob.body.mesh)
             levels = element_levels(prob.body.mesh)
-            covered = (levels >= rule(self.margin)(C)).all()
-            # lean: at most a tenth of the finest elements lie beyond margin + 2 buffer (the
-            # stick/slip front sweeps inwards every step: coarsening each element it left at
-            # once would adapt after every step)
-            extra = (levels > rule(self.margin + 2.0 * self.buffer)(C)).sum()
-            lean = extra <= COARSEN_SHARE * max(1, int((levels == levels.max()).sum()))
-            if covered and (lean or not self.coarsen):
-                return None
+            if (levels >= rule(self.margin)(_element_corners(prob.body.mesh))).all():
+                return None  # covered: keep the mesh (what the front left merges at the next adaption)
         return rule(self.margin + self.buffer)
 
 
