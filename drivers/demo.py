@@ -61,17 +61,23 @@ def adaptive_run(scene, out: Path) -> int:
 
     # the same scene with the finest level following the contact front (theory.md 3.3): the
     # surface layer of two rim elements, one level short of the rim size, refined after each
-    # committed step within amr_margin rim elements of the front; the finest element a_H/9
-    # (0.1 mm), three hanging-node levels on the graded mesh
+    # committed step within 1 + 1 rim elements (amr_margin, amr_buffer) of the fronts; the
+    # finest element a_H/9 (0.1 mm), three hanging-node levels on the graded mesh
     adaptive = scene.with_overrides({"discretisation.rim_following": True, "discretisation.rim_band": 0.0,
                                      "discretisation.rim_element_size": 0.1e-3,
-                                     "discretisation.rim_nc_levels": 3, "discretisation.rim_depth_layers": 2})
+                                     "discretisation.rim_nc_levels": 3, "discretisation.rim_depth_layers": 2,
+                                     "discretisation.amr_margin": 1.0, "discretisation.amr_buffer": 1.0})
     print("rim following: " + ", ".join(f"{k} = {v}" for k, v in (
         ("rim_element_size", adaptive.discretisation.rim_element_size),
         ("rim_nc_levels", adaptive.discretisation.rim_nc_levels),
         ("rim_depth_layers", adaptive.discretisation.rim_depth_layers),
         ("amr_margin", adaptive.discretisation.amr_margin))))
     res2, row2 = run(adaptive, out / "rim_following", progress=False)
+    from mfemcontact.io import plots
+
+    if row2["ds"] == row2["ds"]:  # early in the shear: the finest level around the rim and the stick zone
+        plots.plot_surface_mesh(out / "rim_following", 0.1 * row2["ds"], out / "rim_following",
+                                name="surface_mesh_early.png")
     info = res2.info
     print(f"rim following: status {res2.status}; {info.get('adaptions', 0)} adaptions, unknowns "
           f"{info['n_unknowns']} -> {info.get('final_unknowns')} (peak {info.get('peak_unknowns')}); "
