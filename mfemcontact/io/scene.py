@@ -454,7 +454,8 @@ class Loading(_Section):
     dt_max: float = _spec(1.0, "largest time step", "s", interval="(0, inf)",
                           used=_kind("contact"))
     dt_release: float = _spec(0.0, "time step at the release of the last sticking nodes: a "
-                              "shear step longer than this that ends with no sticking node is "
+                              "shear step longer than this that ends in gross sliding (see "
+                              "static_stick_fraction) is "
                               "redone at dt_release, and so are the steps after it until gross "
                               "sliding (brackets d_s within V dt_release); 0 = off", "s",
                               interval="[0, inf)", used=_kind("contact"))
