@@ -31,7 +31,7 @@ def test_both_phases_commit_through_the_hook_and_a_failed_solve_is_cut_back(scen
                                                                           monkeypatch):
     seen = []
 
-    def hook(self, phase, inc, ev):
+    def hook(self, phase, inc, ev, before):
         seen.append((phase.name, inc.t, inc.d, inc.dt))
         return ev
 

@@ -115,7 +115,9 @@ def test_mpiexec_sweep_equals_serial_and_reruns_skip_or_resume(sweep_file, tmp_p
         assert tp[c]["status"] == ts[c]["status"] == "ok" and tp[c]["action"] == "ran"
         assert tp[c]["steps"] == ts[c]["steps"] and int(tp[c]["steps"]) >= 4
         assert int(tp[c]["n_unknowns"]) > 0
-        assert_same_history(ser / c / "history.csv", par / c / "history.csv")
+        # to the Newton tolerance: with inexact Newton (the default) the iterates depend on the
+        # round-off of the threads a rank has, and an iteration count may differ by one
+        assert_same_history(ser / c / "history.csv", par / c / "history.csv", rtol=1e-7, ignore=("newton_its",))
         assert not (par / c / "error.txt").exists()
     for t, out in ((tp, par), (ts, ser)):
         assert t["bad_nu"]["status"] == "error" and "material.nu" in t["bad_nu"]["message"]

@@ -31,7 +31,9 @@ Inexact Newton (``forcing = eta_max > 0``, for a linear solver with a settable r
 tolerance ``linear_solve.set_forcing(eta)``): the k-th linear solve is asked for the relative
 residual eta_k = min(eta_max, ||r_k|| / max(||r_0||, scale)) only (Dembo, Eisenstat and Steihaug
 1982: eta_k = O(||r_k||) keeps the convergence quadratic); the solver's own tolerance is the
-floor.  Convergence is always judged on the true nonlinear residual.
+floor.  After a step that needed the line search (alpha < 1) or did not halve ||r||, eta_max
+is divided by 10 for the rest of the solve (nu = 0.4999 needed 16 iterations in a shear step
+without that safeguard, 11 with exact solves).  Convergence is always judged on the true nonlinear residual.
 
 Convergence: ||r|| <= atol + rtol * max(||r_0||, scale), or a full Newton step
 with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  A residual containing
@@ -105,6 +107,7 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         return result
     ref_norm = max(rn if math.isfinite(rn) else 0.0, scale)
     forcing = getattr(linear_solve, "set_forcing", None) if options.forcing > 0 else None
+    eta_max = options.forcing  # tightened tenfold after every step that was not a clear descent
     use_watchdog = options.watchdog > 0 and options.line_search and getattr(system, "energy", None) is None
     watch = None  # (x, r, K, |r|, dx) of the last verified iterate while relaxed steps are taken
     relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
@@ -113,7 +116,7 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
             result.converged = True
             break
         if forcing is not None:
-            forcing(min(options.forcing, rn / ref_norm) if ref_norm > 0 else options.forcing)
+            forcing(min(eta_max, rn / ref_norm) if ref_norm > 0 else eta_max)
         try:
             dx = -linear_solve(K, r)
         except LinearSolverError as exc:  # a failed iteration: the caller cuts the step back
@@ -183,10 +186,13 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
                 result.reason = (f"line search failed at iteration {it}: |r| {rn:.3e} -> {rn_new:.3e} "
                                  f"with step {alpha:.1e}")
                 break
+        rn_before = rn
         small_step = alpha == 1.0 and np.linalg.norm(dx) <= options.xtol * np.linalg.norm(x_new)
         x = x_new
         r, K = system.linearise(x)
         rn = _norm(r)
+        if forcing is not None and (alpha < 1.0 or not rn <= 0.5 * rn_before):
+            eta_max *= 0.1  # a loose step that needed a line search or hardly helped: solve tighter
         result.iterations = it
         result.residual_norms.append(rn)
         entry = {"iteration": it, "residual": rn, "step": alpha}
