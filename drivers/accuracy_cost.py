@@ -266,11 +266,17 @@ def main(argv=None) -> int:
                                  f"{100 * both[0]['err_As_vs_other_order']:.2f} %, {both[0]['cpu_s']:.0f} CPU s)"
                                  if both else "none"))
     write_table(out / "table.csv", table, COLUMNS)
-    amr_csv = ROOT / "results" / "amr" / "table.csv"
-    amr = read_history(amr_csv) if amr_csv.exists() else []
-    plot(table, args.loads, out / "pareto.png", amr=amr, ref_As=ref_As)
+    plot(table, args.loads, out / "pareto.png", amr=amr_rows(), ref_As=ref_As)
     print(f"wrote {out / 'table.csv'}, {out / 'pareto.png'} ({len(table)} rows)")
     return 0
+
+
+def amr_rows() -> list[dict]:
+    """The rows of the AMR study (results/amr/table.csv; none before it ran)."""
+    from mfemcontact.io.output import read_history
+
+    path = ROOT / "results" / "amr" / "table.csv"
+    return read_history(path) if path.exists() else []
 
 
 def plot_from_tables(out: Path, loads) -> int:
@@ -282,11 +288,9 @@ def plot_from_tables(out: Path, loads) -> int:
     ref_As = {}
     for label in reversed(REFERENCES):  # the first one present wins
         ref_As.update({float(r["load_N"]): float(r["As_over_A0"]) for r in table if r["case"] == label})
-    amr_csv = ROOT / "results" / "amr" / "table.csv"
-    amr = read_history(amr_csv) if amr_csv.exists() else []
     for r in table:
         r["load_N"] = float(r["load_N"])
-    plot(table, loads, out / "pareto.png", amr=amr, ref_As=ref_As)
+    plot(table, loads, out / "pareto.png", amr=amr_rows(), ref_As=ref_As)
     print(f"wrote {out / 'pareto.png'}")
     return 0
 

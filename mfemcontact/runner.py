@@ -381,8 +381,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         info.update(checkpoints=stepper.ck_count, checkpoint_time=stepper.ck_time)
     if adaptivity is not None:
         p = stepper.prob
-        its = adaptivity.equilibration_its
-        info.update(equilibration_its=dict(count=len(its), mean=float(np.mean(its)) if its else None,
+        its = adaptivity.adapted_step_its
+        info.update(adapted_step_its=dict(count=len(its), mean=float(np.mean(its)) if its else None,
                                            max=max(its) if its else None,
                                            histogram={str(k): its.count(k) for k in sorted(set(its))}))
         info.update(adaptions=adaptivity.adaptions, final_unknowns=p.size, final_contact_nodes=p.n_c,

@@ -169,7 +169,7 @@ class RimFollowing:
         self.peak_unknowns = 0  # the largest problem the run solved
         self._mesh_text = None  # (adaptions, the mesh as checkpoint text): printed once per mesh
         self.failure = None  # why the last step on an adapted mesh failed (None: it did not)
-        self.equilibration_its = []  # Newton iterations of each step solved again (this process)
+        self.adapted_step_its = []  # Newton iterations of each step solved again (this process)
 
     def checkpoint_entries(self, prob) -> dict:
         """The adapted mesh (MFEM's NC format, with its refinement tree) and the adaption count."""
@@ -190,7 +190,6 @@ class RimFollowing:
         Returns the evaluation to record, or None when that solve failed: the step is then
         cut back and redone from ``before`` on the adapted mesh (``self.failure`` says why)."""
         from .problems import adapt
-        from .problems.contact_problem import ContactState
 
         prob, rec = stepper.prob, stepper.rec
         u_vd = prob.body.prolong(prob.state.u) if self.settings.bulk_fraction > 0 else None
@@ -213,13 +212,10 @@ class RimFollowing:
             old.release()
         solve = self.make_solve(new)
         guess = new.initial_guess()  # the committed state, carried
-        lam = out["before_lam"]
-        new.state = ContactState(u=out["before_u"], w=before.w, lam_N=lam[:, 2], lam_T=lam[:, :2],
-                                 in_contact=lam[:, 2] < -1e-9 * max(float(np.abs(lam[:, 2]).max(initial=0.0)), 1e-300),
-                                 t=before.t, plate=before.plate.copy())
+        new.state = adapt.carried_state(out["before_u"], before.w, out["before_lam"], before.t, before.plate)
         new.set_step(inc.step)
-        res = self.equilibrate(new, guess, solve, stepper.opts)
-        self.equilibration_its.append(res.iterations)
+        res = self.solve_step(new, guess, solve, stepper.opts)
+        self.adapted_step_its.append(res.iterations)
         self.failure = None
         if res.converged:
             x = res.x
@@ -241,7 +237,7 @@ class RimFollowing:
         return ev if self.failure is None else None
 
     @staticmethod
-    def equilibrate(prob, x0, solve, opts):
+    def solve_step(prob, x0, solve, opts):
         """Newton at the problem's current step from ``x0``."""
         return newton.solve(prob, x0, solve, opts)
 
@@ -290,7 +286,7 @@ class Stepper:
             return None
         if phase.redo(prob, res, inc, st):
             return None
-        before = prob.state.copy()
+        before = prob.state.copy() if self.adaptivity is not None else None  # (commit replaces it)
         st.x = res.x
         ev = prob.commit(st.x, inc.t)
         ev = self.after_commit(phase, inc, ev, before)

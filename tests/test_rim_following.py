@@ -132,7 +132,7 @@ def test_a_step_failing_on_the_adapted_mesh_is_cut_back_and_redone_there(referen
     from mfemcontact.stepper import RimFollowing
 
     scene, ref_out, ref = reference
-    real = RimFollowing.equilibrate
+    real = RimFollowing.solve_step
     failed = []
 
     def flaky(prob, x0, solve, opts):
@@ -142,7 +142,7 @@ def test_a_step_failing_on_the_adapted_mesh_is_cut_back_and_redone_there(referen
             res.converged, res.reason = False, "made to fail by the test"
         return res
 
-    monkeypatch.setattr(RimFollowing, "equilibrate", staticmethod(flaky))
+    monkeypatch.setattr(RimFollowing, "solve_step", staticmethod(flaky))
     res = run_contact(scene, tmp_path / "out", progress=False)
     assert failed and res.status == "ok"
     rows = res.history

@@ -199,8 +199,11 @@ def plot_surface_mesh(run_dir: Path, d: float, out: Path, half: bool = True, tit
 
     from ..physics.friction import STATE_SLIP, STATE_STICK
 
-    _, steps = load_surface(run_dir)
-    s = steps[int(np.argmin(np.abs(np.array([float(t["d"]) for t in steps]) - d)))]
+    files = sorted((Path(run_dir) / "surface").glob("step_*.npz"))
+    if not files:
+        raise ValueError(f"{run_dir}: no surface snapshots")
+    d_all = [float(np.load(p)["d"]) for p in files]  # (npz members load lazily: only d is read)
+    s = dict(np.load(files[int(np.argmin(np.abs(np.array(d_all) - d)))]))
     ref = _reference_of(run_dir, s)
     prim = s.get("primary", ref["primary"])
     n_all = ref["X_all"].shape[0]

@@ -196,6 +196,19 @@ def _surface_to_vdofs(prob, values: np.ndarray) -> np.ndarray:
     return body.prolong(true)
 
 
+def carried_state(u: np.ndarray, w: float, lam_TN: np.ndarray, t: float, plate: np.ndarray):
+    """A ContactState from carried fields: true-dof displacement ``u``, tractions ``lam_TN``
+    (n_c, 3: lambda_T x, y and lambda_N; Pa); a node is in contact when its carried
+    lambda_N < 0 (to 1e-9 of the largest)."""
+    from .contact_problem import ContactState
+
+    lam_TN = np.asarray(lam_TN, float)
+    lam_N = lam_TN[:, 2].copy()
+    return ContactState(u=u, w=w, lam_N=lam_N, lam_T=lam_TN[:, :2].copy(),
+                        in_contact=lam_N < -1e-9 * max(float(np.abs(lam_N).max(initial=0.0)), 1e-300),
+                        t=t, plate=np.array(plate, float))
+
+
 def adapt(prob, state, target: Callable, rebuild: Callable, true_fields: dict | None = None,
           surface_fields: dict | None = None, coarsen: bool = True):
     """Adapt ``prob``'s mesh in place and carry the committed ``state`` onto it.
@@ -209,8 +222,6 @@ def adapt(prob, state, target: Callable, rebuild: Callable, true_fields: dict | 
     the mesh is already at its targets (no element to refine, no sibling group to merge:
     ``prob`` stays valid).  Otherwise the old problem must not be used afterwards (its
     mesh changed)."""
-    from .contact_problem import ContactState
-
     body, mesh = prob.body, prob.body.mesh
     fields = {"u": body.prolong(state.u),
               "lam": _surface_to_vdofs(prob, np.column_stack([state.lam_T, state.lam_N]))}
@@ -232,11 +243,8 @@ def adapt(prob, state, target: Callable, rebuild: Callable, true_fields: dict | 
     R = nb.true_to_vdof_index()
     vd = new.surface.vdofs
     lam = carried["lam"]
-    lam_N = lam[vd[:, 2]]
-    new.state = ContactState(u=carried["u"][R], w=state.w, lam_N=lam_N,
-                             lam_T=np.column_stack([lam[vd[:, 0]], lam[vd[:, 1]]]),
-                             in_contact=lam_N < -1e-9 * max(float(np.abs(lam_N).max(initial=0.0)), 1e-300),
-                             t=state.t, plate=state.plate.copy())
+    new.state = carried_state(carried["u"][R], state.w, np.column_stack([lam[vd[:, j]] for j in range(3)]),
+                              state.t, state.plate)
     out = {}
     for k in (true_fields or {}):
         out[k] = carried["t:" + k][R]

@@ -100,12 +100,12 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     r, K = system.linearise(x)
     rn = _norm(r)
     scale = float(getattr(system, "scale", 0.0) or 0.0)
-    tol = options.atol + options.rtol * max(rn if math.isfinite(rn) else 0.0, scale)
+    ref_norm = max(rn if math.isfinite(rn) else 0.0, scale)  # of the tolerance and the forcing
+    tol = options.atol + options.rtol * ref_norm
     result = NewtonResult(x=x, converged=False, iterations=0, residual_norms=[rn])
     if not math.isfinite(rn):
         result.reason = "non-finite residual at the initial guess (inverted element?)"
         return result
-    ref_norm = max(rn if math.isfinite(rn) else 0.0, scale)
     forcing = getattr(linear_solve, "set_forcing", None) if options.forcing > 0 else None
     eta_max = options.forcing  # tightened tenfold after every step that was not a clear descent
     use_watchdog = options.watchdog > 0 and options.line_search and getattr(system, "energy", None) is None
