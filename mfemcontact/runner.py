@@ -357,6 +357,9 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         if ck is not None:
             adaptivity.adaptions = int(ck.get("adaptions") or 0)
     stepper = Stepper(scene, prob, solve, opts, rec, state, ck_path, adaptivity)
+    # the stepper owns the problem and its solver from here: an adaption replaces both, and
+    # these names must not keep the first mesh's problem (matrices, maps, factors) alive
+    del prob, solve
     try:
         if state.phase == "normal":
             stepper.run(normal, progress)
@@ -387,7 +390,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                                            histogram={str(k): its.count(k) for k in sorted(set(its))}))
         info.update(adaptions=adaptivity.adaptions, final_unknowns=p.size, final_contact_nodes=p.n_c,
                     final_elements=p.body.mesh.GetNE(),
-                    peak_unknowns=max(adaptivity.peak_unknowns, prob.size, p.size))
+                    peak_unknowns=max(adaptivity.peak_unknowns, info["n_unknowns"], p.size))
     result.problem = stepper.prob
     info.update(wall_time=time.perf_counter() - rec.t_start, n_steps=len(result.history),
                 status=result.status)

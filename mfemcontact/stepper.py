@@ -202,14 +202,15 @@ class RimFollowing:
         if rec.static_u is not None:
             true_fields["static_u"] = rec.static_u[prob.body.true_to_vdof_index()]
         surface_fields = {"before_lam": np.column_stack([before.lam_T, before.lam_N])}
+        old = getattr(stepper.solve, "solver", None)  # its factors are MKL memory, not Python's
         adapted = adapt.adapt(prob, prob.state, target, self.rebuild, true_fields=true_fields,
-                              surface_fields=surface_fields, coarsen=self.settings.coarsen)
+                              surface_fields=surface_fields, coarsen=self.settings.coarsen,
+                              release=getattr(old, "release", None))
         if adapted is None:  # the mesh is already at its targets: the step counts as solved
             return ev
+        # nothing of the old mesh's problem is to stay alive while the new one solves
         new, out, _ = adapted
-        old = getattr(stepper.solve, "solver", None)
-        if hasattr(old, "release"):  # the old mesh's factors (MKL memory, not Python's)
-            old.release()
+        prob = old = adapted = None
         solve = self.make_solve(new)
         guess = new.initial_guess()  # the committed state, carried
         new.state = adapt.carried_state(out["before_u"], before.w, out["before_lam"], before.t, before.plate)
@@ -289,6 +290,7 @@ class Stepper:
         before = prob.state.copy() if self.adaptivity is not None else None  # (commit replaces it)
         st.x = res.x
         ev = prob.commit(st.x, inc.t)
+        prob = None  # an adaption replaces self.prob: the old one must not stay alive here
         ev = self.after_commit(phase, inc, ev, before)
         if ev is None:  # the step failed on the adapted mesh: redo it, shorter, there
             st.ctl.rejected(inc.where, self.adaptivity.failure)

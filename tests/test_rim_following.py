@@ -4,7 +4,9 @@ Q = sigma A, keeps the mechanism split an exact partition on every adapted mesh,
 snapshots per mesh version, and a run killed after adaptions resumes (the checkpoint holds
 the adapted mesh with its refinement tree) to the same history."""
 
+import gc
 import json
+import weakref
 
 import numpy as np
 import pytest
@@ -32,7 +34,17 @@ def _scene(tmp_path, **more):
 def reference(tmp_path_factory):
     folder = tmp_path_factory.mktemp("rim_following")
     scene = _scene(folder)
-    res = run_contact(scene, folder / "out", progress=False)
+    seen = []  # a weak reference of every problem a step was solved on
+    held = []  # per step: how many of the earlier meshes' problems are still alive
+
+    def on_step(prob, ev, row):
+        if not any(r() is prob for r in seen):
+            seen.append(weakref.ref(prob))
+        gc.collect()
+        held.append(sum(1 for r in seen if r() is not None and r() is not prob))
+
+    res = run_contact(scene, folder / "out", progress=False, on_step=on_step)
+    res.problems_seen, res.problems_held = len(seen), held
     return scene, folder / "out", res
 
 
@@ -50,6 +62,13 @@ def test_adaptive_run_reaches_gross_sliding_with_an_exact_split(reference):
         assert r["lift"] + r["lay"] + r["dil"] + r["comp"] == pytest.approx(r["total"], abs=1e-10)
     # the load is carried on every adapted mesh
     assert all(r["P_contact"] == pytest.approx(scene.loading.normal_load, rel=1e-6) for r in shear)
+
+
+def test_old_meshes_problems_are_freed(reference):
+    """During the run nothing keeps an old mesh's problem (its matrices, maps and factors)
+    alive once the step on the adapted mesh is committed."""
+    _, _, res = reference
+    assert res.problems_seen >= 3 and max(res.problems_held) == 0
 
 
 def test_snapshots_carry_their_mesh_version(reference):

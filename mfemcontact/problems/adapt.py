@@ -210,14 +210,15 @@ def carried_state(u: np.ndarray, w: float, lam_TN: np.ndarray, t: float, plate: 
 
 
 def adapt(prob, state, target: Callable, rebuild: Callable, true_fields: dict | None = None,
-          surface_fields: dict | None = None, coarsen: bool = True):
+          surface_fields: dict | None = None, coarsen: bool = True, release: Callable | None = None):
     """Adapt ``prob``'s mesh in place and carry the committed ``state`` onto it.
 
     ``target(corners)``: the target level of each element (e.g. a :class:`FrontRule`'s
     ``target_levels`` bound to the geometry, :meth:`AdaptSettings.target`);
     ``rebuild(mesh)`` builds the contact problem of the adapted mesh.
     ``true_fields``: true-dof arrays (e.g. the displacement at d = 0); ``surface_fields``:
-    per-contact-node arrays (n_c, k <= 3) (e.g. lambda_N at d = 0).  Returns (new problem
+    per-contact-node arrays (n_c, k <= 3) (e.g. lambda_N at d = 0).  ``release()``: frees the
+    old mesh's linear solver once the mesh has changed (before the rebuild).  Returns (new problem
     with the transferred state, {name: transferred field}, adapt_mesh info), or None when
     the mesh is already at its targets (no element to refine, no sibling group to merge:
     ``prob`` stays valid).  Otherwise the old problem must not be used afterwards (its
@@ -236,6 +237,10 @@ def adapt(prob, state, target: Callable, rebuild: Callable, true_fields: dict | 
     info = adapt_mesh(mesh, target, carried, coarsen=coarsen)
     if not info["refined"] and not info["derefined"]:
         return None
+    if release is not None:
+        release()  # the old mesh's factors: not alive while the new problem is built
+    if hasattr(prob, "release"):  # nor its condensed maps (its mesh has changed: it is done)
+        prob.release()
     new = rebuild(mesh)
     nb = new.body
     if nb.n_vdofs != carried.fes.GetVSize():

@@ -144,6 +144,13 @@ class ContactProblem:
 
         self.condensed = CondensedSystem(self) if on else None
 
+    def release(self) -> None:
+        """Drop what only a solve on this mesh needs (the condensed maps, about 5 kB per
+        unknown, and the cached linearisations): after an adaption, before the new mesh's
+        problem is built (:func:`mfemcontact.problems.adapt.adapt`).  The problem must not be
+        solved again afterwards."""
+        self.condensed, self._cached, self._last = None, None, {}
+
     # -- unknown vector ----------------------------------------------------------------
     @property
     def size(self) -> int:
