@@ -12,7 +12,7 @@ timed in place (wrappers around the instance methods, no change to the code):
 - linear solve: the scene's linear solver, with the condensed right-hand side and
   the recovery of the multipliers (``condensed``, the default, with inexact Newton;
   ``condensed-exact``: every solve to 1e-10) or PARDISO on the full block system
-  (``direct``);
+  (``direct``); ``factor_s_per_it`` is the part of it spent in (re)factorisations;
 - bookkeeping: the rest of ``linearise``/``residual`` (the Newton matrix from the
   element values) and of Newton.
 
@@ -80,12 +80,13 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     prob._contact = T.wrap("contact", prob._contact)
     t0 = time.perf_counter()
     solve_inner = linear_solver(scene, prob)  # condensed: builds its maps
-    lin_its = 0
+    lin_its, factor_s = 0, 0.0
 
     def counted(K, r):
-        nonlocal lin_its
+        nonlocal lin_its, factor_s
         x = solve_inner(K, r)
         lin_its += solve_inner.solver.stats.iterations
+        factor_s += solve_inner.solver.stats.setup_time  # (re)factorisations, part of the solve
         return x
 
     solve = T.wrap("linear_solve", counted)
@@ -129,7 +130,8 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     return dict(factor=factor, solver=label, order=order, status="ok", h_rim=h, n_unknowns=prob.size,
                 n_contact=prob.n_c, setup_s=setup, newton_its=its, peak_MB=peak,
                 factorisations=getattr(lin, "factorisations", its), linear_its=lin_its,
-                **{f"{k}_s_per_it": v / its for k, v in parts.items()}, total_s_per_it=t_newton / its)
+                **{f"{k}_s_per_it": v / its for k, v in parts.items()}, factor_s_per_it=factor_s / its,
+                total_s_per_it=t_newton / its)
 
 
 def _child(factor: int, kind: str, order: int) -> dict:
@@ -181,6 +183,7 @@ def main(argv=None) -> int:
                     print(f"p = {order} a_H/{f} {kind}: {r['status']}", flush=True)
                     continue
                 shares = "  ".join(f"{p} {r[p + '_s_per_it']:.3f}" for p in PARTS)
+                shares += f"; factorisations {r.get('factorisations')}, {r.get('factor_s_per_it', 0.0):.3f} s/it of the solve"
                 print(f"p = {order} a_H/{f:<3d} {kind:<9s} {r['n_unknowns']:>8d} unknowns {r['newton_its']:3d} its "
                       f"{r['total_s_per_it']:7.3f} s/it ({shares}); peak {r['peak_MB']:.0f} MB "
                       f"({1e3 * r['peak_MB'] / r['n_unknowns']:.1f} kB/unknown)", flush=True)
