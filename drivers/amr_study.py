@@ -2,7 +2,7 @@
 
 Sample runs:
     python drivers/amr_study.py --rim-factor 16              # a_H/16 at 0.27 and 2.12 N (minutes)
-    python drivers/amr_study.py --rim-factor 74 --loads 2.12 # the published rim size at 2.12 N
+    python drivers/amr_study.py --published --loads 2.12     # the published rim size (25 um at 2.12 N)
     python drivers/amr_study.py --table-only
 
 The neo-Hookean study scenes (drivers/sphere_shear.py: bottom clamped but for the rigid
@@ -79,6 +79,37 @@ def result_row(load, method, rim_factor, cost: dict, folder: Path) -> dict:
     return row
 
 
+def published_factor(load: float) -> float:
+    """a_H / h for the published rim size of the load (resolution_study.P1_SIZES), to 0.1."""
+    import resolution_study as rs
+    from mfemcontact.io.scene import load_scene
+
+    if load not in rs.P1_SIZES:
+        raise SystemExit(f"--published: no published rim size at {load:g} N (only at "
+                         f"{', '.join(f'{x:g}' for x in rs.P1_SIZES)} N)")
+    return round(load_scene(rs.study_scene(load)).hertz_radius / rs.P1_SIZES[load][1], 1)
+
+
+def reuse_resolution_run(load: float, rim_factor: float, folder: Path) -> None:
+    """The band run at the published size is the resolution study's p = 1 run of that size:
+    copy its finished folder (same scene fields) instead of solving it again."""
+    import shutil
+
+    import resolution_study as rs
+
+    from mfemcontact.io.scene import load_scene
+
+    case = rs.Case(load, 1, rs.P1_SIZES[load][1], load_scene(rs.study_scene(load)).hertz_radius)
+    src = ROOT / "runs" / "resolution" / case.label
+    done = src / "cost.json"
+    if folder.exists() or not done.exists() or json.loads(done.read_text()).get("status") != "ok":
+        return
+    if overrides(load, "band", rim_factor) != case.overrides():  # not the same mesh after all
+        return
+    shutil.copytree(src, folder, ignore=shutil.ignore_patterns("fields", "*.vtu", "*.pvd"))
+    print(f"  the band run is {src.relative_to(ROOT)} (copied)", flush=True)
+
+
 def main(argv=None) -> int:
     import resolution_study as rs
     from mfemcontact.costs import run_case
@@ -87,6 +118,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--loads", type=float, nargs="+", default=[0.27, 2.12])
     ap.add_argument("--rim-factor", type=float, default=16.0, help="h = a_H / rim-factor")
+    ap.add_argument("--published", action="store_true",
+                    help="h = the published rim size of the load (13 um at 0.27 N, 25 um at 2.12 N: "
+                         "rim-factor a_H / h to 0.1); its band run is the resolution study's run when "
+                         "that has finished (its folder is copied, not run again)")
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     ap.add_argument("--table-only", action="store_true")
     ap.add_argument("--rederive", action="store_true",
@@ -108,15 +143,18 @@ def main(argv=None) -> int:
     done = {r["case"] for r in rows if r.get("status") == "ok"}
     if not args.table_only:
         for load in args.loads:
+            rim_factor = published_factor(load) if args.published else args.rim_factor
             for method in args.methods:
-                name = label(load, method, args.rim_factor)
+                name = label(load, method, rim_factor)
                 if name in done:
                     print(f"{name}: in the table, skipped", flush=True)
                     continue
                 print(f"{name}:", flush=True)
                 folder = Path(args.runs) / name
-                cost = run_case(rs.study_scene(load), folder, overrides(load, method, args.rim_factor), resume=True)
-                rows = [r for r in rows if r["case"] != name] + [result_row(load, method, args.rim_factor, cost, folder)]
+                if method == "band" and args.published:
+                    reuse_resolution_run(load, rim_factor, folder)
+                cost = run_case(rs.study_scene(load), folder, overrides(load, method, rim_factor), resume=True)
+                rows = [r for r in rows if r["case"] != name] + [result_row(load, method, rim_factor, cost, folder)]
                 rows.sort(key=lambda r: (float(r["load_N"]), float(r["rim_factor"]), str(r["method"])))
                 write_table(table, rows, COLUMNS)
     for r in rows:
