@@ -476,8 +476,9 @@ class BatchedHyperelasticity:
         pattern = sp.csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(self.n, self.n))
         pattern.sum_duplicates()
         pattern.sort_indices()
-        self.indptr = pattern.indptr.astype(np.int64)
-        self.indices = pattern.indices.astype(np.int64)
+        idx_t = np.int64 if pattern.nnz >= 2**31 else np.int32  # 4 bytes per entry while they fit
+        self.indptr = pattern.indptr.astype(idx_t)
+        self.indices = pattern.indices.astype(idx_t)
         # position map pos[e, i, j] of Ke[i, j] in the CSR data; with MFEM's byVDIM numbering
         # (vdof 3 node + k) only the k = 0 columns are stored: the other two follow it
         nd = m // 3

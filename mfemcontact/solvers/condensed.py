@@ -222,11 +222,10 @@ class ReducedMatrix:
         del S1, Qb
         pat.sum_duplicates()
         pat.sort_indices()
-        idx_t = np.int64 if pat.nnz >= 2**31 else np.int32
-        self.indptr = pat.indptr.astype(np.int64)
-        self.indices = pat.indices.astype(np.int64)
-        self._indptr_out = pat.indptr.astype(idx_t)
-        self._indices_out = pat.indices.astype(idx_t)
+        idx_t = np.int64 if pat.nnz >= 2**31 else np.int32  # 4 bytes per index while they fit
+        self.indptr = pat.indptr.astype(idx_t)
+        self.indices = pat.indices.astype(idx_t)
+        self._indptr_out, self._indices_out = self.indptr, self.indices  # shared with the CSR matrices
         del pat
         self.nnz = self.indices.size
         Qi, Qj = Q.indptr.astype(np.int64), Q.indices.astype(np.int64)
@@ -235,11 +234,17 @@ class ReducedMatrix:
                            np.zeros(1, dtype=np.int64), np.empty(0, np.int64), np.empty(0), False)
         if miss:
             raise RuntimeError(f"{miss} tangent entries outside the reduced pattern")
-        self.G_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self.G_cols = np.empty(self.G_indptr[-1], dtype=np.int64 if hyper.indices.size >= 2**31 else np.int32)
-        self.G_w = np.empty(self.G_indptr[-1])
+        total = int(counts.sum())
+        self.G_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64 if total >= 2**31 else np.int32)
+        self.G_cols = np.empty(total, dtype=np.int64 if hyper.indices.size >= 2**31 else np.int32)
+        G_w = np.empty(total)
         _gather_map(hyper.indptr, hyper.indices, Qi, Qj, Q.data, self.indptr, self.indices, counts,
-                    self.G_indptr, self.G_cols, self.G_w, True)
+                    self.G_indptr, self.G_cols, G_w, True)
+        # the weights are products of prolongation entries (1, 1/2, 1/4, ... at p = 1; dyadic
+        # at p = 2 too): kept in float32 when that is exact (the products are then unchanged)
+        w32 = G_w.astype(np.float32)
+        self.G_w = w32 if np.array_equal(w32.astype(np.float64), G_w) else G_w
+        del G_w, w32
         self._template = None
 
 
@@ -375,10 +380,11 @@ class CondensedSystem:
         count, miss = _scatter_list(*args, e64, e64, e64, e64, e, False)
         if miss:
             raise RuntimeError(f"{miss} area-term entries outside the reduced pattern")
-        self.c_pos = np.empty(count, np.int64)
-        self.c_node = np.empty(count, np.int64)
-        self.c_comp = np.empty(count, np.int64)
-        self.c_src = np.empty(count, np.int64)
+        i_t = np.int64 if max(self.nnz, s.face_nodes.size) >= 2**31 else np.int32
+        self.c_pos = np.empty(count, i_t)
+        self.c_node = np.empty(count, i_t)
+        self.c_comp = np.empty(count, i_t)
+        self.c_src = np.empty(count, i_t)
         self.c_w = np.empty(count)
         _scatter_list(*args, self.c_pos, self.c_node, self.c_comp, self.c_src, self.c_w, True)
         self.L_max = int(self.row_len.max()) if prob.n_c else 0
