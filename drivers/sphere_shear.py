@@ -112,8 +112,12 @@ def main(argv=None) -> int:
         return 2
     out = Path(args.out) if args.out else ROOT / "results" / "sphere" / scene.name.replace("sphere_shear_", "")
     print(format_options(scene))
-    res, row = run(scene, out, progress=not args.no_progress,
-                   resume=args.resume and (out / "checkpoint.npz").exists())
+    try:  # a run refused before it solves (memory estimate, a checkpoint of another scene)
+        res, row = run(scene, out, progress=not args.no_progress,
+                       resume=args.resume and (out / "checkpoint.npz").exists())
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(f"status {res.status}; {len(res.history)} steps, {res.info['n_unknowns']} unknowns, "
           f"wall {res.info['wall_time']:.1f} s")
     print("summary:", ", ".join(f"{k} = {v:.5g}" if isinstance(v, float) else f"{k} = {v}"

@@ -30,6 +30,22 @@ def test_a_run_that_does_not_fit_is_refused_before_solving(tmp_path, monkeypatch
     assert not (tmp_path / "out" / "history.csv").exists() or not read_history(tmp_path / "out" / "history.csv")
 
 
+def test_the_driver_refuses_it_with_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
+    import sys
+
+    sys.path.insert(0, str(ROOT / "drivers"))
+    import sphere_shear
+
+    p = tmp_path / "s.toml"
+    p.write_text(demo_scene_toml("mem", {"discretisation.element_size": 4e-3,
+                                         "discretisation.rim_element_size": 0.6e-3}))
+    monkeypatch.setattr(costs, "available_mb", lambda: 100.0)
+    code = sphere_shear.main(["--scene", str(p), "--out", str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert err.startswith("error: discretisation.rim_element_size") and "estimated peak memory" in err
+
+
 def test_estimate_brackets_the_measured_peaks():
     """Within 35 % of every condensed p = 1 peak in results/bench/step.csv (the fit's data)."""
     rows = [r for r in read_history(ROOT / "results" / "bench" / "step.csv")
