@@ -249,3 +249,18 @@ def test_run_case_resumes_from_the_checkpoint_and_adds_the_earlier_cost(tmp_path
     assert again["status"] == "ok" and again["wall_s"] > 1000.0 and again["cpu_s"] > 500.0
     assert json.loads((out / "run.json").read_text())["resumed_at_step"] == n
     assert len(read_history(out / "history.csv")) == n
+
+
+def test_bulk_check_refines_the_bulk_at_a_fixed_surface_and_only_loads_normally():
+    _driver()
+    sys.path.insert(0, str(ROOT / "drivers"))
+    import bulk_check
+
+    rs = sys.modules["resolution_study"]
+    a, b = bulk_check.overrides(0.27, 26.0, 1), bulk_check.overrides(0.27, 26.0, 3)
+    assert a["loading.shear_distance"] == 0.0 and b["loading.shear_distance"] == 0.0
+    assert (a["discretisation.rim_bulk_levels"], b["discretisation.rim_bulk_levels"]) == (1, 3)
+    surface = {k: v for k, v in a.items() if k != "discretisation.rim_bulk_levels" and k != "loading.shear_distance"}
+    study = [c for c in rs.cases([0.27]) if c.label == "P0.27_p1_h26um"][0].overrides()
+    assert all(study[k] == v for k, v in surface.items() if k != "discretisation.rim_bulk_levels")
+    assert bulk_check.case_label(0.27, 26.0, 3) == "P0.27_p1_h26um_b3_normal"
