@@ -408,6 +408,16 @@ def main(argv=None) -> int:
         for line in plot(rows, out / "convergence.png"):
             print(line)
         print(f"wrote {out / 'convergence.png'} ({len(rows)} rows in {table})")
+        from mfemcontact.io.output import write_table
+
+        cert, lines = certification(rows)
+        for line in lines:
+            print(line)
+        write_table(out / "certification.csv", cert,
+                    ["load_N", "quantity", "case", "order", "spacing_over_published", "cpu_s", "within",
+                     "worst_As_over_A0", "worst_Qs", "worst_ds", "limit_lo", "limit_hi", "sequences",
+                     "sequences_meet"])
+        print(f"wrote {out / 'certification.csv'}")
     return 0
 
 
@@ -432,6 +442,91 @@ def extrapolations(rows: list[dict]) -> list[dict]:
                     rec["limit_rate_1_2"] = (richardson(h, v, 1.0)[0], richardson(h, v, 2.0)[0])
                 out.append(rec)
     return out
+
+
+#: the certified setting (issue "the study at the published resolution"): within these of the limit
+CERTIFY_REL = {"As_over_A0": 0.01, "Qs": 0.01}
+CERTIFY_ABS = {"ds": 1e-5}  # m
+
+
+def limit_interval(e: dict) -> tuple[float, float] | None:
+    """The interval the limit of a sequence lies in: [q_inf - u, q_inf + u] with u the Richardson
+    correction |q_inf - q_finest| when the rate is observed (3 levels), else the limits for
+    rate 1 and 2 (2 levels); None with one level."""
+    if math.isfinite(e["limit"]):
+        u = abs(e["limit"] - e["values"][-1])
+        return e["limit"] - u, e["limit"] + u
+    if "limit_rate_1_2" in e:
+        return tuple(sorted(e["limit_rate_1_2"]))
+    return None
+
+
+def certification(rows: list[dict]) -> tuple[list[dict], list[str]]:
+    """Per (load, quantity): the limit interval (p = 1 and p = 2 sequences intersected when both
+    have one; "p = 1 and p = 2 disagree" when they do not meet) and, per setting (order and node
+    spacing relative to the published rim size of the load), whether the run is within 1 % of
+    every value in that interval (A_s/A_0, Q_s) and within 0.01 mm (d_s).  Returns (rows of
+    results/resolution/certification.csv, printed lines).  The certified setting is the
+    cheapest one within at every load (summed CPU time)."""
+    ext = extrapolations(rows)
+    ok = [r for r in rows if r.get("status") == "ok" and row_key(r)[4:] == (DEPTH_LAYERS, BULK_LEVELS)]
+    out, lines, limits = [], [], {}
+    for load in sorted({e["load_N"] for e in ext}):
+        for q in ("As_over_A0", "Qs", "ds"):
+            iv = {e["order"]: limit_interval(e) for e in ext if e["load_N"] == load and e["quantity"] == q}
+            iv = {k: v for k, v in iv.items() if v is not None}
+            if not iv:
+                continue
+            lo, hi = max(v[0] for v in iv.values()), min(v[1] for v in iv.values())
+            agree = lo <= hi
+            if not agree:  # the sequences do not meet: the hull, flagged
+                lo, hi = min(v[0] for v in iv.values()), max(v[1] for v in iv.values())
+            limits[(load, q)] = (lo, hi)
+            src = " and ".join(f"p = {k}" for k in sorted(iv))
+            lines.append(f"P = {load:g} N, {q}: limit in [{lo:.5g}, {hi:.5g}] from {src}"
+                         + ("" if agree else " (p = 1 and p = 2 do not meet: their hull)"))
+            out.append(dict(load_N=load, quantity=q, case="limit", limit_lo=lo, limit_hi=hi,
+                            sequences=src, sequences_meet=agree))
+    settings = {}
+    for r in ok:
+        load, order = float(r["load_N"]), int(float(r["order"]))
+        if load not in P1_SIZES:
+            continue
+        ratio = round(float(r["node_spacing_um"]) * 1e-6 / P1_SIZES[load][1], 3)
+        within, worst = True, {}
+        for q in ("As_over_A0", "Qs", "ds"):
+            if (load, q) not in limits:
+                within = False
+                continue
+            lo, hi = limits[(load, q)]
+            v = float(r[q])
+            if q in CERTIFY_REL:
+                dev = max(abs(v / lo - 1), abs(v / hi - 1))
+                within &= dev <= CERTIFY_REL[q]
+            else:
+                dev = max(abs(v - lo), abs(v - hi))
+                within &= dev <= CERTIFY_ABS[q]
+            worst[q] = dev
+        out.append(dict(load_N=load, case=r["case"], order=order, spacing_over_published=ratio,
+                        cpu_s=r.get("cpu_s"), within=within, **{f"worst_{q}": v for q, v in worst.items()}))
+        settings.setdefault((order, ratio), {})[load] = (within, float(r.get("cpu_s") or math.nan), worst)
+    loads = sorted({float(r["load_N"]) for r in ok if float(r["load_N"]) in P1_SIZES})
+    best = None
+    for (order, ratio), per in sorted(settings.items()):
+        full = all(L in per for L in loads)
+        good = full and all(per[L][0] for L in loads)
+        cost = sum(per[L][1] for L in per)
+        desc = ", ".join(f"{L:g} N: A_s/A_0 {100 * per[L][2].get('As_over_A0', math.nan):.1f} %, "
+                         f"Q_s {100 * per[L][2].get('Qs', math.nan):.1f} %, "
+                         f"d_s {1e3 * per[L][2].get('ds', math.nan):.3f} mm" for L in sorted(per))
+        lines.append(f"setting p = {order}, node spacing {ratio:g} x published: worst deviation from the limit "
+                     f"({desc}){'' if full else ' (not run at every load)'}: "
+                     + ("within" if good else "not within"))
+        if good and (best is None or cost < best[1]):
+            best = ((order, ratio), cost)
+    lines.append("certified setting: " + (f"p = {best[0][0]}, node spacing {best[0][1]:g} x the published rim size"
+                                         if best else "none yet (no setting within 1 % / 0.01 mm at every load)"))
+    return out, lines
 
 
 def plot(rows: list[dict], path: Path) -> list[str]:

@@ -264,3 +264,27 @@ def test_bulk_check_refines_the_bulk_at_a_fixed_surface_and_only_loads_normally(
     study = [c for c in rs.cases([0.27]) if c.label == "P0.27_p1_h26um"][0].overrides()
     assert all(study[k] == v for k, v in surface.items() if k != "discretisation.rim_bulk_levels")
     assert bulk_check.case_label(0.27, 26.0, 3) == "P0.27_p1_h26um_b3_normal"
+
+
+def test_certified_setting_is_the_cheapest_within_one_percent_of_the_limit_at_every_load():
+    rs = _driver()
+    rows = []
+    for load, sizes in ((0.27, (26.0, 13.0, 6.5)), (2.12, (50.0, 25.0, 12.5))):
+        for h in sizes:  # q = q_inf + C h^2 (rate 2): 2 x published is 1.03 % off, published 0.26 %
+            x = h / sizes[1]
+            rows.append(dict(load_N=load, model=rs.MODEL, order=1, h_rim_um=h, node_spacing_um=h, status="ok",
+                             As_over_A0=0.7 * (1 + 0.0024 * x * x), Qs=0.8 * (1 + 0.0024 * x * x), ds=4.6e-4,
+                             cpu_s=100.0 / x ** 3, case=f"P{load:g}_p1_h{h:g}um", depth_layers=2, bulk_levels=2))
+    cert, lines = rs.certification(rows)
+    limits = [c for c in cert if c["case"] == "limit" and c["quantity"] == "As_over_A0"]
+    assert all(c["limit_lo"] < 0.7 < c["limit_hi"] and c["limit_hi"] - c["limit_lo"] < 1e-3 for c in limits)
+    assert lines[-1] == "certified setting: p = 1, node spacing 1 x the published rim size"
+    coarse = [c for c in cert if c.get("spacing_over_published") == 2.0]
+    assert coarse and not any(c["within"] for c in coarse)
+    # a p = 2 sequence that does not meet p = 1's limit is flagged, and widens the interval
+    for h in (52.0, 26.0):
+        rows.append(dict(load_N=0.27, model=rs.MODEL, order=2, h_rim_um=h, node_spacing_um=h / 2, status="ok",
+                         As_over_A0=0.74 + 1e-4 * h, Qs=0.8, ds=4.6e-4, cpu_s=50.0, case=f"P0.27_p2_h{h:g}um",
+                         depth_layers=2, bulk_levels=2))
+    lines = rs.certification(rows)[1]
+    assert any(line.startswith("P = 0.27 N, As_over_A0") and "do not meet" in line for line in lines)
