@@ -115,9 +115,11 @@ def main(argv=None) -> int:
             change = f" ({100 * (a / prev[key] - 1):+.2f} % from one bulk level fewer)"
         if isinstance(a, float):
             prev[key] = a
-        print(f"P = {r['load_N']:g} N, h {r['h_rim_um']:g} um, bulk levels {r['bulk_levels']}: "
-              f"{r.get('n_unknowns')} unknowns, A_0 {a if a in (None, '') else format(a, '.5f')} mm2{change}, "
-              f"w {r.get('w_um')} um ({r.get('status')})")
+        n, w = r.get("n_unknowns"), r.get("w_um")
+        print(f"P = {r['load_N']:g} N, h {r['h_rim_um']:g} um, bulk levels {int(r['bulk_levels'])}: "
+              f"{int(n) if isinstance(n, (int, float)) else '-'} unknowns, "
+              f"A_0 {format(a, '.5f') if isinstance(a, float) else '-'} mm2{change}, "
+              f"w {format(w, '.3f') if isinstance(w, float) else '-'} um ({r.get('status')})")
     return 0
 
 
