@@ -33,9 +33,13 @@ from the OS) writing into runs/resolution/<case>; a killed run resumes from its
 checkpoint on the next call.  ``results/resolution/table.csv`` gets one row per run as
 each run finishes; rows with status "ok" are not run again.  A run whose rim (the nodes
 that changed contact state up to the static point) left the rim band gets the status
-"rim leaves the band".  The static point is the
-release of the last sticking node interpolated between the last step with sticking nodes
-and the first without (mfemcontact.io.summary.release_point); ``ds_err`` is half the bracket.
+"rim leaves the band".  The static point is where at most 1 % of the contact nodes stick,
+interpolated between the last step above and the first at or below
+(mfemcontact.io.summary.release_point); ``ds_err`` is half the bracket.  A second reading,
+``ds_zone`` (``ds_zone_err``, ``As_over_A0_zone``, ``Qs_zone``), is where the stick zone of the
+shear is gone (the nodes stuck at every shear step: summary.stick_zone_release, from the
+surface snapshots), which ignores the nodes that stick again after a separation and so does
+not depend on the step near the release.
 With the surface layer the refined volume scales as h^-2: the published resolution is
 about 150k unknowns (p = 1), twice finer about 550k (12 GB); p = 2 at twice finer (about
 1M unknowns, 40 GB estimated) does not fit in 24 GB (results/resolution/sizes.csv).
@@ -60,7 +64,7 @@ sys.path.insert(0, str(ROOT))
 COLUMNS = ["load_N", "model", "order", "h_rim_um", "node_spacing_um", "n_unknowns", "n_contact_nodes",
            "As_over_A0", "Qs", "ds", "lpar_over_lperp_s", "lift", "lay", "dil", "comp", "global_lift", "steps",
            "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case", "depth_layers",
-           "bulk_levels"]
+           "bulk_levels", "ds_zone", "ds_zone_err", "As_over_A0_zone", "Qs_zone"]
 #: p = 1 rim element sizes (m): twice coarser than, equal to, twice finer than the published ones
 P1_SIZES = {0.27: (26e-6, 13e-6, 6.5e-6), 2.12: (50e-6, 25e-6, 12.5e-6)}
 BAND = {0.27: 0.45}     # rim_band half-width / a_H; 0.35 at the other loads
@@ -280,7 +284,7 @@ def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
 def result_row(case: Case, cost: dict, folder: Path) -> dict:
     """The table row of a finished (or failed) run."""
     from mfemcontact.io.output import read_history
-    from mfemcontact.io.summary import reference_row, release_point
+    from mfemcontact.io.summary import at_travel, reference_row, release_point, stick_zone_release
 
     row = dict(load_N=case.load, model=MODEL, order=case.order, h_rim_um=round(case.h * 1e6, 3),
                node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),
@@ -303,6 +307,11 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
         if lo < (1 - band) * case.aH or hi > (1 + band) * case.aH:
             row["status"] = "rim leaves the band"
     A0 = reference_row(rows)["A"]
+    # the second reading: where the stick zone of the shear is gone (summary.stick_zone_release)
+    z = stick_zone_release(folder / "surface") if (folder / "surface").exists() else None
+    v = at_travel(rows, z["d"]) if z is not None else None
+    if v is not None:
+        row.update(ds_zone=z["d"], ds_zone_err=z["d_err"], As_over_A0_zone=v["A"] / A0, Qs_zone=v["Q"])
     row.update(As_over_A0=s["A"] / A0, Qs=s["Q"], ds=s["d"], ds_err=s["d_err"],
                lpar_over_lperp_s=s["l_par"] / s["l_perp"] if s["l_perp"] > 0 else math.nan,
                lift=s["lift"], lay=s["lay"], dil=s["dil"], comp=s["comp"], global_lift=s["global_lift"])

@@ -101,3 +101,56 @@ def release_point(rows: list[dict], stick_fraction: float = 0.0) -> dict | None:
     out = {c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}
     out.update(d=d, d_lo=d0, d_hi=d1, d_err=0.5 * (d1 - d0))
     return out
+
+
+def stick_zone_release(surface) -> dict | None:
+    """Where the stick zone of the shear has gone, from a run's surface snapshots.
+
+    The stick zone is the set of contact nodes that have stuck at every shear step since the
+    first (``state`` 1 in every ``surface/step_*.npz`` with d > 0).  It shrinks from the rim
+    to the centre and is gone at gross sliding.  Unlike the count of all sticking nodes
+    (:func:`release_point`) it ignores nodes that stick again after a separation (their
+    decayed traction is below sigma), so it does not depend on the step or on a threshold.
+    Between the last snapshot with zone nodes (k - 1) and the first without (k) the release is
+    the count's line through k - 2 and k - 1 continued to zero, clipped to [d_{k-1}, d_k] (the
+    midpoint when the count did not fall).  Returns d, d_lo, d_hi, d_err (half the bracket) in
+    m and ``n_zone`` (the count at d_lo); None when the zone is still there at the last
+    snapshot, or the mesh changed during the shear (rim following: nodes are not followed
+    across an adaption)."""
+    import glob
+    from pathlib import Path
+
+    import numpy as np
+
+    zone, seq = None, []
+    for f in sorted(glob.glob(str(Path(surface) / "step_*.npz"))):
+        with np.load(f) as z:
+            d, st = float(z["d"]), z["state"]
+        if d <= 0.0:
+            continue
+        if zone is not None and zone.size != st.size:
+            return None
+        zone = (st == 1) if zone is None else zone & (st == 1)
+        seq.append((d, int(zone.sum())))
+        if seq[-1][1] == 0:
+            break
+    if not seq or seq[-1][1] > 0 or len(seq) < 2:
+        return None
+    (d0, n0), (d1, _) = seq[-2], seq[-1]
+    d = 0.5 * (d0 + d1)
+    if len(seq) >= 3 and seq[-3][1] > n0 and seq[-2][0] > seq[-3][0]:
+        slope = (n0 - seq[-3][1]) / (d0 - seq[-3][0])
+        d = min(max(d0 - n0 / slope, d0), d1)
+    return dict(d=d, d_lo=d0, d_hi=d1, d_err=0.5 * (d1 - d0), n_zone=n0)
+
+
+def at_travel(rows: list[dict], d: float) -> dict | None:
+    """Every column of RELEASE_COLUMNS interpolated linearly in the plate travel d (m) between
+    the two shear rows around it; None outside the shear rows."""
+    shear = [r for r in rows if r.get("phase") == "shear"]
+    for lo, hi in zip(shear, shear[1:]):
+        if lo["d"] <= d <= hi["d"]:
+            w = (d - lo["d"]) / (hi["d"] - lo["d"]) if hi["d"] > lo["d"] else 0.0
+            return {c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}
+    return None
+
