@@ -347,7 +347,10 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         prob.state = ckpt.contact_state(ck)
         state = RunState(x=np.array(ck["x"], dtype=float), ctl=ckpt.controller(ck), phase=str(ck["phase"]),
                          s=float(ck["s"]), t=float(ck["t"]), stopped=bool(ck["stopped"]),
-                         d_gross=None if ck["d_gross"] is None else float(ck["d_gross"]))
+                         d_gross=None if ck["d_gross"] is None else float(ck["d_gross"]),
+                         # (absent from checkpoints written before they were kept)
+                         releasing=bool(ck.get("releasing") or False),
+                         stick_zone=None if ck.get("stick_zone") is None else np.asarray(ck["stick_zone"], bool))
         info["resumed_at_step"] = n_rows
     write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
     adaptivity = None

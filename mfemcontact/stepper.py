@@ -54,6 +54,8 @@ class RunState:
     t: float = 0.0             # time of the shear [s]
     d_gross: float | None = None  # plate travel at the onset of gross sliding [m]
     stopped: bool = False      # the stop after gross sliding was reached
+    releasing: bool = False    # dt_release: steps capped from the step that released the stick nodes
+    stick_zone: np.ndarray | None = None  # contact nodes stuck at every shear step so far (None: not followed)
 
 
 class NormalLoading:
@@ -93,8 +95,18 @@ class NormalLoading:
                           f"{its} Newton its, {ev['n_contact']} contact nodes")
 
 
+def zone_left(state: RunState) -> bool:
+    """Does the stick zone of the shear still have nodes (False when it is not followed)?"""
+    return state.stick_zone is not None and bool(state.stick_zone.any())
+
+
 class Shear:
-    """Phase 2: the plane moves at V with P constant, until gross sliding and the stop after it."""
+    """Phase 2: the plane moves at V with P constant, until gross sliding and the stop after it.
+
+    ``loading.dt_release`` caps the steps from the one that releases the stick nodes (redone
+    at the cap) until gross sliding and until the stick zone, the nodes stuck at every shear
+    step, is gone, so that both readings of the static point (``summary.release_point`` and
+    ``summary.stick_zone_release``) are bracketed by one capped step."""
 
     name = "shear"
 
@@ -102,7 +114,6 @@ class Shear:
         self.scene, self.L = scene, scene.loading
         self.V = self.L.shear_velocity
         self.t_end = self.L.shear_distance / self.V
-        self.releasing = False  # dt_release: steps capped from the step that released the last stick node
 
     def controller(self) -> StepController:
         return step_controller(self.scene, self.L.dt_initial, self.L.dt_min, self.L.dt_max)
@@ -119,8 +130,8 @@ class Shear:
         dt = min(state.ctl.h, self.t_end - state.t)
         if state.d_gross is not None:
             dt = min(dt, (state.d_gross + L.stop_after_gross_sliding) / V - state.t)
-        if self.releasing and state.d_gross is None:
-            dt = min(dt, L.dt_release)
+        if state.releasing and (state.d_gross is None or zone_left(state)):
+            dt = min(dt, L.dt_release)  # until gross sliding and until the stick zone is gone
         t = state.t + dt
         return Increment(Step(P=L.normal_load, dt=dt, plate=(V * t, 0.0), frictional=True), dt, t, V * t,
                          dt, f"shear at d = {V * t * 1e3:.4g} mm (dt = {dt:.3g} s)")
@@ -128,16 +139,22 @@ class Shear:
     def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
         """A converged step that releases the last sticking nodes is redone at dt_release."""
         L = self.L
-        if L.dt_release > 0 and state.d_gross is None and not self.releasing \
+        if L.dt_release > 0 and state.d_gross is None and not state.releasing \
                 and inc.dt > L.dt_release * (1 + 1e-9):
             trial = prob.evaluate(res.x)
             if sliding(trial["n_contact"], trial["n_stick"], L.static_stick_fraction):
-                self.releasing = True
+                state.releasing = True
                 return True
         return False
 
     def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
+        first = state.t == 0.0
         state.t = inc.t
+        stick = np.asarray(ev["state"]) == 1
+        if first:  # the stick zone: the nodes that stick at every shear step (summary.stick_zone_release)
+            state.stick_zone = stick
+        elif state.stick_zone is not None:
+            state.stick_zone = state.stick_zone & stick if state.stick_zone.shape == stick.shape else None
         if state.d_gross is None and sliding(ev["n_contact"], ev["n_stick"], self.L.static_stick_fraction):
             state.d_gross = inc.d
         elif state.d_gross is not None and \
@@ -202,6 +219,9 @@ class RimFollowing:
         if rec.static_u is not None:
             true_fields["static_u"] = rec.static_u[prob.body.true_to_vdof_index()]
         surface_fields = {"before_lam": np.column_stack([before.lam_T, before.lam_N])}
+        zone = stepper.state.stick_zone
+        if zone is not None and zone.shape == (prob.n_c,):  # a new node is in it if it interpolates to > 1/2
+            surface_fields["stick_zone"] = zone.astype(float)
         old = getattr(stepper.solve, "solver", None)  # its factors are MKL memory, not Python's
         adapted = adapt.adapt(prob, prob.state, target, self.rebuild, true_fields=true_fields,
                               surface_fields=surface_fields, coarsen=self.settings.coarsen,
@@ -227,6 +247,8 @@ class RimFollowing:
             new.step = stepper.before_step
         stepper.prob, stepper.solve = new, solve
         stepper.state.x = x
+        if "stick_zone" in out:
+            stepper.state.stick_zone = np.asarray(out["stick_zone"]).reshape(-1) > 0.5
         in0 = A0 = None
         if rec.u0 is not None:
             in0, A0 = adapt.reference_on(new, out["u0"])
@@ -327,6 +349,7 @@ class Stepper:
         mesh = {} if self.adaptivity is None else self.adaptivity.checkpoint_entries(self.prob)
         data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x, **mesh,
                     phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
+                    releasing=st.releasing, stick_zone=st.stick_zone,
                     n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,
                     **ckpt.state_entries(self.prob.state), **ckpt.controller_entries(st.ctl),
                     **rec.checkpoint_entries())

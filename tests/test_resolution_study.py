@@ -112,6 +112,14 @@ def test_release_step_cap_brackets_the_static_point(tmp_path):
         out[cap] = release_point(res.history)
     coarse, fine = out[0.0], out[0.2]
     assert fine["d_hi"] - fine["d_lo"] <= 1e-4 * 0.2 * (1 + 1e-9)
+    # the cap holds until the stick zone is gone too: its reading is bracketed by one capped step
+    from mfemcontact.io import checkpoint
+    from mfemcontact.io.summary import stick_zone_release
+
+    zone = stick_zone_release(tmp_path / "out0.2" / "surface")
+    assert zone is not None and zone["d_hi"] - zone["d_lo"] <= 1e-4 * 0.2 * (1 + 1e-9)
+    ck = checkpoint.read(tmp_path / "out0.2" / "checkpoint.npz")  # both kept for a resume
+    assert ck["releasing"] is True and not np.asarray(ck["stick_zone"]).any()
     assert coarse["d_hi"] - coarse["d_lo"] > fine["d_hi"] - fine["d_lo"]
     assert coarse["d_lo"] - 1e-12 <= fine["d_lo"] <= fine["d"] <= fine["d_hi"] <= coarse["d_hi"] + 1e-12
     rs = _driver()  # the driver's row of that run; a Hertz radius 10 x too large puts the rim outside its band

@@ -18,8 +18,10 @@ entry per value, scalars as 0-d arrays:
 ``state.*``                   the committed :class:`~mfemcontact.problems.contact_problem.ContactState`:
                               ``u, w, lam_N, lam_T, in_contact, t, plate``
 ``phase, s, t, d_gross,       loop variables: ``normal`` (load fraction s) or ``shear``
-stopped``                     (time t, the plate travel at gross sliding d_gross or
-                              none, stopped = the stop after gross sliding was reached)
+stopped, releasing,           (time t, the plate travel at gross sliding d_gross or
+stick_zone``                  none, stopped = the stop after gross sliding was reached,
+                              releasing = the steps are capped at dt_release, stick_zone =
+                              the contact nodes stuck at every shear step, or none)
 ``ctl.*``                     every field of the current phase's
                               :class:`~mfemcontact.solvers.stepping.StepController` (h, bounds,
                               factors, consecutive and total cut-backs)

@@ -457,7 +457,9 @@ class Loading(_Section):
                               "shear step longer than this that ends in gross sliding (see "
                               "static_stick_fraction) is "
                               "redone at dt_release, and so are the steps after it until gross "
-                              "sliding (brackets d_s within V dt_release); 0 = off", "s",
+                              "sliding and until the stick zone (the nodes stuck at every shear "
+                              "step) is gone (brackets both readings of d_s within V dt_release); "
+                              "0 = off", "s",
                               interval="[0, inf)", used=_kind("contact"))
     static_stick_fraction: float = _spec(0.0, "gross sliding (the static point d_s, the stop "
                                          "after it, dt_release) once at most this fraction of the "
