@@ -1,4 +1,5 @@
-"""Shared fixtures: small MFEM meshes, random smooth displacement fields, tiny shear scenes."""
+"""Shared fixtures: small MFEM meshes, random smooth displacement fields, tiny shear scenes,
+and the project's scripts (drivers/, tools/) as modules."""
 
 import os
 from pathlib import Path
@@ -10,6 +11,22 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from mfemcontact.io.output import read_history  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def script_module(relpath: str):
+    """A script of the repository (e.g. ``"drivers/amr_study.py"``) imported as a module under
+    its file name (registered in sys.modules, so that the drivers can import each other)."""
+    import importlib.util
+    import sys
+
+    path = ROOT / relpath
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
 class _Distortion(mfem.VectorPyCoefficient):

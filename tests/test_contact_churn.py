@@ -2,19 +2,13 @@
 (lost, gained and newly sticking nodes, what they were before, the leading-side fraction) and
 summary.stick_zone_release (where the stick zone of the shear is gone)."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import script_module
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("contact_churn", ROOT / "tools" / "contact_churn.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return script_module("tools/contact_churn.py")
 
 
 def test_churn_counts_state_changes_between_steps(tmp_path):

@@ -3,7 +3,6 @@ static point interpolated to the release of the last sticking node (synthetic ro
 tiny run with the release step cap), and the driver's table (finished rows skipped,
 killed runs resumed, a row written as each run ends)."""
 
-import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -15,17 +14,13 @@ from mfemcontact.io.output import HISTORY_COLUMNS, read_history, write_table
 from mfemcontact.richardson import observed_rate, richardson
 from mfemcontact.io.summary import release_point
 
-from conftest import demo_scene_toml
+from conftest import demo_scene_toml, script_module
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _driver():
-    spec = importlib.util.spec_from_file_location("resolution_study", ROOT / "drivers" / "resolution_study.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["resolution_study"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return script_module("drivers/resolution_study.py")
 
 
 # -- Richardson ---------------------------------------------------------------------------------

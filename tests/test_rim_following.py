@@ -11,7 +11,7 @@ import weakref
 import numpy as np
 import pytest
 
-from conftest import assert_same_history, demo_scene_toml
+from conftest import assert_same_history, demo_scene_toml, script_module
 from mfemcontact.errors import InputError
 from mfemcontact.io import checkpoint
 from mfemcontact.io.output import read_history
@@ -123,13 +123,7 @@ def test_history_columns_unchanged(reference):
 
 
 def test_amr_study_compares_band_and_adaptive_at_the_same_finest_size():
-    import importlib.util
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("amr_study", root / "drivers" / "amr_study.py")
-    amr = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(amr)
+    amr = script_module("drivers/amr_study.py")
     band, adaptive = (amr.overrides(2.12, m, 16.0) for m in ("band", "adaptive"))
     assert band["discretisation.rim_element_size"] == adaptive["discretisation.rim_element_size"]
     assert adaptive["discretisation.rim_following"] and not band.get("discretisation.rim_following")
