@@ -291,3 +291,14 @@ def test_certified_setting_is_the_cheapest_within_one_percent_of_the_limit_at_ev
                          depth_layers=2, bulk_levels=2))
     lines = rs.certification(rows)[1]
     assert any(line.startswith("P = 0.27 N, As_over_A0") and "do not meet" in line for line in lines)
+
+
+def test_static_point_checks_change_one_field_of_the_study_case():
+    rs = _driver()
+    checks = script_module("drivers/static_point_checks.py")
+    study = [c for c in rs.cases([0.27]) if c.label == "P0.27_p1_h26um"][0].overrides()
+    for name, changed in checks.CHECKS.items():
+        over = checks.overrides(name)
+        assert over["loading.static_stick_fraction"] == 0.0  # the whole sliding is recorded
+        diff = {k for k in over if over[k] != study.get(k)} - {"loading.static_stick_fraction"}
+        assert diff == set(changed)
