@@ -284,7 +284,7 @@ def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
 def result_row(case: Case, cost: dict, folder: Path) -> dict:
     """The table row of a finished (or failed) run."""
     from mfemcontact.io.output import read_history
-    from mfemcontact.io.summary import at_travel, reference_row, release_point, stick_zone_release
+    from mfemcontact.io.summary import reference_row, release_point, stick_zone_point
 
     row = dict(load_N=case.load, model=MODEL, order=case.order, h_rim_um=round(case.h * 1e6, 3),
                node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),
@@ -307,11 +307,9 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
         if lo < (1 - band) * case.aH or hi > (1 + band) * case.aH:
             row["status"] = "rim leaves the band"
     A0 = reference_row(rows)["A"]
-    # the second reading: where the stick zone of the shear is gone (summary.stick_zone_release)
-    z = stick_zone_release(folder / "surface") if (folder / "surface").exists() else None
-    v = at_travel(rows, z["d"]) if z is not None else None
-    if v is not None:
-        row.update(ds_zone=z["d"], ds_zone_err=z["d_err"], As_over_A0_zone=v["A"] / A0, Qs_zone=v["Q"])
+    z = stick_zone_point(rows, folder / "surface")  # the second reading: the stick zone is gone
+    if z is not None:
+        row.update(ds_zone=z["d"], ds_zone_err=z["d_err"], As_over_A0_zone=z["A"] / A0, Qs_zone=z["Q"])
     row.update(As_over_A0=s["A"] / A0, Qs=s["Q"], ds=s["d"], ds_err=s["d_err"],
                lpar_over_lperp_s=s["l_par"] / s["l_perp"] if s["l_perp"] > 0 else math.nan,
                lift=s["lift"], lay=s["lay"], dil=s["dil"], comp=s["comp"], global_lift=s["global_lift"])

@@ -47,7 +47,7 @@ def overrides(check: str) -> dict:
 
 def row(check: str, folder: Path) -> dict:
     from mfemcontact.io.output import read_history
-    from mfemcontact.io.summary import at_travel, reference_row, release_point, stick_zone_release
+    from mfemcontact.io.summary import reference_row, release_point, stick_zone_point
 
     over = overrides(check)
     out = dict(check=check, dt_release_s=over["loading.dt_release"],
@@ -57,13 +57,13 @@ def row(check: str, folder: Path) -> dict:
         return out
     rows = read_history(folder / "history.csv")
     A0 = reference_row(rows)["A"]
-    s, z = release_point(rows, 0.01), stick_zone_release(folder / "surface")
+    s, z = release_point(rows, 0.01), stick_zone_point(rows, folder / "surface")
     out.update(status="ok", steps=len(rows))
     if s is not None:
         out.update(ds_mm=s["d"] * 1e3, As_over_A0=s["A"] / A0, Qs=s["Q"])
-    if z is not None and (v := at_travel(rows, z["d"])) is not None:
-        out.update(ds_zone_mm=z["d"] * 1e3, ds_zone_err_mm=z["d_err"] * 1e3, As_over_A0_zone=v["A"] / A0,
-                   Qs_zone=v["Q"])
+    if z is not None:
+        out.update(ds_zone_mm=z["d"] * 1e3, ds_zone_err_mm=z["d_err"] * 1e3, As_over_A0_zone=z["A"] / A0,
+                   Qs_zone=z["Q"])
     sliding = [r["n_stick"] for r in rows if r.get("phase") == "shear" and r["d"] > 0.45e-3]
     if sliding:
         out.update(n_stick_sliding_min=int(min(sliding)), n_stick_sliding_max=int(max(sliding)))

@@ -17,6 +17,7 @@ import numpy as np
 
 from .io.progress import StepProgress
 from .io.summary import sliding
+from .physics.friction import STATE_STICK
 from .problems.contact_problem import ContactProblem, Step
 from .recorder import ContactRecorder
 from .solvers import newton
@@ -150,7 +151,7 @@ class Shear:
     def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
         first = state.t == 0.0
         state.t = inc.t
-        stick = np.asarray(ev["state"]) == 1
+        stick = np.asarray(ev["state"]) == STATE_STICK
         if first:  # the stick zone: the nodes that stick at every shear step (summary.stick_zone_release)
             state.stick_zone = stick
         elif state.stick_zone is not None:

@@ -122,6 +122,8 @@ def stick_zone_release(surface) -> dict | None:
 
     import numpy as np
 
+    from ..physics.friction import STATE_STICK
+
     zone, seq = None, []
     for f in sorted(glob.glob(str(Path(surface) / "step_*.npz"))):
         with np.load(f) as z:
@@ -130,7 +132,7 @@ def stick_zone_release(surface) -> dict | None:
             continue
         if zone is not None and zone.size != st.size:
             return None
-        zone = (st == 1) if zone is None else zone & (st == 1)
+        zone = (st == STATE_STICK) if zone is None else zone & (st == STATE_STICK)
         seq.append((d, int(zone.sum())))
         if seq[-1][1] == 0:
             break
@@ -144,13 +146,19 @@ def stick_zone_release(surface) -> dict | None:
     return dict(d=d, d_lo=d0, d_hi=d1, d_err=0.5 * (d1 - d0), n_zone=n0)
 
 
-def at_travel(rows: list[dict], d: float) -> dict | None:
-    """Every column of RELEASE_COLUMNS interpolated linearly in the plate travel d (m) between
-    the two shear rows around it; None outside the shear rows."""
+def stick_zone_point(rows: list[dict], surface) -> dict | None:
+    """The static point read where the stick zone is gone (:func:`stick_zone_release`), in the
+    form of :func:`release_point`: every column of RELEASE_COLUMNS interpolated linearly in d
+    between the two shear rows around it, plus ``d_lo``, ``d_hi``, ``d_err`` and ``n_zone``;
+    None without a release (or outside the shear rows)."""
+    z = stick_zone_release(surface)
+    if z is None:
+        return None
+    d = z["d"]
     shear = [r for r in rows if r.get("phase") == "shear"]
     for lo, hi in zip(shear, shear[1:]):
         if lo["d"] <= d <= hi["d"]:
             w = (d - lo["d"]) / (hi["d"] - lo["d"]) if hi["d"] > lo["d"] else 0.0
-            return {c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}
+            return {**{c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}, **z}
     return None
 

@@ -225,7 +225,6 @@ class ReducedMatrix:
         idx_t = np.int64 if pat.nnz >= 2**31 else np.int32  # 4 bytes per index while they fit
         self.indptr = pat.indptr.astype(idx_t)
         self.indices = pat.indices.astype(idx_t)
-        self._indptr_out, self._indices_out = self.indptr, self.indices  # shared with the CSR matrices
         del pat
         self.nnz = self.indices.size
         Qi, Qj = Q.indptr.astype(np.int64), Q.indices.astype(np.int64)
@@ -257,7 +256,7 @@ class ReducedMatrix:
     def matrix_with(self, data) -> sp.csr_matrix:
         """The reduced CSR matrix with these values (the pattern arrays are shared)."""
         if self._template is None:
-            self._template = sp.csr_matrix((np.zeros(self.nnz), self._indices_out, self._indptr_out),
+            self._template = sp.csr_matrix((np.zeros(self.nnz), self.indices, self.indptr),
                                            shape=(self.n, self.n))
         return self._template._with_data(data, copy=False)
 
