@@ -39,7 +39,9 @@ interpolated between the last step above and the first at or below
 ``ds_zone`` (``ds_zone_err``, ``As_over_A0_zone``, ``Qs_zone``), is where the stick zone of the
 shear is gone (the nodes stuck at every shear step: summary.stick_zone_release, from the
 surface snapshots), which ignores the nodes that stick again after a separation and so does
-not depend on the step near the release.
+not depend on the step near the release.  The zone reading is the study rule (STUDY_READING):
+the extrapolation, the convergence plot and the certification use it; the 1 % reading is
+extrapolated and certified beside it (column ``reading`` of certification.csv).
 With the surface layer the refined volume scales as h^-2: the published resolution is
 about 150k unknowns (p = 1), twice finer about 550k (12 GB); p = 2 at twice finer (about
 1M unknowns, 40 GB estimated) does not fit in 24 GB (results/resolution/sizes.csv).
@@ -79,6 +81,24 @@ DT_RELEASE = 0.05       # s: step cap near gross sliding (V dt = 5 um at 0.1 mm/
 #: at a travel that depends on the mesh, or not at all
 STICK_FRACTION = 0.01
 MODEL = "neohookean"
+#: the two readings of the static point, as table columns per quantity: "zone" (the stick zone
+#: of the shear is gone; does not depend on the step near the release nor on the re-sticking of
+#: the detachment zone, results/resolution/static_point_checks.csv) is the study rule of the
+#: extrapolation and the certification; "stick_1pct" (at most 1 % of the contact nodes stick)
+#: is kept beside it
+READINGS = {"zone": {"As_over_A0": "As_over_A0_zone", "Qs": "Qs_zone", "ds": "ds_zone"},
+            "stick_1pct": {"As_over_A0": "As_over_A0", "Qs": "Qs", "ds": "ds"}}
+STUDY_READING = "zone"
+
+
+def reading_value(row: dict, quantity: str, reading: str = STUDY_READING) -> float:
+    """The value of ``quantity`` (As_over_A0, Qs, ds) of a table row in the given reading; NaN
+    where the row has none (a run without surface snapshots has no stick-zone reading)."""
+    v = row.get(READINGS[reading][quantity])
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def study_scene(load: float) -> Path:
@@ -417,19 +437,24 @@ def main(argv=None) -> int:
         print(f"wrote {out / 'convergence.png'} ({len(rows)} rows in {table})")
         from mfemcontact.io.output import write_table
 
-        cert, lines = certification(rows)
-        for line in lines:
-            print(line)
+        cert = []
+        for reading in READINGS:  # the study rule first
+            part, lines = certification(rows, reading)
+            cert += part
+            print(f"static point read as {reading!r}" + (" (the study rule):" if reading == STUDY_READING else ":"))
+            for line in lines:
+                print("  " + line)
         write_table(out / "certification.csv", cert,
-                    ["load_N", "quantity", "case", "order", "spacing_over_published", "cpu_s", "within",
+                    ["reading", "load_N", "quantity", "case", "order", "spacing_over_published", "cpu_s", "within",
                      "worst_As_over_A0", "worst_Qs", "worst_ds", "limit_lo", "limit_hi", "sequences",
                      "sequences_meet"])
         print(f"wrote {out / 'certification.csv'}")
     return 0
 
 
-def extrapolations(rows: list[dict]) -> list[dict]:
-    """Per (load, order, quantity): the sequence against node spacing, observed rate, Richardson limit.
+def extrapolations(rows: list[dict], reading: str = STUDY_READING) -> list[dict]:
+    """Per (load, order, quantity): the sequence against node spacing, observed rate, Richardson limit,
+    of the static point read by ``reading`` (READINGS).
 
     With two levels only the rate is not observed: the limit is given for rate 1 and 2."""
     from mfemcontact.richardson import richardson
@@ -440,11 +465,15 @@ def extrapolations(rows: list[dict]) -> list[dict]:
         for order in sorted({int(float(r["order"])) for r in ok if float(r["load_N"]) == load}):
             rr = sorted((r for r in ok if float(r["load_N"]) == load and int(float(r["order"])) == order),
                         key=lambda r: -float(r["node_spacing_um"]))
-            h = [float(r["node_spacing_um"]) for r in rr]
             for q in ("As_over_A0", "Qs", "ds"):
-                v = [float(r[q]) for r in rr]
+                pairs = [(float(r["node_spacing_um"]), reading_value(r, q, reading)) for r in rr]
+                pairs = [(a, b) for a, b in pairs if math.isfinite(b)]
+                if not pairs:
+                    continue
+                h, v = [a for a, _ in pairs], [b for _, b in pairs]
                 lim, rate = richardson(h, v) if len(h) >= 3 else (math.nan, math.nan)
-                rec = dict(load_N=load, order=order, quantity=q, h=h, values=v, rate=rate, limit=lim)
+                rec = dict(load_N=load, order=order, quantity=q, h=h, values=v, rate=rate, limit=lim,
+                           reading=reading)
                 if len(h) >= 2 and not math.isfinite(lim):
                     rec["limit_rate_1_2"] = (richardson(h, v, 1.0)[0], richardson(h, v, 2.0)[0])
                 out.append(rec)
@@ -468,14 +497,15 @@ def limit_interval(e: dict) -> tuple[float, float] | None:
     return None
 
 
-def certification(rows: list[dict]) -> tuple[list[dict], list[str]]:
+def certification(rows: list[dict], reading: str = STUDY_READING) -> tuple[list[dict], list[str]]:
     """Per (load, quantity): the limit interval (p = 1 and p = 2 sequences intersected when both
     have one; "p = 1 and p = 2 disagree" when they do not meet) and, per setting (order and node
     spacing relative to the published rim size of the load), whether the run is within 1 % of
     every value in that interval (A_s/A_0, Q_s) and within 0.01 mm (d_s).  Returns (rows of
     results/resolution/certification.csv, printed lines).  The certified setting is the
-    cheapest one within at every load (summed CPU time)."""
-    ext = extrapolations(rows)
+    cheapest one within at every load (summed CPU time).  All values are the static point read by
+    ``reading`` (READINGS; the study rule is STUDY_READING), which every row carries."""
+    ext = extrapolations(rows, reading)
     ok = [r for r in rows if r.get("status") == "ok" and row_key(r)[4:] == (DEPTH_LAYERS, BULK_LEVELS)]
     out, lines, limits = [], [], {}
     for load in sorted({e["load_N"] for e in ext}):
@@ -493,7 +523,7 @@ def certification(rows: list[dict]) -> tuple[list[dict], list[str]]:
             lines.append(f"P = {load:g} N, {q}: limit in [{lo:.5g}, {hi:.5g}] from {src}"
                          + ("" if agree else " (p = 1 and p = 2 do not meet: their hull)"))
             out.append(dict(load_N=load, quantity=q, case="limit", limit_lo=lo, limit_hi=hi,
-                            sequences=src, sequences_meet=agree))
+                            sequences=src, sequences_meet=agree, reading=reading))
     settings = {}
     for r in ok:
         load, order = float(r["load_N"]), int(float(r["order"]))
@@ -506,7 +536,7 @@ def certification(rows: list[dict]) -> tuple[list[dict], list[str]]:
                 within = False
                 continue
             lo, hi = limits[(load, q)]
-            v = float(r[q])
+            v = reading_value(r, q, reading)
             if q in CERTIFY_REL:
                 dev = max(abs(v / lo - 1), abs(v / hi - 1))
                 within &= dev <= CERTIFY_REL[q]
@@ -515,7 +545,8 @@ def certification(rows: list[dict]) -> tuple[list[dict], list[str]]:
                 within &= dev <= CERTIFY_ABS[q]
             worst[q] = dev
         out.append(dict(load_N=load, case=r["case"], order=order, spacing_over_published=ratio,
-                        cpu_s=r.get("cpu_s"), within=within, **{f"worst_{q}": v for q, v in worst.items()}))
+                        cpu_s=r.get("cpu_s"), within=within, reading=reading,
+                        **{f"worst_{q}": v for q, v in worst.items()}))
         settings.setdefault((order, ratio), {})[load] = (within, float(r.get("cpu_s") or math.nan), worst)
     loads = sorted({float(r["load_N"]) for r in ok if float(r["load_N"]) in P1_SIZES})
     best = None
@@ -537,14 +568,17 @@ def certification(rows: list[dict]) -> tuple[list[dict], list[str]]:
 
 
 def plot(rows: list[dict], path: Path) -> list[str]:
-    """A_s/A_0 and Q_s against node spacing (p = 1 and p = 2, each load), Richardson limits as
-    dashed lines; returns the printed lines of the extrapolation."""
+    """A_s/A_0 and Q_s against node spacing (p = 1 and p = 2, each load) in the study reading of
+    the static point, Richardson limits as dashed lines, the 1 % reading as open markers; returns
+    the printed lines of the extrapolation (both readings)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     ext = extrapolations(rows)
+    other = [r for r in READINGS if r != STUDY_READING]
+    ext_other = [e for r in other for e in extrapolations(rows, r)]
     loads = sorted({e["load_N"] for e in ext})
     lines = []
     if not loads:
@@ -562,22 +596,25 @@ def plot(rows: list[dict], path: Path) -> list[str]:
                 elif "limit_rate_1_2" in e:
                     ax.axhspan(*sorted(e["limit_rate_1_2"]), color=color, alpha=0.15,
                                label=f"p = {e['order']}: limit for rate 1..2")
+            for e in (e for e in ext_other if e["load_N"] == load and e["quantity"] == q):
+                ax.plot(e["h"], e["values"], "o:", mfc="none", lw=0.8, color=f"C{e['order'] - 1}",
+                        label=f"p = {e['order']}, read as {e['reading']}")
             ax.set_xscale("log")
             ax.invert_xaxis()
             ax.set_xlabel("node spacing at the rim [um]")
             ax.set_ylabel({"As_over_A0": "$A_s/A_0$", "Qs": "$Q_s$ [N]"}[q])
-            ax.set_title(f"P = {load:g} N", fontsize=9)
+            ax.set_title(f"P = {load:g} N (static point: {STUDY_READING})", fontsize=9)
             ax.legend(fontsize=6)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)
     plt.close(fig)
-    for e in ext:
+    for e in ext + ext_other:
         vals = ", ".join(f"{v:.5g}" for v in e["values"])
         tail = (f"rate {e['rate']:.2f}, Richardson {e['limit']:.5g}" if math.isfinite(e["limit"]) else
                 (f"no observed rate; limit {e['limit_rate_1_2'][0]:.5g} (rate 1) .. {e['limit_rate_1_2'][1]:.5g} "
                  "(rate 2)" if "limit_rate_1_2" in e else "one level"))
-        lines.append(f"P = {e['load_N']:g} N, p = {e['order']}, {e['quantity']} at spacing "
+        lines.append(f"[{e['reading']}] P = {e['load_N']:g} N, p = {e['order']}, {e['quantity']} at spacing "
                      f"{', '.join(f'{h:g}' for h in e['h'])} um: {vals}; {tail}")
     return lines
 

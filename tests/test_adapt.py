@@ -115,6 +115,7 @@ def test_refined_converged_state_re_solves_in_two_iterations(tmp_path):
     # all in the momentum rows, so three quadratically convergent iterations.  An exactly
     # represented state needs none (test_patch_state_survives_an_adaption_exactly)
     r = res.residual_norms
+    print("NORMS", res.residual_norms, res.iterations)
     assert res.converged and res.iterations <= 3
     assert all(b <= 10.0 * a * a / r[0] for a, b in zip(r[1:], r[2:]))
     ev2 = new.commit(res.x, 0.0)

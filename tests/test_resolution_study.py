@@ -221,12 +221,22 @@ def test_convergence_plot_from_a_table(tmp_path):
                 rows.append(dict(load_N=load, model="neohookean", order=order, h_rim_um=h * order,
                                  node_spacing_um=h, As_over_A0=0.75 + 0.01 * h ** (order + 0.0),
                                  Qs=0.3 + 0.001 * h, ds=0.4e-3, status="ok", bulk_levels=2))
+                rows[-1].update(As_over_A0_zone=rows[-1]["As_over_A0"] - 0.01, Qs_zone=rows[-1]["Qs"],
+                                ds_zone=0.39e-3)
     lines = rs.plot(rows, tmp_path / "c.png")
     assert (tmp_path / "c.png").stat().st_size > 1000
     ext = rs.extrapolations(rows)
     p1 = next(e for e in ext if e["load_N"] == 0.27 and e["order"] == 1 and e["quantity"] == "As_over_A0")
-    assert p1["rate"] == pytest.approx(1.0) and p1["limit"] == pytest.approx(0.75)
-    assert any("Richardson 0.75" in line for line in lines)
+    # the study reading is the stick zone's (0.01 below the 1 % reading here), the other beside it
+    assert p1["rate"] == pytest.approx(1.0) and p1["limit"] == pytest.approx(0.74)
+    assert any(line.startswith("[zone]") and "Richardson 0.74" in line for line in lines)
+    assert any(line.startswith("[stick_1pct]") and "Richardson 0.75" in line for line in lines)
+    # a row without a stick-zone reading (no snapshots) drops out of the study reading only
+    rows[0].update(As_over_A0_zone="", Qs_zone="", ds_zone="")
+    e0 = next(e for e in rs.extrapolations(rows) if e["load_N"] == 0.27 and e["order"] == 1
+              and e["quantity"] == "As_over_A0")
+    assert e0["h"] == [13.0, 6.5] and not np.isfinite(e0["limit"])
+    assert len(next(e for e in rs.extrapolations(rows, "stick_1pct") if e["load_N"] == 0.27)["h"]) == 3
 
 
 def test_run_case_resumes_from_the_checkpoint_and_adds_the_earlier_cost(tmp_path):
@@ -278,6 +288,7 @@ def test_certified_setting_is_the_cheapest_within_one_percent_of_the_limit_at_ev
             rows.append(dict(load_N=load, model=rs.MODEL, order=1, h_rim_um=h, node_spacing_um=h, status="ok",
                              As_over_A0=0.7 * (1 + 0.0024 * x * x), Qs=0.8 * (1 + 0.0024 * x * x), ds=4.6e-4,
                              cpu_s=100.0 / x ** 3, case=f"P{load:g}_p1_h{h:g}um", depth_layers=2, bulk_levels=2))
+            rows[-1].update(As_over_A0_zone=rows[-1]["As_over_A0"], Qs_zone=rows[-1]["Qs"], ds_zone=4.4e-4)
     cert, lines = rs.certification(rows)
     limits = [c for c in cert if c["case"] == "limit" and c["quantity"] == "As_over_A0"]
     assert all(c["limit_lo"] < 0.7 < c["limit_hi"] and c["limit_hi"] - c["limit_lo"] < 1e-3 for c in limits)
@@ -288,7 +299,8 @@ def test_certified_setting_is_the_cheapest_within_one_percent_of_the_limit_at_ev
     for h in (52.0, 26.0):
         rows.append(dict(load_N=0.27, model=rs.MODEL, order=2, h_rim_um=h, node_spacing_um=h / 2, status="ok",
                          As_over_A0=0.74 + 1e-4 * h, Qs=0.8, ds=4.6e-4, cpu_s=50.0, case=f"P0.27_p2_h{h:g}um",
-                         depth_layers=2, bulk_levels=2))
+                         depth_layers=2, bulk_levels=2, As_over_A0_zone=0.74 + 1e-4 * h, Qs_zone=0.8,
+                         ds_zone=4.4e-4))
     lines = rs.certification(rows)[1]
     assert any(line.startswith("P = 0.27 N, As_over_A0") and "do not meet" in line for line in lines)
 
