@@ -5,6 +5,8 @@ Sample runs:
     python drivers/sphere_study.py --loads 0.27 2.12 --models neo-hookean
     python drivers/sphere_study.py --summary-only       # rebuild table and figures from finished runs
     mpirun -n 2 python drivers/sphere_study.py          # one case per rank (needs mpi4py)
+    python drivers/sphere_study.py --friction coulomb-orowan --models neo-hookean
+                                                        # the published appendix's law, f = 10
 
 Each case is drivers/sphere_shear.py on scenes/sphere_shear_P<load>_<model>.toml (see
 that driver for the boundary conditions); its folder results/sphere/P<load>_<model>
@@ -13,6 +15,12 @@ run again.  Writes results/summary.csv (columns: load_N, model, A0, As, Qs,
 As_over_A0, ds, lpar_over_lperp_s, lift, lay, dil, comp, total, global_lift; SI units,
 mechanism shares as fractions of A0 at d_s, the onset of gross sliding) and the study
 figures results/sphere/{A_vs_Q_all,area_ratio_vs_load,mechanisms_at_ds}.png.
+
+``--friction coulomb-orowan`` runs the same scenes with the slip limit min(f |t_N|, sigma)
+(``--friction-coefficient`` f, default 10, sigma unchanged) into
+results/sphere_coulomb_orowan (summary results/summary_coulomb_orowan.csv) and compares them
+with the finished Tresca runs of results/sphere: comparison.csv (A_s/A_0, Q_s, d_s of both
+laws per case and their differences) and A_vs_Q_vs_tresca.png (A(Q) of both, per load).
 """
 
 from __future__ import annotations
@@ -42,16 +50,27 @@ def finished(folder: Path, scene) -> bool:
     return info.get("status") == "ok" and same_scene(info.get("scene", {}), scene)
 
 
-def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False) -> None:
-    import sphere_shear
-
+def study_scene(load: float, model: str, friction: str = "tresca", f: float | None = None):
+    """The study scene of a case, with another friction law (and coefficient f) if asked."""
     from mfemcontact.io.scene import load_scene
+
+    over = {}
+    if friction != "tresca":
+        over["effects.friction"] = friction
+        if f is not None:
+            over["effects.friction_coefficient"] = f
+    return load_scene(scene_path(load, model), over or None)
+
+
+def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False,
+              friction: str = "tresca", f: float | None = None) -> None:
+    import sphere_shear
 
     for k, (load, model) in enumerate(cases):
         if k % size != rank:
             continue
         folder = case_dir(out, load, model)
-        scene = load_scene(scene_path(load, model))
+        scene = study_scene(load, model, friction, f)
         if finished(folder, scene) and not force:
             print(f"[rank {rank}] P = {load} N {model}: done already ({folder})")
             continue
@@ -144,17 +163,81 @@ def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path
     return paths
 
 
+def compare_laws(cases, out: Path, tresca: Path, f: float) -> tuple[list[dict], list[Path]]:
+    """Per case finished under both laws: A_s/A_0, Q_s, d_s of the Tresca runs (``tresca``) and
+    of the runs in ``out``, with their differences (out/comparison.csv), and A(Q) of both per
+    load (out/A_vs_Q_vs_tresca.png)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from mfemcontact.io.output import read_history, write_table
+    from mfemcontact.io.plots import save_figure
+    from mfemcontact.io.summary import summary_row
+
+    rows, curves = [], {}
+    for load, model in cases:
+        ht, hc = case_dir(tresca, load, model) / "history.csv", case_dir(out, load, model) / "history.csv"
+        if not (ht.exists() and hc.exists()):
+            continue
+        t, c = read_history(ht), read_history(hc)
+        st, sc = summary_row(t, load, model), summary_row(c, load, model)
+        rows.append(dict(load_N=load, model=st["model"], f=f,
+                         As_over_A0_tresca=st["As_over_A0"], As_over_A0_co=sc["As_over_A0"],
+                         Qs_tresca=st["Qs"], Qs_co=sc["Qs"], ds_tresca=st["ds"], ds_co=sc["ds"],
+                         dAs_over_A0=sc["As_over_A0"] - st["As_over_A0"], dQs_rel=sc["Qs"] / st["Qs"] - 1,
+                         dds=sc["ds"] - st["ds"]))
+        curves[(load, model)] = (t, c)
+    write_table(out / "comparison.csv", rows, ["load_N", "model", "f", "As_over_A0_tresca", "As_over_A0_co",
+                                               "Qs_tresca", "Qs_co", "ds_tresca", "ds_co", "dAs_over_A0",
+                                               "dQs_rel", "dds"])
+    paths = [out / "comparison.csv"]
+    if curves:
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+        for j, ((load, model), (t, c)) in enumerate(sorted(curves.items())):
+            for hist, ls, law in ((t, "-", "Tresca"), (c, "--", f"Coulomb-Orowan f = {f:g}")):
+                sh = [r for r in hist if r["phase"] == "shear"]
+                A0 = [r for r in hist if r["phase"] == "normal"][-1]["A"]
+                ax.plot([0.0] + [r["Q"] for r in sh], np.array([A0] + [r["A"] for r in sh]) * 1e6, ls,
+                        color=f"C{j}", label=f"{load:g} N {MODELS[model]}, {law}")
+        ax.set_xlabel("Q [N]")
+        ax.set_ylabel("A [mm$^2$]")
+        ax.legend(fontsize=6)
+        ax.set_title("contact area against tangential force: the two friction laws")
+        paths.append(save_figure(fig, out / "A_vs_Q_vs_tresca.png"))
+    return rows, paths
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--loads", type=float, nargs="+", default=list(LOADS))
     ap.add_argument("--models", nargs="+", default=list(MODELS), choices=sorted(MODELS))
-    ap.add_argument("--out", default=str(ROOT / "results" / "sphere"))
-    ap.add_argument("--summary", default=str(ROOT / "results" / "summary.csv"))
+    ap.add_argument("--friction", default="tresca", choices=("tresca", "coulomb-orowan"),
+                    help="friction law of every case (default tresca, the study's)")
+    ap.add_argument("--friction-coefficient", type=float, default=10.0,
+                    help="f of coulomb-orowan (default 10, the published appendix's)")
+    ap.add_argument("--out", help="case folders (default results/sphere, results/sphere_<law> for another law)")
+    ap.add_argument("--summary", help="summary table (default results/summary.csv, results/summary_<law>.csv)")
     ap.add_argument("--summary-only", action="store_true")
     ap.add_argument("--force", action="store_true", help="re-run finished cases")
     args = ap.parse_args(argv)
     cases = [(load, model) for load in args.loads for model in args.models]
-    print(f"cases: {len(cases)}; out = {args.out}; summary = {args.summary}")
+    tag = "" if args.friction == "tresca" else "_" + args.friction.replace("-", "_")
+    args.out = args.out or str(ROOT / "results" / f"sphere{tag}")
+    args.summary = args.summary or str(ROOT / "results" / f"summary{tag}.csv")
+    f = args.friction_coefficient if args.friction != "tresca" else None
+    from mfemcontact.errors import InputError
+
+    try:
+        if f is not None:
+            study_scene(cases[0][0], cases[0][1], args.friction, f)  # validates f
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"cases: {len(cases)}; friction = {args.friction}" + (f" (f = {f:g})" if f is not None else "")
+          + f"; out = {args.out}; summary = {args.summary}")
     out = Path(args.out)
     rank, size, comm = 0, 1, None
     try:
@@ -165,13 +248,20 @@ def main(argv=None) -> int:
     except ImportError:
         pass
     if not args.summary_only:
-        run_cases(cases, out, rank, size, args.force)
+        run_cases(cases, out, rank, size, args.force, args.friction, f)
     if comm is not None:
         comm.Barrier()
     if rank == 0:
         rows = write_summary(cases, out, Path(args.summary))
         figs = study_figures(cases, out, rows, 0.41e6)
         print(f"{len(rows)} rows -> {args.summary}; figures: {', '.join(str(p) for p in figs)}")
+        if f is not None:
+            comp, paths = compare_laws(cases, out, ROOT / "results" / "sphere", f)
+            for r in comp:
+                print(f"P = {r['load_N']:g} N {r['model']}: A_s/A_0 {r['As_over_A0_tresca']:.4f} (Tresca) -> "
+                      f"{r['As_over_A0_co']:.4f}, Q_s {r['Qs_tresca']:.4f} -> {r['Qs_co']:.4f} N, "
+                      f"d_s {1e3 * r['ds_tresca']:.4f} -> {1e3 * r['ds_co']:.4f} mm")
+            print("comparison: " + ", ".join(str(p) for p in paths))
     return 0
 
 

@@ -1,0 +1,62 @@
+"""drivers/sphere_study.py: the friction law of the study cases and the comparison of two laws."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mfemcontact.io.output import HISTORY_COLUMNS, read_history, write_table
+
+from conftest import script_module
+
+
+def _driver():
+    return script_module("drivers/sphere_study.py")
+
+
+def test_coulomb_orowan_changes_the_friction_law_and_nothing_else():
+    st = _driver()
+    tresca = st.study_scene(0.27, "neo-hookean")
+    co = st.study_scene(0.27, "neo-hookean", "coulomb-orowan", 10.0)
+    assert tresca.effects.friction == "tresca" and co.effects.friction == "coulomb-orowan"
+    assert co.effects.friction_coefficient == 10.0
+    assert co.effects.shear_strength == tresca.effects.shear_strength  # the same sigma
+    assert co.discretisation == tresca.discretisation and co.loading == tresca.loading
+    assert co.material == tresca.material
+
+
+def test_bad_friction_coefficient_is_one_error_line(capsys):
+    st = _driver()
+    rc = st.main(["--friction", "coulomb-orowan", "--friction-coefficient", "-1", "--summary-only",
+                  "--out", "/nonexistent"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "effects.friction_coefficient" in err and "(0, inf)" in err and "Traceback" not in err
+
+
+def _history(folder: Path, As: float, Qs: float, ds: float) -> None:
+    """A normal row (A = 1) and three shear rows; gross sliding (no sticking node) at d = ds."""
+    base = dict(t=0.0, d=0.0, Q=0.0, A=1.0, n_contact=100, n_stick=100, phase="normal", l_par=1.0,
+                l_perp=1.0, lift=0.0, lay=0.0, dil=0.0, comp=0.0, total=0.0, global_lift=0.0)
+    rows = [base,
+            dict(base, d=0.5 * ds, Q=0.5 * Qs, A=0.5 * (1 + As), n_stick=50, phase="shear"),
+            dict(base, d=ds, Q=Qs, A=As, n_stick=0, phase="shear"),
+            dict(base, d=1.2 * ds, Q=Qs, A=As, n_stick=0, phase="shear")]
+    folder.mkdir(parents=True)
+    write_table(folder / "history.csv", rows, HISTORY_COLUMNS)
+
+
+def test_the_comparison_reads_both_laws_static_points(tmp_path):
+    st = _driver()
+    cases = [(0.27, "neo-hookean"), (2.12, "neo-hookean")]
+    tresca, co = tmp_path / "tresca", tmp_path / "co"
+    _history(st.case_dir(tresca, 0.27, "neo-hookean"), 0.80, 1.00, 0.48e-3)
+    _history(st.case_dir(co, 0.27, "neo-hookean"), 0.78, 0.96, 0.45e-3)
+    _history(st.case_dir(tresca, 2.12, "neo-hookean"), 0.85, 4.0, 1.0e-3)  # no Coulomb-Orowan run
+    rows, paths = st.compare_laws(cases, co, tresca, 10.0)
+    assert len(rows) == 1 and paths[0].exists() and paths[1].stat().st_size > 1000
+    r = rows[0]
+    assert r["As_over_A0_tresca"] == pytest.approx(0.80) and r["As_over_A0_co"] == pytest.approx(0.78)
+    assert r["dAs_over_A0"] == pytest.approx(-0.02) and r["dQs_rel"] == pytest.approx(-0.04)
+    assert r["dds"] == pytest.approx(-0.03e-3)
+    assert len(read_history(paths[0])) == 1
