@@ -85,7 +85,10 @@ class ContactRecorder:
             u0 = prob.body.prolong(self.u0).reshape(-1, 3)
             snap.extra.update(x0_all=prob.body.X[s.all_nodes] + u0[s.all_nodes], A0=self.A0_nodes)
 
-    def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int) -> dict:
+    def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int,
+               n_zone: int | None = None) -> dict:
+        """Write the history row of a committed step (``n_zone``: the stick zone's node count,
+        None where it is not followed) and its snapshot; returns the row."""
         prob, body = self.prob, self.prob.body
         x = body.X[prob.surface.nodes] + ev["u_full"].reshape(-1, 3)[prob.surface.nodes]
         l_par, l_perp = contact_sizes(x, self.adjacency, ev["active"], ev["areas"], self.half)
@@ -98,6 +101,7 @@ class ContactRecorder:
         else:
             row.update({k: float("nan") for k in MECHANISMS + ("global_lift",)})
         row["wall_time"] = time.perf_counter() - self.t_start
+        row["n_zone"] = float("nan") if n_zone is None else int(n_zone)
         self.writer.write(row)
         self.result.history.append(row)
         self.step += 1
@@ -150,7 +154,7 @@ class ContactRecorder:
             self.write_fields(*self._last)
 
 
-_INT_COLUMNS = ("n_contact", "n_stick", "n_slip", "newton_its", "cutbacks")
+_INT_COLUMNS = ("n_contact", "n_stick", "n_slip", "newton_its", "cutbacks", "n_zone")
 
 
 def history_rows(path: Path) -> list[dict]:

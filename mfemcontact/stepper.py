@@ -319,7 +319,9 @@ class Stepper:
             st.ctl.rejected(inc.where, self.adaptivity.failure)
             return None
         phase.committed(st, inc, ev, self.rec)
-        self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks)
+        zone = st.stick_zone if phase.name == "shear" else None
+        self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks,
+                        None if zone is None else int(zone.sum()))
         st.ctl.accepted(res.iterations)
         self.save()
         return inc, ev, res.iterations

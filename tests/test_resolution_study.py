@@ -113,14 +113,22 @@ def test_release_step_cap_brackets_the_static_point(tmp_path):
 
     zone = stick_zone_release(tmp_path / "out0.2" / "surface")
     assert zone is not None and zone["d_hi"] - zone["d_lo"] <= 1e-4 * 0.2 * (1 + 1e-9)
+    # the stepper's own zone, in the history (n_zone), is the snapshots' zone
+    from mfemcontact.io.output import read_history
+    from mfemcontact.io.summary import stick_zone_release_history
+
+    hist = read_history(tmp_path / "out0.2" / "history.csv")
+    from_history = stick_zone_release_history(hist)  # (d written to 12 digits)
+    assert from_history == {k: pytest.approx(v, rel=1e-9, abs=1e-15) for k, v in zone.items()}
+    assert all(math.isnan(r["n_zone"]) for r in hist if r["phase"] == "normal")
+    n = [r["n_zone"] for r in hist if r["phase"] == "shear"]
+    assert n[0] > 0 and all(b <= a for a, b in zip(n, n[1:]))  # the zone only shrinks
     ck = checkpoint.read(tmp_path / "out0.2" / "checkpoint.npz")  # both kept for a resume
     assert ck["releasing"] is True and not np.asarray(ck["stick_zone"]).any()
     assert coarse["d_hi"] - coarse["d_lo"] > fine["d_hi"] - fine["d_lo"]
     assert coarse["d_lo"] - 1e-12 <= fine["d_lo"] <= fine["d"] <= fine["d_hi"] <= coarse["d_hi"] + 1e-12
     rs = _driver()  # the driver's row of that run; a Hertz radius 10 x too large puts the rim outside its band
     aH = load_scene(tmp_path / "cap0.2.toml").hertz_radius
-    from mfemcontact.io.output import read_history
-
     driver = release_point(read_history(tmp_path / "out0.2" / "history.csv"), rs.STICK_FRACTION)
     assert driver["d"] <= fine["d"]  # at most 1 % of the nodes sticking: no later than none
     for a, status in ((aH, None), (10 * aH, "rim leaves the band")):

@@ -241,3 +241,23 @@ def test_frictionless_contact_minimises_the_potential_energy(frictionless_indent
     print(f"\nadmissible: smallest (Pi - Pi0)/tol = {smallest:.3g}; pushed into the plate: "
           f"{lowered_when_pushed} of 36 lower Pi")
     assert lowered_when_pushed > 0
+
+
+def test_a_history_of_an_older_version_gets_the_new_columns_on_resume(tmp_path):
+    """A run started before a column was added (n_zone) and resumed by this version: the
+    header is extended, the old rows keep their values with the new column empty, the new
+    rows fill it."""
+    from mfemcontact.io.output import HistoryWriter
+
+    old = HISTORY_COLUMNS[:-1]
+    (tmp_path / "history.csv").write_text(",".join(old) + "\n" + ",".join(str(k) for k in range(len(old))) + "\n")
+    w = HistoryWriter(tmp_path, append=True)
+    w.write({c: 1.5 for c in HISTORY_COLUMNS})
+    w.close()
+    rows = read_history(tmp_path / "history.csv")
+    assert list(rows[0].keys()) == HISTORY_COLUMNS and len(rows) == 2
+    assert rows[0]["d"] == 1.0 and rows[0][HISTORY_COLUMNS[-1]] == "" and rows[1][HISTORY_COLUMNS[-1]] == 1.5
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "history.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="cannot append"):
+        HistoryWriter(tmp_path / "other", append=True)

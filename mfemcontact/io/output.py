@@ -13,7 +13,9 @@ import numpy as np
 
 HISTORY_COLUMNS = ["t", "d", "Q", "P", "w", "A", "n_contact", "n_stick", "n_slip", "newton_its",
                    "phase", "dt", "cutbacks", "P_contact", "Q_y", "l_par", "l_perp", "lift", "lay",
-                   "dil", "comp", "total", "global_lift", "wall_time"]
+                   "dil", "comp", "total", "global_lift", "wall_time", "n_zone"]
+#: n_zone: contact nodes in the stick zone of the shear (stuck at every shear step so far,
+#: followed across adaptions; NaN in the normal loading), summary.stick_zone_release
 
 
 def versions() -> dict:
@@ -45,6 +47,8 @@ class HistoryWriter:
                 header = next(csv.reader(fh), None)
             if header is None:
                 exists = False  # empty file: start it again
+            elif len(header) < len(self.columns) and header == self.columns[:len(header)]:
+                _add_columns(self.path, self.columns[len(header):])  # a history of an older version
             elif header != self.columns:
                 raise ValueError(f"{self.path}: cannot append, its columns {header} are not "
                                  f"{self.columns}")
@@ -65,6 +69,23 @@ class HistoryWriter:
 
     def close(self) -> None:
         self._fh.close()
+
+
+def _add_columns(path: Path, columns: list[str]) -> None:
+    """Append ``columns`` (empty in every row) to a history file, atomically: the history
+    of a run started by an older version, resumed by this one."""
+    with open(path, newline="") as fh:
+        lines = fh.read().splitlines()
+    if not lines:
+        return
+    extra = "," * len(columns)
+    lines = [lines[0] + "," + ",".join(columns)] + [ln + extra for ln in lines[1:]]
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", newline="") as fh:
+        fh.write("\n".join(lines) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
 
 
 def truncate_history(path: Path, n_rows: int) -> int:

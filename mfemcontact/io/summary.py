@@ -111,12 +111,11 @@ def stick_zone_release(surface) -> dict | None:
     to the centre and is gone at gross sliding.  Unlike the count of all sticking nodes
     (:func:`release_point`) it ignores nodes that stick again after a separation (their
     decayed traction is below sigma), so it does not depend on the step or on a threshold.
-    Between the last snapshot with zone nodes (k - 1) and the first without (k) the release is
-    the count's line through k - 2 and k - 1 continued to zero, clipped to [d_{k-1}, d_k] (the
-    midpoint when the count did not fall).  Returns d, d_lo, d_hi, d_err (half the bracket) in
-    m and ``n_zone`` (the count at d_lo); None when the zone is still there at the last
-    snapshot, or the mesh changed during the shear (rim following: nodes are not followed
-    across an adaption)."""
+    The release is bracketed as in :func:`zone_release`.  Returns d, d_lo, d_hi, d_err
+    (half the bracket) in m and ``n_zone`` (the count at d_lo); None when the zone is still
+    there at the last snapshot, or the mesh changed during the shear (the snapshots do not
+    follow nodes across an adaption: read the history's ``n_zone`` instead,
+    :func:`stick_zone_release_history`)."""
     import glob
     from pathlib import Path
 
@@ -136,6 +135,35 @@ def stick_zone_release(surface) -> dict | None:
         seq.append((d, int(zone.sum())))
         if seq[-1][1] == 0:
             break
+    return zone_release(seq)
+
+
+def stick_zone_release_history(rows: list[dict]) -> dict | None:
+    """:func:`stick_zone_release` from the history's ``n_zone`` column (the stepper's stick
+    zone, followed across adaptions); None when the history has no such column (a run of an
+    older version: read the snapshots) or the zone is not gone."""
+    seq = []
+    for r in rows:
+        if r.get("phase") != "shear":
+            continue
+        try:
+            n = float(r.get("n_zone"))
+        except (TypeError, ValueError):
+            return None
+        if not math.isfinite(n):
+            return None
+        seq.append((float(r["d"]), int(n)))
+        if n == 0:
+            break
+    return zone_release(seq)
+
+
+def zone_release(seq: list[tuple[float, int]]) -> dict | None:
+    """The release of the stick zone from its node count per shear step, [(d, n_zone)], in
+    step order up to the first count 0.  Between the last step with zone nodes (k - 1) and
+    the first without (k) the release is the count's line through k - 2 and k - 1 continued
+    to zero, clipped to [d_{k-1}, d_k] (the midpoint when the count did not fall).  None
+    when the count does not reach 0 or reaches it at the first step."""
     if not seq or seq[-1][1] > 0 or len(seq) < 2:
         return None
     (d0, n0), (d1, _) = seq[-2], seq[-1]
@@ -146,12 +174,16 @@ def stick_zone_release(surface) -> dict | None:
     return dict(d=d, d_lo=d0, d_hi=d1, d_err=0.5 * (d1 - d0), n_zone=n0)
 
 
-def stick_zone_point(rows: list[dict], surface) -> dict | None:
-    """The static point read where the stick zone is gone (:func:`stick_zone_release`), in the
-    form of :func:`release_point`: every column of RELEASE_COLUMNS interpolated linearly in d
-    between the two shear rows around it, plus ``d_lo``, ``d_hi``, ``d_err`` and ``n_zone``;
-    None without a release (or outside the shear rows)."""
-    z = stick_zone_release(surface)
+def stick_zone_point(rows: list[dict], surface=None) -> dict | None:
+    """The static point read where the stick zone is gone, in the form of
+    :func:`release_point`: every column of RELEASE_COLUMNS interpolated linearly in d between
+    the two shear rows around it, plus ``d_lo``, ``d_hi``, ``d_err`` and ``n_zone``; None
+    without a release (or outside the shear rows).  The zone is the history's ``n_zone``
+    (:func:`stick_zone_release_history`); for a history without it, the snapshots in
+    ``surface`` (:func:`stick_zone_release`)."""
+    z = stick_zone_release_history(rows)
+    if z is None and surface is not None and not _has_zone_column(rows):
+        z = stick_zone_release(surface)
     if z is None:
         return None
     d = z["d"]
@@ -162,3 +194,13 @@ def stick_zone_point(rows: list[dict], surface) -> dict | None:
             return {**{c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}, **z}
     return None
 
+
+def _has_zone_column(rows: list[dict]) -> bool:
+    """Does the history follow the stick zone (a finite ``n_zone`` in a shear row)?"""
+    for r in rows:
+        if r.get("phase") == "shear":
+            try:
+                return math.isfinite(float(r.get("n_zone")))
+            except (TypeError, ValueError):
+                return False
+    return False
