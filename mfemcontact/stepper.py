@@ -18,6 +18,7 @@ import numpy as np
 from .io.progress import StepProgress
 from .io.summary import sliding
 from .physics.friction import STATE_STICK
+from .problems import friction_bound
 from .problems.contact_problem import ContactProblem, Step
 from .recorder import ContactRecorder
 from .solvers import newton
@@ -262,8 +263,8 @@ class RimFollowing:
 
     @staticmethod
     def solve_step(prob, x0, solve, opts):
-        """Newton at the problem's current step from ``x0``."""
-        return newton.solve(prob, x0, solve, opts)
+        """The problem's current step from ``x0`` (:func:`friction_bound.solve`)."""
+        return friction_bound.solve(prob, x0, solve, opts)
 
 
 class Stepper:
@@ -304,7 +305,7 @@ class Stepper:
         inc = phase.propose(st)
         self.before_step = prob.step  # the load of the committed state the step starts from
         prob.set_step(inc.step)
-        res = newton.solve(prob, st.x, self.solve, self.opts)
+        res = friction_bound.solve(prob, st.x, self.solve, self.opts)
         if not res.converged:
             st.ctl.rejected(inc.where, res.reason)
             return None

@@ -82,6 +82,8 @@ class ContactProblem:
         self.sigma = float(shear_strength)
         self.f = float(friction_coefficient)
         self.tau = regularisation_time
+        #: slip threshold per node (Pa) held fixed instead of the law's min(f |t_N|, sigma), or None
+        self.frozen_limit = None
         self.surface = ContactSurface(body.fes, body.X, contact_attribute, body.P,
                                       body.true_to_vdof_index() if body.P is not None else None)
         n_true = body.n_true
@@ -209,7 +211,10 @@ class ContactProblem:
             else:
                 branch = np.zeros(self.n_c, bool)
                 lam_decay = np.zeros((self.n_c, 2))
-            lim, dlim = slip_limit(self.law, lam_N, self.sigma, self.f)
+            if self.frozen_limit is not None:  # a slip threshold given per node (bound iteration)
+                lim, dlim = self.frozen_limit, np.zeros(self.n_c)
+            else:
+                lim, dlim = slip_limit(self.law, lam_N, self.sigma, self.f)
             C_T, tstate, dCT_dlam, dCT_dg, dCT_ds = tangential_law(lam_T, g_T, lim, self.rho_T,
                                                                     branch, lam_decay)
             for comp in (0, 1):

@@ -1,0 +1,109 @@
+"""The step solve of a contact problem whose slip threshold depends on the pressure.
+
+With Coulomb-Orowan (threshold min(f |t_N|, sigma)) or Coulomb (f |t_N|) the semi-smooth
+Newton method on the implicit law can cycle: a node whose tangential traction is at a
+threshold that moves with its own pressure sticks at one iterate and slips at the next,
+and the line search finds no decrease (measured: the 0.27 N study case with f = 10, a node
+at the rim cycling 111 <-> 110 sticking nodes, |r| stuck at 6e-6 N against a tolerance of
+1.4e-10 N, at every cut-back of the step).  Large f makes the coupling strong: the
+threshold changes f = 10 times as fast as the pressure.
+
+:func:`solve` first runs Newton on the implicit law.  If that fails it falls back on the
+**bound iteration** (the fixed point on the threshold of Panagiotopoulos' method): hold the
+threshold of every node at s_m = min(f p_m, sigma) from the pressure p_m of the last
+iterate (``ContactProblem.frozen_limit``), solve that Tresca-like problem by Newton (each
+node's threshold fixed, so the solve converges like Tresca), update p, repeat.  A fixed
+point is a solution of the implicit law.  The fixed point converges linearly (contraction
+about 0.7 per outer iteration measured at the rim of the 0.27 N case; Anderson mixing of the
+thresholds, depth 2 and 4, did not converge in 80 outer iterations there: the map switches
+nodes between stick and slip, it is not smooth).  Once the threshold changes by less than
+``switch`` sigma (Coulomb: the largest threshold), and every ``retry`` outer iterations,
+Newton on the implicit law is tried again from the current iterate (at most
+``implicit_iterations``; on the first failing step of the 0.27 N case 73 Newton iterations
+in all with retries every 10 outer iterations at up to 25, 67 every 5 at up to 6), and the
+step ends when it converges, so the committed state
+always satisfies the implicit law to the Newton tolerance.  The fallback's cost is in the
+reported Newton iterations (all inner iterations).  If it does not converge in
+``max_outer`` outer iterations the step fails and is cut back like any other.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..physics.friction import FrictionLaw
+from ..solvers import newton
+
+#: laws whose slip threshold depends on the normal traction
+PRESSURE_DEPENDENT = (FrictionLaw.COULOMB_OROWAN, FrictionLaw.COULOMB)
+
+
+def threshold(prob, x) -> np.ndarray:
+    """The law's slip threshold (Pa) of every contact node at the iterate x."""
+    from ..physics.friction import slip_limit
+
+    return slip_limit(prob.law, prob.split(x)[1], prob.sigma, prob.f)[0]
+
+
+def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
+          max_outer: int = 80, switch: float = 1e-3, retry: int = 5,
+          implicit_iterations: int = 8) -> newton.NewtonResult:
+    """Newton on the implicit law from x0; for a pressure-dependent threshold, the bound
+    iteration when that fails (module docstring).  Returns the NewtonResult of the final
+    implicit solve, its ``iterations`` the total of all Newton iterations of the step and
+    ``log`` the outer iterations' records."""
+    res = newton.solve(prob, x0, linear_solve, options)
+    if res.converged or prob.law not in PRESSURE_DEPENDENT or not prob.step.frictional:
+        return res
+    return bound_iteration(prob, x0, linear_solve, options, max_outer, switch, retry, implicit_iterations,
+                           first_reason=res.reason, spent=res.iterations)
+
+
+def bound_iteration(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
+                    max_outer: int = 80, switch: float = 1e-3, retry: int = 5,
+                    implicit_iterations: int = 8, first_reason: str = "",
+                    spent: int = 0) -> newton.NewtonResult:
+    """The bound iteration from x0 (see the module docstring); the threshold starts from the
+    pressure of the committed state."""
+    t0 = time.perf_counter()
+    x = np.array(x0, dtype=float, copy=True)
+    p = np.maximum(-prob.state.lam_N, 0.0)
+    limit = np.minimum(prob.f * p, prob.sigma) if prob.law is FrictionLaw.COULOMB_OROWAN else prob.f * p
+    implicit = replace(options, max_iterations=min(options.max_iterations, implicit_iterations))
+    scale = prob.sigma if prob.sigma > 0 else max(float(limit.max()), 1.0)  # Pa: of the change
+    total, log, change = spent, [], np.inf
+    out = newton.NewtonResult(x=x, converged=False, iterations=total,
+                              reason=f"bound iteration after: {first_reason}")
+    try:
+        for m in range(1, max_outer + 1):
+            prob.frozen_limit = limit
+            inner = newton.solve(prob, x, linear_solve, options)
+            total += inner.iterations
+            if not inner.converged:
+                out.reason = f"bound iteration {m}: the solve at a fixed threshold failed: {inner.reason}"
+                break
+            x = inner.x
+            prob.frozen_limit = None
+            new = threshold(prob, x)
+            change = float(np.abs(new - limit).max()) / scale
+            log.append({"outer": m, "inner_iterations": inner.iterations, "threshold_change": change})
+            limit = new
+            if change <= switch or m % retry == 0:
+                final = newton.solve(prob, x, linear_solve, implicit)
+                total += final.iterations
+                if final.converged:
+                    final.iterations = total
+                    final.log = log + final.log
+                    final.wall_time = time.perf_counter() - t0
+                    return final
+        else:
+            out.reason = (f"bound iteration: no convergence in {max_outer} outer iterations "
+                          f"(threshold change {change:.2e} sigma)")
+    finally:
+        prob.frozen_limit = None
+    out.iterations, out.log, out.x = total, log, x
+    out.wall_time = time.perf_counter() - t0
+    return out

@@ -1,0 +1,88 @@
+"""problems/friction_bound.py: the step solve of a pressure-dependent slip threshold.
+
+The bound iteration (a fixed point on the threshold, each solve at fixed thresholds) must end
+on the solution of the implicit law: the same state as Newton on the implicit law where that
+converges."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from mfemcontact.io.scene import load_scene
+from mfemcontact.physics.friction import STATE_SLIP
+from mfemcontact.problems import friction_bound
+from mfemcontact.problems.contact_problem import Step
+from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
+from mfemcontact.solvers import newton
+
+from conftest import demo_scene_toml
+
+
+def _pressed(tmp_path, friction: str, f: float = 2.0):
+    """The demo sphere pressed to P (frictionless approach), and the first shear step set."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    p = tmp_path / "s.toml"
+    p.write_text(demo_scene_toml("bound", {"effects.friction": friction, "effects.friction_coefficient": f,
+                                           "output.checkpoint": False}))
+    scene = load_scene(p)
+    prob = build_contact_problem(scene)
+    solve, opts = linear_solver(scene, prob), newton_options(scene)
+    x, P = prob.initial_guess(), scene.loading.normal_load
+    for s in (0.5, 1.0):
+        prob.set_step(Step(P=s * P, dt=0.0, frictional=False))
+        res = newton.solve(prob, x, solve, opts)
+        assert res.converged
+        x = res.x
+    prob.commit(x, 0.0)
+    d = 0.15 * scene.hertz_radius  # well into partial slip
+    prob.set_step(Step(P=P, dt=d / scene.loading.shear_velocity, plate=(d, 0.0), frictional=True))
+    return prob, solve, opts, x
+
+
+def test_bound_iteration_ends_on_the_implicit_solution(tmp_path):
+    prob, solve, opts, x0 = _pressed(tmp_path, "coulomb-orowan")
+    ref = newton.solve(prob, x0, solve, opts)
+    assert ref.converged
+    res = friction_bound.bound_iteration(prob, x0, solve, opts)
+    assert res.converged and prob.frozen_limit is None
+    outer = [e for e in res.log if "outer" in e]
+    assert outer and res.iterations >= sum(e["inner_iterations"] for e in outer)
+    scale = np.abs(ref.x).max()
+    o = prob.block_offsets
+    for k, name in enumerate(prob.block_names):  # each block to the Newton tolerance's size
+        blk = slice(o[k], o[k + 1])
+        if o[k + 1] > o[k]:
+            ref_k = np.abs(ref.x[blk]).max() + 1e-300
+            assert np.abs(res.x[blk] - ref.x[blk]).max() <= 1e-6 * ref_k, name
+    # the state exercises the pressure-dependent branch: slipping nodes at f p < sigma
+    ev = prob.evaluate(res.x)
+    limit = friction_bound.threshold(prob, res.x)
+    coulomb_slip = (ev["state"] == STATE_SLIP) & (limit < prob.sigma * (1 - 1e-9))
+    assert coulomb_slip.sum() >= 3 and scale > 0
+    # and the implicit residual there is at the Newton tolerance
+    assert np.linalg.norm(prob.residual(res.x)) <= opts.atol + opts.rtol * max(ref.residual_norms[0], prob.scale)
+
+
+def test_the_fallback_is_taken_only_for_a_pressure_dependent_threshold(tmp_path):
+    one = None
+    for friction in ("tresca", "coulomb-orowan"):
+        prob, solve, opts, x0 = _pressed(tmp_path / friction, friction)
+        one = replace(opts, max_iterations=1)  # too few: the implicit Newton fails
+        res = friction_bound.solve(prob, x0, solve, one)
+        assert not res.converged and prob.frozen_limit is None
+        if friction == "tresca":
+            assert not res.reason.startswith("bound iteration")
+        else:
+            assert res.reason.startswith("bound iteration 1: the solve at a fixed threshold failed")
+        ok = friction_bound.solve(prob, x0, solve, opts)  # Newton converges: no fallback
+        assert ok.converged and not any("outer" in e for e in ok.log)
+    assert one is not None
+
+
+def test_a_bound_iteration_that_does_not_converge_fails_cleanly(tmp_path):
+    prob, solve, opts, x0 = _pressed(tmp_path, "coulomb-orowan")
+    res = friction_bound.bound_iteration(prob, x0, solve, opts, max_outer=1, switch=0.0, retry=10)
+    assert not res.converged and "no convergence in 1 outer iterations" in res.reason
+    assert prob.frozen_limit is None
