@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from mfemcontact.io.scene import load_scene
 from mfemcontact.physics.friction import STATE_SLIP
@@ -18,6 +19,13 @@ from mfemcontact.runner import build_contact_problem, linear_solver, newton_opti
 from mfemcontact.solvers import newton
 
 from conftest import demo_scene_toml
+
+
+@pytest.fixture(scope="module")
+def coulomb_orowan(tmp_path_factory):
+    """(prob, solve, opts, x0) of the Coulomb-Orowan demo sphere at its first shear step; the
+    tests solve it without committing, so they can share it."""
+    return _pressed(tmp_path_factory.mktemp("co"), "coulomb-orowan")
 
 
 def _pressed(tmp_path, friction: str, f: float = 2.0):
@@ -41,8 +49,8 @@ def _pressed(tmp_path, friction: str, f: float = 2.0):
     return prob, solve, opts, x
 
 
-def test_bound_iteration_ends_on_the_implicit_solution(tmp_path):
-    prob, solve, opts, x0 = _pressed(tmp_path, "coulomb-orowan")
+def test_bound_iteration_ends_on_the_implicit_solution(coulomb_orowan):
+    prob, solve, opts, x0 = coulomb_orowan
     ref = newton.solve(prob, x0, solve, opts)
     assert ref.converged
     res = friction_bound.bound_iteration(prob, x0, solve, opts)
@@ -65,10 +73,10 @@ def test_bound_iteration_ends_on_the_implicit_solution(tmp_path):
     assert np.linalg.norm(prob.residual(res.x)) <= opts.atol + opts.rtol * max(ref.residual_norms[0], prob.scale)
 
 
-def test_the_fallback_is_taken_only_for_a_pressure_dependent_threshold(tmp_path):
+def test_the_fallback_is_taken_only_for_a_pressure_dependent_threshold(tmp_path, coulomb_orowan):
     one = None
     for friction in ("tresca", "coulomb-orowan"):
-        prob, solve, opts, x0 = _pressed(tmp_path / friction, friction)
+        prob, solve, opts, x0 = _pressed(tmp_path, friction) if friction == "tresca" else coulomb_orowan
         one = replace(opts, max_iterations=1)  # too few: the implicit Newton fails
         res = friction_bound.solve(prob, x0, solve, one)
         assert not res.converged and prob.frozen_limit is None
@@ -81,8 +89,8 @@ def test_the_fallback_is_taken_only_for_a_pressure_dependent_threshold(tmp_path)
     assert one is not None
 
 
-def test_a_bound_iteration_that_does_not_converge_fails_cleanly(tmp_path):
-    prob, solve, opts, x0 = _pressed(tmp_path, "coulomb-orowan")
+def test_a_bound_iteration_that_does_not_converge_fails_cleanly(coulomb_orowan):
+    prob, solve, opts, x0 = coulomb_orowan
     res = friction_bound.bound_iteration(prob, x0, solve, opts, max_outer=1, switch=0.0, retry=10)
     assert not res.converged and "no convergence in 1 outer iterations" in res.reason
     assert prob.frozen_limit is None
