@@ -12,7 +12,9 @@ conditions) from a study scene with a few fields changed (CASES below); the rim
 element is a_H / rim-factor of the case's own Hertz radius (the ``_fine`` cases: a_H / 74, the
 published rim size, on the resolution study's surface layer graded into the depth).  A case passes when it
 reaches gross sliding, its history has no NaN, the smallest element-centre J is
-positive, and the last row is on Q = sigma A within 1 %.  The table lists: passed,
+positive, and the last row is on the slip capacity within 1 %: Q = sum_i s_i A_i over the
+nodes in contact, s_i the slip limit (Q = sigma A with Tresca; min(f p_i, sigma) with
+Coulomb-Orowan; column Q_over_sigmaA).  The table lists: passed,
 steps, cut-backs, Newton iterations (total, max per step), wall time, Q/(sigma A) at
 the end, min J, and the failure reason.
 """
@@ -45,6 +47,10 @@ CASES = {
     "forced_cutbacks": (BASE, {"loading.dt_initial": 3.0, "loading.dt_max": 3.0, "loading.normal_steps": 1,
                                "solver.newton_max_iterations": 6},
                         "large steps with a Newton cap of 6: steps fail, the stepper cuts back and recovers"),
+    "coulomb_orowan_P0.27": ("scenes/sphere_shear_P0.27_neohookean.toml",
+                             {"effects.friction": "coulomb-orowan", "effects.friction_coefficient": 10.0},
+                             "Coulomb-Orowan f = 10: Newton on the implicit law cycles at the rim "
+                             "(the bound iteration takes over)"),
 }
 #: the hard cases at the published rim size of their load (a_H / 74, as 25 um is at 2.12 N), on the
 #: surface layer of the resolution study (rim_depth_layers = 2, the bulk at ~a_H/8, band 0.35 a_H, L levels to ~a_H/2,
@@ -80,6 +86,7 @@ def check(scene, res) -> dict:
 
     from mfemcontact.fem.fields import element_centre_F
     from mfemcontact.io.summary import static_point
+    from mfemcontact.physics.friction import FrictionLaw, slip_limit
 
     rows = res.history
     sigma = scene.effects.shear_strength
@@ -91,18 +98,23 @@ def check(scene, res) -> dict:
     if res.status != "ok":
         reasons.append(res.status)
     numeric = [v for r in rows for k, v in r.items() if k not in ("phase",) and k not in
-               ("lift", "lay", "dil", "comp", "total", "global_lift")]
+               ("lift", "lay", "dil", "comp", "total", "global_lift", "n_zone")]  # NaN before the shear
     if any(isinstance(v, float) and not math.isfinite(v) for v in numeric):
         reasons.append("NaN in the history")
     k = static_point(rows)
     if k is None:
         reasons.append("no gross sliding")
     last = rows[-1] if rows else None
-    ratio = last["Q"] / (sigma * last["A"]) if last and last["A"] > 0 else math.nan
-    if not (abs(ratio - 1) <= 0.01):
-        reasons.append(f"Q/(sigma A) = {ratio:.4f} at the end")
     prob = res.problem
     x = prob.initial_guess()
+    capacity = sigma * last["A"] if last else math.nan  # the slip capacity sum_i s_i A_i
+    if last and prob.law is not FrictionLaw.TRESCA and prob.has_T:
+        ev = prob.evaluate(x)
+        s_i = slip_limit(prob.law, ev["lam_N"], prob.sigma, prob.f)[0]
+        capacity = prob.symmetry_factor * float(np.sum((ev["areas"] * s_i)[ev["active"]]))
+    ratio = last["Q"] / capacity if last and capacity > 0 else math.nan
+    if not (abs(ratio - 1) <= 0.01):
+        reasons.append(f"Q/(sum s_i A_i) = {ratio:.4f} at the end")
     J = np.linalg.det(element_centre_F(prob.body, prob.body.prolong(prob.displacement(x))))
     if J.min() <= 0:
         reasons.append(f"inverted element (min J = {J.min():.3g})")

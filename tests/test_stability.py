@@ -1,8 +1,8 @@
 """Hard cases stay stable: small versions in make test, the matrix as slow.
 
 The pass criteria (drivers/stability_matrix.py::check): gross sliding reached, no NaN
-in the history, no inverted element (element-centre J > 0), and the run ends on
-Q = sigma A within 1 %.
+in the history, no inverted element (element-centre J > 0), and the run ends on the slip
+capacity sum_i s_i A_i within 1 % (Q = sigma A with Tresca).
 """
 
 import sys
@@ -15,8 +15,11 @@ sys.path.insert(0, str(ROOT / "drivers"))
 import stability_matrix as sm  # noqa: E402
 
 
-@pytest.mark.parametrize("name", ["hard_experiment", "large_steps", "forced_cutbacks"])
+@pytest.mark.parametrize("name", ["hard_experiment", "large_steps", "forced_cutbacks", "coulomb_orowan_P0.27"])
 def test_hard_case_on_a_coarse_mesh(name, tmp_path):
+    """coulomb_orowan_P0.27 (rim a_H/4): without the bound iteration it stopped at d = 0.20 mm
+    (|r| 2.6e-6 N, no decrease at any cut-back); with it, 25 steps, 320 Newton iterations, at
+    most 67 in a step, Q = 0.9997 sum_i s_i A_i at the end."""
     rec = sm.run_case(name, tmp_path, rim_factor=4.0)
     print(rec)
     assert rec["passed"], rec["reason"]
