@@ -50,13 +50,16 @@ def threshold(prob, x) -> np.ndarray:
 
 def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
           max_outer: int = 80, switch: float = 1e-3, retry: int = 5,
-          implicit_iterations: int = 8) -> newton.NewtonResult:
+          implicit_iterations: int = 8, first_iterations: int = 12) -> newton.NewtonResult:
     """Newton on the implicit law from x0; for a pressure-dependent threshold, the bound
-    iteration when that fails (module docstring).  Returns the NewtonResult of the final
+    iteration when that fails (module docstring), the first attempt then capped at
+    ``first_iterations`` (a cycling Newton iteration otherwise runs to the cap of 25).  Returns the NewtonResult of the final
     implicit solve, its ``iterations`` the total of all Newton iterations of the step and
     ``log`` the outer iterations' records."""
-    res = newton.solve(prob, x0, linear_solve, options)
-    if res.converged or prob.law not in PRESSURE_DEPENDENT or not prob.step.frictional:
+    dependent = prob.law in PRESSURE_DEPENDENT and prob.step.frictional
+    first = replace(options, max_iterations=min(options.max_iterations, first_iterations)) if dependent else options
+    res = newton.solve(prob, x0, linear_solve, first)
+    if res.converged or not dependent:
         return res
     return bound_iteration(prob, x0, linear_solve, options, max_outer, switch, retry, implicit_iterations,
                            first_reason=res.reason, spent=res.iterations)
