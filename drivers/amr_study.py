@@ -3,6 +3,8 @@
 Sample runs:
     python drivers/amr_study.py --rim-factor 16              # a_H/16 at 0.27 and 2.12 N (minutes)
     python drivers/amr_study.py --published --loads 2.12     # the published rim size (25 um at 2.12 N)
+    python drivers/amr_study.py --published --loads 2.12 --methods adaptive --region 1.15
+                                                             # the static base only over 1.15 a_H
     python drivers/amr_study.py --table-only
 
 The neo-Hookean study scenes (drivers/sphere_shear.py: bottom clamped but for the rigid
@@ -13,6 +15,11 @@ under the surface, the bulk under the disc at ~a_H/8, levels to ~a_H/2), h = a_H
 - ``band``: the static band |rho - a_H| <= 0.35 a_H (0.45 at 0.27 N) at h, the rest at 2 h;
 - ``adaptive``: ``discretisation.rim_following``: the layer at 2 h, and after every
   committed step h within ``amr_margin`` = 2 h of the current contact front.
+
+The surface layer covers the disc of ``discretisation.rim_refine_factor`` = 1.4 a_H (the
+band's design: it holds the band and the rim's path).  ``--region F`` gives the adaptive run a
+base over F a_H only (column region_factor, label suffix ``_rF``): the contact at d = 0 reaches
+about 1.06 a_H, and outside it the front rule refines where the rim goes anyway.
 
 Each run is a child process (mfemcontact.costs.run_case: wall, CPU time and peak memory
 from the OS; a killed run resumes).  ``results/amr/table.csv``: one row per run as it
@@ -34,12 +41,15 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "drivers"))
 
 COLUMNS = ["load_N", "method", "h_min_um", "rim_factor", "peak_unknowns", "cpu_s", "peak_MB", "As_over_A0", "Qs",
-           "ds", "wall_s", "steps", "newton_its", "adaptions", "n_unknowns_start", "status", "case"]
+           "ds", "wall_s", "steps", "newton_its", "adaptions", "n_unknowns_start", "status", "case",
+           "region_factor"]
 METHODS = ("band", "adaptive")
+REGION = 1.4  # discretisation.rim_refine_factor of the study scenes: the disc of the surface layer / a_H
 
 
-def overrides(load: float, method: str, rim_factor: float) -> dict:
-    """The scene fields of one run (the resolution study's mesh settings at h = a_H / rim_factor)."""
+def overrides(load: float, method: str, rim_factor: float, region: float = REGION) -> dict:
+    """The scene fields of one run (the resolution study's mesh settings at h = a_H / rim_factor;
+    ``region``: the surface layer's disc / a_H of an adaptive run)."""
     import resolution_study as rs
     from mfemcontact.io.scene import load_scene
 
@@ -48,25 +58,29 @@ def overrides(load: float, method: str, rim_factor: float) -> dict:
     over = case.overrides()
     if method == "adaptive":
         over.update({"discretisation.rim_following": True, "discretisation.rim_band": 0.0})
+        if region != REGION:
+            over["discretisation.rim_refine_factor"] = region
+    elif region != REGION:
+        raise SystemExit("--region: for the adaptive runs only (the band's disc holds the band)")
     return over
 
 
-def label(load: float, method: str, rim_factor: float) -> str:
-    return f"P{load:g}_{method}_aH{rim_factor:g}"
+def label(load: float, method: str, rim_factor: float, region: float = REGION) -> str:
+    return f"P{load:g}_{method}_aH{rim_factor:g}" + ("" if region == REGION else f"_r{region:g}")
 
 
-def result_row(load, method, rim_factor, cost: dict, folder: Path) -> dict:
+def result_row(load, method, rim_factor, cost: dict, folder: Path, region: float = REGION) -> dict:
     from mfemcontact.io.output import read_history
     from mfemcontact.io.summary import reference_row, release_point
 
     info = json.loads((folder / "run.json").read_text()) if (folder / "run.json").exists() else {}
-    over = overrides(load, method, rim_factor)
-    row = dict(load_N=load, method=method, h_min_um=round(over["discretisation.rim_element_size"] * 1e6, 3),
+    over = overrides(load, method, rim_factor, region)
+    row = dict(load_N=load, method=method, region_factor=region, h_min_um=round(over["discretisation.rim_element_size"] * 1e6, 3),
                rim_factor=rim_factor, peak_unknowns=info.get("peak_unknowns", info.get("n_unknowns")),
                cpu_s=cost.get("cpu_s"), peak_MB=cost.get("peak_MB"), wall_s=cost.get("wall_s"),
                steps=cost.get("n_steps"), newton_its=cost.get("newton_its"), adaptions=info.get("adaptions", 0),
                n_unknowns_start=info.get("n_unknowns"), status=cost.get("status"),
-               case=label(load, method, rim_factor))
+               case=label(load, method, rim_factor, region))
     hist = folder / "history.csv"
     rows = read_history(hist) if hist.exists() else []
     import resolution_study as rs
@@ -123,6 +137,8 @@ def main(argv=None) -> int:
                          "rim-factor a_H / h to 0.1); its band run is the resolution study's run when "
                          "that has finished (its folder is copied, not run again)")
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    ap.add_argument("--region", type=float, default=REGION,
+                    help=f"the adaptive runs' surface-layer disc / a_H (default {REGION}, the band's)")
     ap.add_argument("--table-only", action="store_true")
     ap.add_argument("--rederive", action="store_true",
                     help="recompute the static point of the finished runs from their folders (costs kept)")
@@ -131,13 +147,17 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     table = Path(args.out) / "table.csv"
     rows = read_history(table) if table.exists() else []
+    for r in rows:  # rows from before the column: the band's disc
+        if not isinstance(r.get("region_factor"), float):
+            r["region_factor"] = REGION
     if args.rederive:
         for i, r in enumerate(rows):
             folder = Path(args.runs) / r["case"]
             if r.get("status") == "ok" and (folder / "history.csv").exists():
                 cost = dict(status="ok", cpu_s=r["cpu_s"], peak_MB=r["peak_MB"], wall_s=r["wall_s"],
                             n_steps=r["steps"], newton_its=r["newton_its"])
-                rows[i] = result_row(float(r["load_N"]), r["method"], float(r["rim_factor"]), cost, folder)
+                rows[i] = result_row(float(r["load_N"]), r["method"], float(r["rim_factor"]), cost, folder,
+                                     float(r.get("region_factor") or REGION))
         write_table(table, rows, COLUMNS)
         args.table_only = True
     done = {r["case"] for r in rows if r.get("status") == "ok"}
@@ -145,7 +165,8 @@ def main(argv=None) -> int:
         for load in args.loads:
             rim_factor = published_factor(load) if args.published else args.rim_factor
             for method in args.methods:
-                name = label(load, method, rim_factor)
+                region = args.region if method == "adaptive" else REGION
+                name = label(load, method, rim_factor, region)
                 if name in done:
                     print(f"{name}: in the table, skipped", flush=True)
                     continue
@@ -153,15 +174,18 @@ def main(argv=None) -> int:
                 folder = Path(args.runs) / name
                 if method == "band" and args.published:
                     reuse_resolution_run(load, rim_factor, folder)
-                cost = run_case(rs.study_scene(load), folder, overrides(load, method, rim_factor), resume=True)
-                rows = [r for r in rows if r["case"] != name] + [result_row(load, method, rim_factor, cost, folder)]
-                rows.sort(key=lambda r: (float(r["load_N"]), float(r["rim_factor"]), str(r["method"])))
+                cost = run_case(rs.study_scene(load), folder, overrides(load, method, rim_factor, region),
+                                resume=True)
+                rows = [r for r in rows if r["case"] != name] + [result_row(load, method, rim_factor, cost, folder,
+                                                                            region)]
+                rows.sort(key=lambda r: (float(r["load_N"]), float(r["rim_factor"]), str(r["method"]),
+                                         -float(r.get("region_factor") or REGION)))
                 write_table(table, rows, COLUMNS)
     for r in rows:
         def f(k, fmt):
             v = r.get(k)
             return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "-"
-        print(f"P = {r['load_N']:g} N {r['method']:8s} h {f('h_min_um', '.3g')} um: peak unknowns "
+        print(f"P = {r['load_N']:g} N {r['method']:8s} region {float(r.get('region_factor') or REGION):g} a_H h {f('h_min_um', '.3g')} um: peak unknowns "
               f"{r.get('peak_unknowns')}, CPU {f('cpu_s', '.0f')} s, A_s/A_0 {f('As_over_A0', '.4f')}, "
               f"Q_s {f('Qs', '.4f')} N, d_s {f('ds', '.3g')} m ({r.get('status')})")
     return 0

@@ -134,6 +134,15 @@ def test_amr_study_compares_band_and_adaptive_at_the_same_finest_size():
         load_scene(rs.study_scene(2.12)).with_overrides(over)
     assert {"load_N", "method", "h_min_um", "peak_unknowns", "cpu_s", "peak_MB", "As_over_A0", "Qs",
             "ds"} <= set(amr.COLUMNS)
+    # --region: a smaller base disc for the adaptive run only, in its label; the default is the
+    # study scenes' own disc
+    assert load_scene(rs.study_scene(2.12)).discretisation.rim_refine_factor == amr.REGION
+    small = amr.overrides(2.12, "adaptive", 16.0, 1.15)
+    assert small == {**adaptive, "discretisation.rim_refine_factor": 1.15}
+    assert amr.label(2.12, "adaptive", 16.0, 1.15) == "P2.12_adaptive_aH16_r1.15"
+    assert amr.label(2.12, "adaptive", 16.0) == "P2.12_adaptive_aH16"
+    with pytest.raises(SystemExit, match="adaptive runs only"):
+        amr.overrides(2.12, "band", 16.0, 1.15)
 
 
 def test_a_step_failing_on_the_adapted_mesh_is_cut_back_and_redone_there(reference, tmp_path,

@@ -380,17 +380,17 @@ def resolution_sizes() -> str:
 
 def amr() -> str:
     """Rim following against the static band at the same finest element (results/amr/table.csv):
-    per load the band's row, then the adaptive row with its ratios to the band."""
+    per load the band's row, then the adaptive rows with their ratios to the band (the base
+    disc / a_H in brackets where it is not the band's 1.4)."""
     rows = read_csv(RESULTS / "amr" / "table.csv")
     out = []
     for load in sorted({r["load_N"] for r in rows}, key=float):
         for factor in sorted({r["rim_factor"] for r in rows if r["load_N"] == load}, key=float):
-            pair = {r["method"]: r for r in rows if r["load_N"] == load and r["rim_factor"] == factor}
-            band = pair.get("band")
-            for method in ("band", "adaptive"):
-                r = pair.get(method)
-                if r is None:
-                    continue
+            same = [r for r in rows if r["load_N"] == load and r["rim_factor"] == factor]
+            band = next((r for r in same if r["method"] == "band"), None)
+            for r in sorted(same, key=lambda r: (r["method"] != "band", -float(r.get("region_factor") or 1.4))):
+                method = r["method"]
+                region = float(r.get("region_factor") or 1.4)
                 ok = r["status"] == "ok"
                 rel = band is not None and band["status"] == "ok" and ok and method == "adaptive"
 
@@ -400,7 +400,8 @@ def amr() -> str:
                 def diff(k):
                     return f" ({100 * (float(r[k]) / float(band[k]) - 1):+.2f} %)" if rel else ""
 
-                out.append([load, g(r["h_min_um"]), method, r.get("adaptions") or "0",
+                out.append([load, g(r["h_min_um"]), method + (f" ({region:g} a_H)" if region != 1.4 else ""),
+                            r.get("adaptions") or "0",
                             (thousands(r["peak_unknowns"]) + ratio("peak_unknowns")) if ok else "-",
                             (thousands(r["cpu_s"]) + ratio("cpu_s")) if ok else "-",
                             (thousands(r["peak_MB"]) + ratio("peak_MB")) if ok else "-",
