@@ -5,7 +5,9 @@ Newton method on the implicit law can cycle: a node whose tangential traction is
 threshold that moves with its own pressure sticks at one iterate and slips at the next,
 and the line search finds no decrease (measured: the 0.27 N study case with f = 10, a node
 at the rim cycling 111 <-> 110 sticking nodes, |r| stuck at 6e-6 N against a tolerance of
-1.4e-10 N, at every cut-back of the step).  Large f makes the coupling strong: the
+1.4e-10 N, at every cut-back of the step; at a later step a dozen nodes, most of them on the
+Tresca part of the limit, |r| stalling at 8e-4 N; holding the cycling nodes on the slip
+branch did not converge either).  Large f makes the coupling strong: the
 threshold changes f = 10 times as fast as the pressure.
 
 :func:`solve` first runs Newton on the implicit law.  If that fails it falls back on the
