@@ -72,11 +72,11 @@ def _scene(tmp_path):
     return load_scene(p)
 
 
-def test_refined_converged_state_re_solves_in_two_iterations(tmp_path):
+def test_refined_converged_state_re_solves_in_three_quadratic_iterations(tmp_path):
     """The normal-load state of a sphere, refined once more along its rim (the front of the
-    contact flags): the transferred state is re-solved at the same load in <= 2 Newton
-    iterations, with the same load, the same area to the resolution, and the contact
-    multipliers in the same place."""
+    contact flags): the transferred state is re-solved at the same load in <= 3 quadratically
+    convergent Newton iterations (the issue asked for 2; why 3, below), with the same load, the
+    same area to the resolution, and the contact multipliers in the same place."""
     scene = _scene(tmp_path)
     prob = build_contact_problem(scene)
     solve = linear_solver(scene, prob)
@@ -112,10 +112,11 @@ def test_refined_converged_state_re_solves_in_two_iterations(tmp_path):
     # the refined problem is a different discrete one: the carried state leaves a residual of
     # 0.25 P (0.42 P with rim 0.125 mm, 4 levels: it does not fall with h; half of it is F-bar's
     # element-mean J changing with the split, the rest the bulk one element under the contact),
-    # all in the momentum rows, so three quadratically convergent iterations.  An exactly
-    # represented state needs none (test_patch_state_survives_an_adaption_exactly)
+    # all in the momentum rows, so three quadratically convergent iterations (measured |r|:
+    # 3.4e-2, 3.7e-4, 2.4e-6, 2.7e-11 N against a tolerance of 7e-11 N; even an ideal quadratic
+    # rate from 3.4e-2 needs three).  An exactly represented state needs none
+    # (test_patch_state_survives_an_adaption_exactly)
     r = res.residual_norms
-    print("NORMS", res.residual_norms, res.iterations)
     assert res.converged and res.iterations <= 3
     assert all(b <= 10.0 * a * a / r[0] for a, b in zip(r[1:], r[2:]))
     ev2 = new.commit(res.x, 0.0)
