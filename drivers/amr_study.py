@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -124,10 +125,23 @@ def reuse_resolution_run(load: float, rim_factor: float, folder: Path) -> None:
     print(f"  the band run is {src.relative_to(ROOT)} (copied)", flush=True)
 
 
+def read_table(table: Path) -> list[dict]:
+    """The rows of results/amr/table.csv (none before the first run); rows written without the
+    region_factor column get the region of their label (_r<F>) or the band's."""
+    from mfemcontact.io.output import read_history
+
+    rows = read_history(table) if table.exists() else []
+    for r in rows:
+        if not isinstance(r.get("region_factor"), float):
+            m = re.search(r"_r([0-9.]+)$", str(r.get("case", "")))
+            r["region_factor"] = float(m.group(1)) if m else REGION
+    return rows
+
+
 def main(argv=None) -> int:
     import resolution_study as rs
     from mfemcontact.costs import run_case
-    from mfemcontact.io.output import read_history, write_table
+    from mfemcontact.io.output import write_table
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--loads", type=float, nargs="+", default=[0.27, 2.12])
@@ -146,10 +160,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "results" / "amr"))
     args = ap.parse_args(argv)
     table = Path(args.out) / "table.csv"
-    rows = read_history(table) if table.exists() else []
-    for r in rows:  # rows from before the column: the band's disc
-        if not isinstance(r.get("region_factor"), float):
-            r["region_factor"] = REGION
+    rows = read_table(table)
     if args.rederive:
         for i, r in enumerate(rows):
             folder = Path(args.runs) / r["case"]
@@ -176,8 +187,8 @@ def main(argv=None) -> int:
                     reuse_resolution_run(load, rim_factor, folder)
                 cost = run_case(rs.study_scene(load), folder, overrides(load, method, rim_factor, region),
                                 resume=True)
-                rows = [r for r in rows if r["case"] != name] + [result_row(load, method, rim_factor, cost, folder,
-                                                                            region)]
+                new = result_row(load, method, rim_factor, cost, folder, region)
+                rows = [r for r in read_table(table) if r["case"] != name] + [new]  # (another study may have written)
                 rows.sort(key=lambda r: (float(r["load_N"]), float(r["rim_factor"]), str(r["method"]),
                                          -float(r.get("region_factor") or REGION)))
                 write_table(table, rows, COLUMNS)
