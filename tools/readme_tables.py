@@ -148,6 +148,18 @@ def study() -> str:
                   "global lift"], rows)
 
 
+def coulomb_orowan() -> str:
+    """Coulomb-Orowan against Tresca at the study loads (results/sphere_coulomb_orowan/comparison.csv)."""
+    out = []
+    for r in read_csv(RESULTS / "sphere_coulomb_orowan" / "comparison.csv"):
+        out.append([r["load_N"], r["model"], f(r["As_over_A0_tresca"]), f(r["As_over_A0_co"]),
+                    signed(r["dAs_over_A0"]), f(r["Qs_tresca"]), f(r["Qs_co"]),
+                    f"{100 * float(r['dQs_rel']):+.1f} %", f(1e3 * float(r["ds_tresca"])),
+                    f(1e3 * float(r["ds_co"]))])
+    return table(["P [N]", "model", "A_s/A_0 Tresca", "A_s/A_0 C-O", "difference", "Q_s Tresca [N]",
+                  "Q_s C-O [N]", "difference", "d_s Tresca [mm]", "d_s C-O [mm]"], out)
+
+
 def mesh_independence() -> str:
     """Rim a_H/4, /8, /16 at 0.27 and 2.12 N (results/mesh_independence/table.csv)."""
     rows = sorted(read_csv(RESULTS / "mesh_independence" / "table.csv"),
@@ -416,6 +428,7 @@ BLOCKS = {
     "amr": amr,
     "resolution": resolution, "resolution_sizes": resolution_sizes,
     "demo": demo, "study_cost": study_cost, "study": study, "mesh_independence": mesh_independence,
+    "coulomb_orowan": coulomb_orowan,
     "accuracy_cost": accuracy_cost, "step_bench": step_bench, "stability": stability,
     "line_search": line_search, "linear_solvers": linear_solvers, "assembly": assembly,
     "halfspace": halfspace, "virtual_experiment": virtual_experiment,
@@ -430,6 +443,7 @@ SOURCES = {
     "study_cost": [f"results/sphere/{c}/run.json" for c in STUDY_CASES],
     "study": ["results/summary.csv"],
     "mesh_independence": ["results/mesh_independence/table.csv"],
+    "coulomb_orowan": ["results/sphere_coulomb_orowan/comparison.csv"],
     "accuracy_cost": ["results/accuracy_cost/table.csv"],
     "step_bench": ["results/bench/step.csv", "results/bench/step_before.csv"],
     "stability": ["results/stability/table.csv"],
