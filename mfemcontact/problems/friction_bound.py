@@ -17,8 +17,9 @@ iterate (``ContactProblem.frozen_limit``), solve that Tresca-like problem by New
 node's threshold fixed, so the solve converges like Tresca), update p, repeat.  A fixed
 point is a solution of the implicit law.  The fixed point converges linearly (contraction
 about 0.7 per outer iteration measured at the rim of the 0.27 N case; Anderson mixing of the
-thresholds, depth 2 and 4, did not converge in 80 outer iterations there: the map switches
-nodes between stick and slip, it is not smooth).  Once the threshold changes by less than
+thresholds, depth 2 and 4, and Irons-Tuck (Aitken) relaxation did not converge in 80 outer
+iterations there where the plain iteration took 20: the map switches nodes between stick and
+slip, it is not smooth).  Once the threshold changes by less than
 ``switch`` sigma (Coulomb: the largest threshold), and every ``retry`` outer iterations,
 Newton on the implicit law is tried again from the current iterate (at most
 ``implicit_iterations``; on the first failing step of the 0.27 N case 73 Newton iterations
