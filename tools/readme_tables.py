@@ -253,7 +253,7 @@ def stability() -> str:
                     f"{float(r['wall_s']):.0f}", f(r["Q_over_sigmaA"], 4), f(r["min_J"]),
                     f(r["d_gross_mm"])])
     return table(["case", "what it stresses", "passed", "steps", "cut-backs", "Newton its (max/step)",
-                  "wall [s]", "Q/(sigma A) at the end", "min J", "d at gross sliding [mm]"], out)
+                  "wall [s]", "Q/(sum s_i A_i) at the end", "min J", "d at gross sliding [mm]"], out)
 
 
 def line_search() -> str:
