@@ -15,7 +15,8 @@ sys.path.insert(0, str(ROOT / "drivers"))
 import stability_matrix as sm  # noqa: E402
 
 
-@pytest.mark.parametrize("name", ["hard_experiment", "large_steps", "forced_cutbacks", "coulomb_orowan_P0.27"])
+@pytest.mark.parametrize("name", ["hard_experiment", "large_steps", "coulomb_orowan_P0.27",
+                                  pytest.param("forced_cutbacks", marks=pytest.mark.slow)])  # (test_stepping: the cut-back path)
 def test_hard_case_on_a_coarse_mesh(name, tmp_path):
     """coulomb_orowan_P0.27 (rim a_H/4): without the bound iteration it stopped at d = 0.20 mm
     (|r| 2.6e-6 N, no decrease at any cut-back); with it, 25 steps, 320 Newton iterations, at
@@ -60,3 +61,14 @@ def test_nearly_incompressible_shear_does_not_crawl(tmp_path):
     shear = [int(r["newton_its"]) for r in rows if r["phase"] == "shear"]
     assert max(shear) <= 15, shear
     assert rec["cutbacks"] == 0
+
+
+def test_the_sweep_lists_every_matrix_case():
+    """scenes/sweeps/stability_matrix.toml runs the matrix's scenes (the published-size cases
+    apart, they are for the driver)."""
+    import tomllib
+
+    sweep = tomllib.loads((ROOT / "scenes" / "sweeps" / "stability_matrix.toml").read_text())
+    names = [c["name"] for c in sweep["case"]]
+    assert sorted(names) == sorted(c for c in sm.CASES if c not in sm.FINE)
+    assert all(c["scene"] == f"../stability/{c['name']}.toml" for c in sweep["case"])
