@@ -37,7 +37,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..physics.friction import FrictionLaw
+from ..physics.friction import FrictionLaw, slip_limit
 from ..solvers import newton
 
 #: laws whose slip threshold depends on the normal traction
@@ -46,8 +46,6 @@ PRESSURE_DEPENDENT = (FrictionLaw.COULOMB_OROWAN, FrictionLaw.COULOMB)
 
 def threshold(prob, x) -> np.ndarray:
     """The law's slip threshold (Pa) of every contact node at the iterate x."""
-    from ..physics.friction import slip_limit
-
     return slip_limit(prob.law, prob.split(x)[1], prob.sigma, prob.f)[0]
 
 
@@ -56,9 +54,9 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
           implicit_iterations: int = 8, first_iterations: int = 12) -> newton.NewtonResult:
     """Newton on the implicit law from x0; for a pressure-dependent threshold, the bound
     iteration when that fails (module docstring), the first attempt then capped at
-    ``first_iterations`` (a cycling Newton iteration otherwise runs to the cap of 25).  Returns the NewtonResult of the final
-    implicit solve, its ``iterations`` the total of all Newton iterations of the step and
-    ``log`` the outer iterations' records."""
+    ``first_iterations`` (a cycling Newton iteration otherwise runs to the cap of 25).
+    Returns the NewtonResult of the final implicit solve, its ``iterations`` the total of
+    all Newton iterations of the step and ``log`` the outer iterations' records."""
     dependent = prob.law in PRESSURE_DEPENDENT and prob.step.frictional
     first = replace(options, max_iterations=min(options.max_iterations, first_iterations)) if dependent else options
     res = newton.solve(prob, x0, linear_solve, first)
@@ -76,8 +74,7 @@ def bound_iteration(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOp
     pressure of the committed state."""
     t0 = time.perf_counter()
     x = np.array(x0, dtype=float, copy=True)
-    p = np.maximum(-prob.state.lam_N, 0.0)
-    limit = np.minimum(prob.f * p, prob.sigma) if prob.law is FrictionLaw.COULOMB_OROWAN else prob.f * p
+    limit = slip_limit(prob.law, prob.state.lam_N, prob.sigma, prob.f)[0]
     implicit = replace(options, max_iterations=min(options.max_iterations, implicit_iterations))
     scale = prob.sigma if prob.sigma > 0 else max(float(limit.max()), 1.0)  # Pa: of the change
     total, log, change = spent, [], np.inf
