@@ -15,8 +15,12 @@ sys.path.insert(0, str(ROOT / "drivers"))
 import stability_matrix as sm  # noqa: E402
 
 
-@pytest.mark.parametrize("name", ["hard_experiment", "large_steps", "coulomb_orowan_P0.27",
-                                  pytest.param("forced_cutbacks", marks=pytest.mark.slow)])  # (test_stepping: the cut-back path)
+@pytest.mark.parametrize("name", ["hard_experiment", "large_steps",
+                                  # slow, for the 15-minute default suite: the cut-back path is
+                                  # unit-tested in test_stepping, the bound iteration in
+                                  # test_friction_bound
+                                  pytest.param("forced_cutbacks", marks=pytest.mark.slow),
+                                  pytest.param("coulomb_orowan_P0.27", marks=pytest.mark.slow)])
 def test_hard_case_on_a_coarse_mesh(name, tmp_path):
     """coulomb_orowan_P0.27 (rim a_H/4): without the bound iteration it stopped at d = 0.20 mm
     (|r| 2.6e-6 N, no decrease at any cut-back); with it, 25 steps, 320 Newton iterations, at
