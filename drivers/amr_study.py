@@ -168,7 +168,7 @@ def main(argv=None) -> int:
                 cost = dict(status="ok", cpu_s=r["cpu_s"], peak_MB=r["peak_MB"], wall_s=r["wall_s"],
                             n_steps=r["steps"], newton_its=r["newton_its"])
                 rows[i] = result_row(float(r["load_N"]), r["method"], float(r["rim_factor"]), cost, folder,
-                                     float(r.get("region_factor") or REGION))
+                                     r["region_factor"])
         write_table(table, rows, COLUMNS)
         args.table_only = True
     done = {r["case"] for r in rows if r.get("status") == "ok"}
@@ -190,13 +190,13 @@ def main(argv=None) -> int:
                 new = result_row(load, method, rim_factor, cost, folder, region)
                 rows = [r for r in read_table(table) if r["case"] != name] + [new]  # (another study may have written)
                 rows.sort(key=lambda r: (float(r["load_N"]), float(r["rim_factor"]), str(r["method"]),
-                                         -float(r.get("region_factor") or REGION)))
+                                         -float(r["region_factor"])))
                 write_table(table, rows, COLUMNS)
     for r in rows:
         def f(k, fmt):
             v = r.get(k)
             return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "-"
-        print(f"P = {r['load_N']:g} N {r['method']:8s} region {float(r.get('region_factor') or REGION):g} a_H h {f('h_min_um', '.3g')} um: peak unknowns "
+        print(f"P = {r['load_N']:g} N {r['method']:8s} region {float(r['region_factor']):g} a_H h {f('h_min_um', '.3g')} um: peak unknowns "
               f"{r.get('peak_unknowns')}, CPU {f('cpu_s', '.0f')} s, A_s/A_0 {f('As_over_A0', '.4f')}, "
               f"Q_s {f('Qs', '.4f')} N, d_s {f('ds', '.3g')} m ({r.get('status')})")
     return 0

@@ -175,7 +175,7 @@ def compare_laws(cases, out: Path, tresca: Path, f: float) -> tuple[list[dict], 
 
     from mfemcontact.io.output import read_history, write_table
     from mfemcontact.io.plots import save_figure
-    from mfemcontact.io.summary import summary_row
+    from mfemcontact.io.summary import reference_row, summary_row
 
     rows, curves = [], {}
     for load, model in cases:
@@ -199,7 +199,7 @@ def compare_laws(cases, out: Path, tresca: Path, f: float) -> tuple[list[dict], 
         for j, ((load, model), (t, c)) in enumerate(sorted(curves.items())):
             for hist, ls, law in ((t, "-", "Tresca"), (c, "--", f"Coulomb-Orowan f = {f:g}")):
                 sh = [r for r in hist if r["phase"] == "shear"]
-                A0 = [r for r in hist if r["phase"] == "normal"][-1]["A"]
+                A0 = reference_row(hist)["A"]
                 ax.plot([0.0] + [r["Q"] for r in sh], np.array([A0] + [r["A"] for r in sh]) * 1e6, ls,
                         color=f"C{j}", label=f"{load:g} N {MODELS[model]}, {law}")
         ax.set_xlabel("Q [N]")

@@ -86,7 +86,7 @@ def check(scene, res) -> dict:
 
     from mfemcontact.fem.fields import element_centre_F
     from mfemcontact.io.summary import static_point
-    from mfemcontact.physics.friction import FrictionLaw, slip_limit
+    from mfemcontact.physics.friction import slip_limit
 
     rows = res.history
     sigma = scene.effects.shear_strength
@@ -108,7 +108,7 @@ def check(scene, res) -> dict:
     prob = res.problem
     x = prob.initial_guess()
     capacity = sigma * last["A"] if last else math.nan  # the slip capacity sum_i s_i A_i
-    if last and prob.law is not FrictionLaw.TRESCA and prob.has_T:
+    if last and prob.has_T:  # (sigma A with Tresca)
         ev = prob.evaluate(x)
         s_i = slip_limit(prob.law, ev["lam_N"], prob.sigma, prob.f)[0]
         capacity = prob.symmetry_factor * float(np.sum((ev["areas"] * s_i)[ev["active"]]))

@@ -142,6 +142,13 @@ def stick_zone_release_history(rows: list[dict]) -> dict | None:
     """:func:`stick_zone_release` from the history's ``n_zone`` column (the stepper's stick
     zone, followed across adaptions); None when the history has no such column (a run of an
     older version: read the snapshots) or the zone is not gone."""
+    seq = _zone_counts(rows)
+    return None if seq is None else zone_release(seq)
+
+
+def _zone_counts(rows: list[dict]) -> list[tuple[float, int]] | None:
+    """[(d, n_zone)] of the shear rows up to the first count 0; None when a shear row has no
+    finite ``n_zone`` (a history of a version that did not write it)."""
     seq = []
     for r in rows:
         if r.get("phase") != "shear":
@@ -155,7 +162,7 @@ def stick_zone_release_history(rows: list[dict]) -> dict | None:
         seq.append((float(r["d"]), int(n)))
         if n == 0:
             break
-    return zone_release(seq)
+    return seq
 
 
 def zone_release(seq: list[tuple[float, int]]) -> dict | None:
@@ -181,9 +188,11 @@ def stick_zone_point(rows: list[dict], surface=None) -> dict | None:
     without a release (or outside the shear rows).  The zone is the history's ``n_zone``
     (:func:`stick_zone_release_history`); for a history without it, the snapshots in
     ``surface`` (:func:`stick_zone_release`)."""
-    z = stick_zone_release_history(rows)
-    if z is None and surface is not None and not _has_zone_column(rows):
-        z = stick_zone_release(surface)
+    seq = _zone_counts(rows)
+    if seq is not None:
+        z = zone_release(seq)
+    else:
+        z = stick_zone_release(surface) if surface is not None else None
     if z is None:
         return None
     d = z["d"]
@@ -193,14 +202,3 @@ def stick_zone_point(rows: list[dict], surface=None) -> dict | None:
             w = (d - lo["d"]) / (hi["d"] - lo["d"]) if hi["d"] > lo["d"] else 0.0
             return {**{c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}, **z}
     return None
-
-
-def _has_zone_column(rows: list[dict]) -> bool:
-    """Does the history follow the stick zone (a finite ``n_zone`` in a shear row)?"""
-    for r in rows:
-        if r.get("phase") == "shear":
-            try:
-                return math.isfinite(float(r.get("n_zone")))
-            except (TypeError, ValueError):
-                return False
-    return False
