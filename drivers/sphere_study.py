@@ -4,6 +4,7 @@ Sample runs:
     python drivers/sphere_study.py                      # all twelve, results/sphere + results/summary.csv
     python drivers/sphere_study.py --loads 0.27 2.12 --models neo-hookean
     python drivers/sphere_study.py --summary-only       # rebuild table and figures from finished runs
+    python drivers/sphere_study.py --summary-only --reading first_slip   # runs of before the stick zone
     mpirun -n 2 python drivers/sphere_study.py          # one case per rank (needs mpi4py)
     python drivers/sphere_study.py --friction coulomb-orowan --models neo-hookean
                                                         # the published appendix's law, f = 10
@@ -15,6 +16,10 @@ run again.  Writes results/summary.csv (columns: load_N, model, A0, As, Qs,
 As_over_A0, ds, lpar_over_lperp_s, lift, lay, dil, comp, total, global_lift; SI units,
 mechanism shares as fractions of A0 at d_s, the onset of gross sliding) and the study
 figures results/sphere/{A_vs_Q_all,area_ratio_vs_load,mechanisms_at_ds}.png.
+``--reading`` says where the static point is read (mfemcontact.io.summary): ``zone``
+(default, the resolution study's rule) where the stick zone of the shear is gone, between
+two steps; ``first_slip`` on the first step with no sticking node (the only reading of
+histories without the ``n_zone`` column, written by older versions).
 
 ``--friction coulomb-orowan`` runs the same scenes with the slip limit min(f |t_N|, sigma)
 (``--friction-coefficient`` f, default 10, sigma unchanged) into
@@ -86,15 +91,28 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
             print(f"[rank {rank}] P = {load} N {model}: FAILED {exc}", flush=True)
 
 
-def write_summary(cases, out: Path, summary: Path) -> list[dict]:
-    from mfemcontact.io.output import read_history, write_table
-    from mfemcontact.io.summary import SUMMARY_COLUMNS, summary_row
+def read_summary_row(history: Path, load: float, model: str, reading: str) -> dict:
+    """summary_row of one finished case with the static point read by ``reading``; InputError
+    (naming the file) for a history that cannot be read that way."""
+    from mfemcontact.errors import InputError
+    from mfemcontact.io.output import read_history
+    from mfemcontact.io.summary import summary_row
+
+    try:
+        return summary_row(read_history(history), load, model, reading=reading)
+    except ValueError as exc:
+        raise InputError("--reading", reading, f"{history}: {exc}; read it with --reading first_slip") from None
+
+
+def write_summary(cases, out: Path, summary: Path, reading: str = "zone") -> list[dict]:
+    from mfemcontact.io.output import write_table
+    from mfemcontact.io.summary import SUMMARY_COLUMNS
 
     rows = []
     for load, model in cases:
         h = case_dir(out, load, model) / "history.csv"
         if h.exists():
-            rows.append(summary_row(read_history(h), load, model))
+            rows.append(read_summary_row(h, load, model, reading))
     write_table(summary, rows, SUMMARY_COLUMNS)
     return rows
 
@@ -163,10 +181,11 @@ def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path
     return paths
 
 
-def compare_laws(cases, out: Path, tresca: Path, f: float) -> tuple[list[dict], list[Path]]:
+def compare_laws(cases, out: Path, tresca: Path, f: float,
+                 reading: str = "zone") -> tuple[list[dict], list[Path]]:
     """Per case finished under both laws: A_s/A_0, Q_s, d_s of the Tresca runs (``tresca``) and
-    of the runs in ``out``, with their differences (out/comparison.csv), and A(Q) of both per
-    load (out/A_vs_Q_vs_tresca.png)."""
+    of the runs in ``out`` (both static points read by ``reading``), with their differences
+    (out/comparison.csv), and A(Q) of both per load (out/A_vs_Q_vs_tresca.png)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -175,7 +194,7 @@ def compare_laws(cases, out: Path, tresca: Path, f: float) -> tuple[list[dict], 
 
     from mfemcontact.io.output import read_history, write_table
     from mfemcontact.io.plots import save_figure
-    from mfemcontact.io.summary import reference_row, summary_row
+    from mfemcontact.io.summary import reference_row
 
     rows, curves = [], {}
     for load, model in cases:
@@ -183,7 +202,7 @@ def compare_laws(cases, out: Path, tresca: Path, f: float) -> tuple[list[dict], 
         if not (ht.exists() and hc.exists()):
             continue
         t, c = read_history(ht), read_history(hc)
-        st, sc = summary_row(t, load, model), summary_row(c, load, model)
+        st, sc = read_summary_row(ht, load, model, reading), read_summary_row(hc, load, model, reading)
         rows.append(dict(load_N=load, model=st["model"], f=f,
                          As_over_A0_tresca=st["As_over_A0"], As_over_A0_co=sc["As_over_A0"],
                          Qs_tresca=st["Qs"], Qs_co=sc["Qs"], ds_tresca=st["ds"], ds_co=sc["ds"],
@@ -221,6 +240,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="case folders (default results/sphere, results/sphere_<law> for another law)")
     ap.add_argument("--summary", help="summary table (default results/summary.csv, results/summary_<law>.csv)")
     ap.add_argument("--summary-only", action="store_true")
+    ap.add_argument("--reading", default="zone", choices=("zone", "first_slip"),
+                    help="static point: where the stick zone is gone (the study rule, needs histories "
+                         "with n_zone) or the first step with no sticking node")
     ap.add_argument("--force", action="store_true", help="re-run finished cases")
     args = ap.parse_args(argv)
     cases = [(load, model) for load in args.loads for model in args.models]
@@ -252,11 +274,17 @@ def main(argv=None) -> int:
     if comm is not None:
         comm.Barrier()
     if rank == 0:
-        rows = write_summary(cases, out, Path(args.summary))
+        try:
+            rows = write_summary(cases, out, Path(args.summary), args.reading)
+            comp, paths = ([], []) if f is None else compare_laws(cases, out, ROOT / "results" / "sphere", f,
+                                                                  args.reading)
+        except InputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         figs = study_figures(cases, out, rows, 0.41e6)
-        print(f"{len(rows)} rows -> {args.summary}; figures: {', '.join(str(p) for p in figs)}")
+        print(f"{len(rows)} rows -> {args.summary} (static point: {args.reading}); "
+              f"figures: {', '.join(str(p) for p in figs)}")
         if f is not None:
-            comp, paths = compare_laws(cases, out, ROOT / "results" / "sphere", f)
             for r in comp:
                 print(f"P = {r['load_N']:g} N {r['model']}: A_s/A_0 {r['As_over_A0_tresca']:.4f} (Tresca) -> "
                       f"{r['As_over_A0_co']:.4f}, Q_s {r['Qs_tresca']:.4f} -> {r['Qs_co']:.4f} N, "

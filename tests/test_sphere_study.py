@@ -34,16 +34,20 @@ def test_bad_friction_coefficient_is_one_error_line(capsys):
     assert rc == 2 and "effects.friction_coefficient" in err and "(0, inf)" in err and "Traceback" not in err
 
 
-def _history(folder: Path, As: float, Qs: float, ds: float) -> None:
-    """A normal row (A = 1) and three shear rows; gross sliding (no sticking node) at d = ds."""
+def _history(folder: Path, As: float, Qs: float, ds: float, zone: bool = True) -> None:
+    """A normal row (A = 1) and four shear rows; gross sliding (no sticking node) at d = ds,
+    and the stick zone gone there too (n_zone 75, 50, 0: its line reaches 0 at ds; without the
+    column if not ``zone``)."""
     base = dict(t=0.0, d=0.0, Q=0.0, A=1.0, n_contact=100, n_stick=100, phase="normal", l_par=1.0,
                 l_perp=1.0, lift=0.0, lay=0.0, dil=0.0, comp=0.0, total=0.0, global_lift=0.0)
     rows = [base,
-            dict(base, d=0.5 * ds, Q=0.5 * Qs, A=0.5 * (1 + As), n_stick=50, phase="shear"),
-            dict(base, d=ds, Q=Qs, A=As, n_stick=0, phase="shear"),
-            dict(base, d=1.2 * ds, Q=Qs, A=As, n_stick=0, phase="shear")]
+            dict(base, d=0.25 * ds, Q=0.25 * Qs, A=0.25 * (3 + As), n_stick=75, n_zone=75, phase="shear"),
+            dict(base, d=0.5 * ds, Q=0.5 * Qs, A=0.5 * (1 + As), n_stick=50, n_zone=50, phase="shear"),
+            dict(base, d=ds, Q=Qs, A=As, n_stick=0, n_zone=0, phase="shear"),
+            dict(base, d=1.2 * ds, Q=Qs, A=As, n_stick=0, n_zone=0, phase="shear")]
     folder.mkdir(parents=True)
-    write_table(folder / "history.csv", rows, HISTORY_COLUMNS)
+    cols = HISTORY_COLUMNS if zone else [c for c in HISTORY_COLUMNS if c != "n_zone"]
+    write_table(folder / "history.csv", [{c: r.get(c, "") for c in cols} for r in rows], cols)
 
 
 def test_the_comparison_reads_both_laws_static_points(tmp_path):
@@ -60,3 +64,34 @@ def test_the_comparison_reads_both_laws_static_points(tmp_path):
     assert r["dAs_over_A0"] == pytest.approx(-0.02) and r["dQs_rel"] == pytest.approx(-0.04)
     assert r["dds"] == pytest.approx(-0.03e-3)
     assert len(read_history(paths[0])) == 1
+
+
+def test_the_study_summary_reads_the_static_point_where_the_stick_zone_is_gone(tmp_path):
+    """Zone reading: a stick zone of 80 nodes at d = 0.1 and 40 at 0.2 mm is gone at 0.3 mm (the
+    count's line), between the steps at 0.2 and 0.4 mm; the first-slip reading takes the step at
+    0.4 mm.  Q and A are linear in d, so the zone reading is exact on them."""
+    from mfemcontact.io.summary import summary_row
+
+    base = dict(t=0.0, d=0.0, Q=0.0, A=1.0, n_contact=100, n_stick=100, phase="normal", l_par=1.0,
+                l_perp=1.0, lift=0.0, lay=0.0, dil=0.0, comp=0.0, total=0.0, global_lift=0.0)
+    rows = [base] + [dict(base, d=d, Q=2.0 * d, A=1.0 - 0.5 * d, n_stick=n, n_zone=z, phase="shear")
+                     for d, n, z in ((0.1, 90, 80), (0.2, 60, 40), (0.4, 0, 0), (0.5, 0, 0))]
+    z = summary_row(rows, 0.27, "neo-hookean", reading="zone")
+    f = summary_row(rows, 0.27, "neo-hookean", reading="first_slip")
+    assert z["ds"] == pytest.approx(0.3) and z["Qs"] == pytest.approx(0.6) and z["As_over_A0"] == pytest.approx(0.85)
+    assert f["ds"] == pytest.approx(0.4) and f["Qs"] == pytest.approx(0.8)
+    with pytest.raises(ValueError, match="reading must be one of"):
+        summary_row(rows, 0.27, "neo-hookean", reading="1pct")
+
+
+def test_a_history_without_zone_counts_is_one_error_line_naming_the_other_reading(tmp_path, capsys):
+    st = _driver()
+    _history(st.case_dir(tmp_path, 0.27, "neo-hookean"), 0.80, 1.00, 0.48e-3, zone=False)
+    args = ["--summary-only", "--loads", "0.27", "--models", "neo-hookean", "--out", str(tmp_path),
+            "--summary", str(tmp_path / "summary.csv")]
+    assert st.main(args) == 2
+    err = capsys.readouterr().err
+    assert "n_zone" in err and "--reading first_slip" in err and "Traceback" not in err
+    assert st.main(args + ["--reading", "first_slip"]) == 0
+    row = read_history(tmp_path / "summary.csv")[0]
+    assert row["As_over_A0"] == pytest.approx(0.80) and row["ds"] == pytest.approx(0.48e-3)

@@ -1,8 +1,16 @@
 """One-line summaries of shear runs (``results/summary.csv``).
 
-The static point s is the onset of gross sliding: the first converged shear
-step at which every contact node slips (no stick node left).  With Tresca
-friction Q is then sigma A, and Q_s, A_s, d_s are read there; A_0 is the area
+The static point s is the onset of gross sliding, read one of two ways
+(``summary_row(reading=...)``, READINGS):
+
+- ``"first_slip"``: the first converged shear step at which at most ``stick_fraction``
+  of the contact nodes stick (0: none), read on that step;
+- ``"zone"``: where the stick zone of the shear (the nodes stuck at every shear step) is
+  gone, interpolated between the two steps around it (:func:`stick_zone_point`; needs the
+  history's ``n_zone`` column).  It ignores nodes that stick again after a separation and
+  does not carry the step size; the resolution study's rule.
+
+With Tresca friction Q is then sigma A, and Q_s, A_s, d_s are read there; A_0 is the area
 at the end of the normal loading (d = 0).  The mechanism columns are the theory.md
 section 6 contributions at d_s as fractions of A_0, global_lift is
 (w_s - w_0) / w_0.
@@ -41,15 +49,30 @@ def reference_row(rows: list[dict]) -> dict:
     return normal[-1]
 
 
-def summary_row(rows: list[dict], load: float, model: str, stick_fraction: float = 0.0) -> dict:
-    """The summary row of one run (SI units); NaN where the run did not reach gross sliding."""
+#: the readings of the static point (module docstring)
+READINGS = ("first_slip", "zone")
+
+
+def summary_row(rows: list[dict], load: float, model: str, stick_fraction: float = 0.0,
+                reading: str = "first_slip") -> dict:
+    """The summary row of one run (SI units) with the static point read by ``reading``
+    (READINGS); NaN where the run did not reach it.  ``"zone"`` raises ValueError for a
+    history without the ``n_zone`` column (written since the stick zone is followed)."""
+    if reading not in READINGS:
+        raise ValueError(f"reading must be one of {', '.join(READINGS)}, not {reading!r}")
     ref = reference_row(rows)
     out = dict(load_N=load, model=MODEL_NAMES.get(model, model), A0=ref["A"])
-    k = static_point(rows, stick_fraction)
-    if k is None:
+    if reading == "zone":
+        if _zone_counts(rows) is None:
+            raise ValueError("the history has no stick-zone counts (column n_zone; a run of an "
+                             "older version)")
+        s = stick_zone_point(rows)
+    else:
+        k = static_point(rows, stick_fraction)
+        s = None if k is None else rows[k]
+    if s is None:
         out.update({c: math.nan for c in SUMMARY_COLUMNS if c not in out})
         return out
-    s = rows[k]
     out.update(As=s["A"], Qs=s["Q"], As_over_A0=s["A"] / ref["A"], ds=s["d"],
                lpar_over_lperp_s=s["l_par"] / s["l_perp"] if s["l_perp"] > 0 else math.nan,
                lift=s["lift"], lay=s["lay"], dil=s["dil"], comp=s["comp"], total=s["total"],
