@@ -2,9 +2,17 @@
 """Time per Newton iteration of the sphere shear problem, split into its parts.
 
 The P = 2.12 N neo-Hookean study scene is solved for its normal loading and the
-first shear steps on meshes whose rim element is a_H / f (hanging-node
-refinement, so the unknowns grow like f^3 in the refined ball).  Every call is
-timed in place (wrappers around the instance methods, no change to the code):
+first shear steps on meshes whose rim element is a_H / f, of one of two families
+(``--mesh``):
+
+- ``ball`` (the scene's own mesh): hanging-node levels in the ball within 1.4 a_H of the
+  summit, so the unknowns grow like f^3;
+- ``layer`` (the resolution study's meshes, drivers/resolution_study.py ``Case``): the
+  levels confined to a surface layer over the contact disc, graded into the depth, with
+  the rim band at h, so the unknowns grow like f^2 and the factorisation's fill like a
+  two-dimensional problem's.  That is the mesh the study at the published resolution runs.
+
+Every call is timed in place (wrappers around the instance methods, no change to the code):
 
 - assembly: the element kernel, residual and tangent (``BatchedHyperelasticity._run``);
 - contact: gaps, tributary areas and their derivatives, the Alart-Curnier laws
@@ -28,6 +36,8 @@ over the sizes (numpy.polyfit on log-log).  Writes results/bench/step.csv.
     python bench/step.py --factors 48 --solvers condensed --merge   # add a size to it
     python bench/step.py --orders 2 --factors 4 8 --merge           # p = 2
     python bench/step.py --factors 16 24 --solvers condensed condensed-exact --out /tmp/f.csv
+    python bench/step.py --mesh layer --factors 37 52 74 104 147 208 --direct-max 74 --merge
+                                                 # the study's meshes: 50 um ... 8.8 um at 2.12 N
 """
 
 from __future__ import annotations
@@ -56,8 +66,22 @@ class Timers(dict):
         return timed
 
 
+def mesh_settings(scene, factor: int, order: int, mesh: str) -> dict:
+    """The scene overrides (dotted keys) of a mesh of family ``mesh`` with rim element a_H/factor."""
+    h = scene.hertz_radius / factor
+    if mesh == "ball":
+        return {"discretisation.rim_element_size": h, "discretisation.order": order}
+    if mesh != "layer":
+        raise ValueError(f"mesh must be 'ball' or 'layer', not {mesh!r}")
+    sys.path.insert(0, str(ROOT / "drivers"))
+    from resolution_study import Case
+
+    over = Case(scene.loading.normal_load, order, h, scene.hertz_radius).overrides()
+    return {k: v for k, v in over.items() if k.startswith("discretisation.")}
+
+
 def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: int = 2,
-            forcing: float | None = None) -> dict:
+            forcing: float | None = None, mesh: str = "ball") -> dict:
     from mfemcontact.solvers import newton
     from mfemcontact.problems.contact_problem import Step
     from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
@@ -66,10 +90,10 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     label = kind
     if kind == "condensed-exact":  # the condensed path with exact linear solves (no inexact Newton)
         kind, forcing = "condensed", 0.0
-    scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
-    h = scene.hertz_radius / factor
-    scene = scene.replace(discretisation__rim_element_size=h, discretisation__order=order,
-                          solver__linear_solver=kind)
+    path = ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml"
+    over = mesh_settings(load_scene(path), factor, order, mesh)
+    scene = load_scene(path, {**over, "solver.linear_solver": kind})
+    h = scene.discretisation.rim_element_size
     if forcing is not None and kind == "condensed":
         scene = scene.replace(solver__newton_forcing=forcing)
     t0 = time.perf_counter()
@@ -127,22 +151,23 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
 
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB (Linux)
     lin = getattr(solve_inner, "solver", None)
-    return dict(factor=factor, solver=label, order=order, status="ok", h_rim=h, n_unknowns=prob.size,
+    return dict(factor=factor, solver=label, order=order, mesh=mesh, status="ok", h_rim=h, n_unknowns=prob.size,
                 n_contact=prob.n_c, setup_s=setup, newton_its=its, peak_MB=peak,
                 factorisations=getattr(lin, "factorisations", its), linear_its=lin_its,
                 **{f"{k}_s_per_it": v / its for k, v in parts.items()}, factor_s_per_it=factor_s / its,
                 total_s_per_it=t_newton / its)
 
 
-def _child(factor: int, kind: str, order: int) -> dict:
+def _child(factor: int, kind: str, order: int, mesh: str = "ball") -> dict:
     """One measurement in a fresh process, so that its peak memory is its own."""
     import json
     import subprocess
 
-    cmd = [sys.executable, __file__, "--one", str(factor), kind, str(order)]
+    cmd = [sys.executable, __file__, "--one", str(factor), kind, str(order), "--mesh", mesh]
     out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode != 0:
-        return dict(factor=factor, solver=kind, order=order, status="failed: " + out.stderr.strip().splitlines()[-1])
+        return dict(factor=factor, solver=kind, order=order, mesh=mesh,
+                    status="failed: " + (out.stderr.strip().splitlines() or ["no output"])[-1])
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -153,7 +178,9 @@ def main(argv=None) -> int:
     ap.add_argument("--solvers", nargs="+", default=["condensed", "direct"])
     ap.add_argument("--direct-max", type=int, default=32,
                     help="largest factor run with the old direct path (it needs ~32 kB per unknown)")
-    ap.add_argument("--quick", action="store_true", help="a_H/8 and a_H/12 only")
+    ap.add_argument("--quick", action="store_true", help="a_H/8 and a_H/12 only (ball), a_H/24 and a_H/37 (layer)")
+    ap.add_argument("--mesh", default="ball", choices=("ball", "layer"),
+                    help="mesh family: the scene's refined ball or the resolution study's surface layer")
     ap.add_argument("--one", nargs=3, metavar=("FACTOR", "SOLVER", "ORDER"), help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "step.csv"))
     ap.add_argument("--merge", action="store_true",
@@ -162,13 +189,13 @@ def main(argv=None) -> int:
     if args.one:
         import json
 
-        r = measure(int(args.one[0]), args.one[1], int(args.one[2]))
+        r = measure(int(args.one[0]), args.one[1], int(args.one[2]), mesh=args.mesh)
         print(json.dumps(r))
         return 0
-    factors = [8, 12] if args.quick else args.factors
+    factors = ([8, 12] if args.mesh == "ball" else [24, 37]) if args.quick else args.factors
     import numba
 
-    print(f"bench/step.py: factors {factors}, orders {args.orders}, solvers {args.solvers}; "
+    print(f"bench/step.py: {args.mesh} meshes, factors {factors}, orders {args.orders}, solvers {args.solvers}; "
           f"numba threads {numba.get_num_threads()}", flush=True)
     rows = []
     for order in args.orders:
@@ -177,14 +204,14 @@ def main(argv=None) -> int:
             for kind in args.solvers:
                 if kind == "direct" and f > args.direct_max:
                     continue
-                r = _child(f, kind, order)
+                r = _child(f, kind, order, args.mesh)
                 rows.append(r)
                 if "status" in r and r["status"] != "ok":
                     print(f"p = {order} a_H/{f} {kind}: {r['status']}", flush=True)
                     continue
                 shares = "  ".join(f"{p} {r[p + '_s_per_it']:.3f}" for p in PARTS)
                 shares += f"; factorisations {r.get('factorisations')}, {r.get('factor_s_per_it', 0.0):.3f} s/it of the solve"
-                print(f"p = {order} a_H/{f:<3d} {kind:<9s} {r['n_unknowns']:>8d} unknowns {r['newton_its']:3d} its "
+                print(f"{args.mesh} p = {order} a_H/{f:<3d} {kind:<9s} {r['n_unknowns']:>8d} unknowns {r['newton_its']:3d} its "
                       f"{r['total_s_per_it']:7.3f} s/it ({shares}); peak {r['peak_MB']:.0f} MB "
                       f"({1e3 * r['peak_MB'] / r['n_unknowns']:.1f} kB/unknown)", flush=True)
                 if kind == args.solvers[0]:
@@ -194,25 +221,27 @@ def main(argv=None) -> int:
     if args.merge and Path(args.out).exists():
         from mfemcontact.io.output import read_history
 
-        key = lambda r: (int(r["factor"]), str(r["solver"]), int(r["order"]))  # noqa: E731
+        key = lambda r: (str(r["mesh"]), int(r["factor"]), str(r["solver"]), int(r["order"]))  # noqa: E731
         new = {key(r) for r in rows}
         old = [{k: v for k, v in r.items() if not k.endswith("_exponent")} for r in read_history(Path(args.out))]
+        for r in old:  # rows of before the mesh families are the ball's
+            if not r.get("mesh"):
+                r["mesh"] = "ball"
         rows = [r for r in old if key(r) not in new] + rows
     rows = [r for r in rows if r.get("status", "ok") == "ok"]
-    rows.sort(key=lambda r: (str(r["solver"]), int(r["order"]), int(r["n_unknowns"])))
-    for kind in sorted({r["solver"] for r in rows}):
-        for order in sorted({int(r["order"]) for r in rows}):
-            sel = [r for r in rows if r["solver"] == kind and int(r["order"]) == order]
-            if len(sel) < 2:
-                continue
-            n = np.log([r["n_unknowns"] for r in sel])
-            line = []
-            for p in PARTS + ("total",):
-                b = np.polyfit(n, np.log([max(r[p + "_s_per_it"], 1e-9) for r in sel]), 1)[0]
-                for r in sel:
-                    r[f"{p}_exponent"] = b
-                line.append(f"{p} {b:.2f}")
-            print(f"growth exponents, {kind} p = {order}: " + ", ".join(line))
+    rows.sort(key=lambda r: (str(r["mesh"]), str(r["solver"]), int(r["order"]), int(r["n_unknowns"])))
+    for mesh, kind, order in sorted({(r["mesh"], r["solver"], int(r["order"])) for r in rows}):
+        sel = [r for r in rows if (r["mesh"], r["solver"], int(r["order"])) == (mesh, kind, order)]
+        if len(sel) < 2:
+            continue
+        n = np.log([r["n_unknowns"] for r in sel])
+        line = []
+        for p in PARTS + ("total",):
+            b = np.polyfit(n, np.log([max(r[p + "_s_per_it"], 1e-9) for r in sel]), 1)[0]
+            for r in sel:
+                r[f"{p}_exponent"] = b
+            line.append(f"{p} {b:.2f}")
+        print(f"growth exponents, {mesh} {kind} p = {order}: " + ", ".join(line))
     from mfemcontact.io.output import write_table
 
     cols = list(dict.fromkeys(k for r in rows for k in r))
