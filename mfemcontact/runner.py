@@ -200,9 +200,23 @@ def build_mesh(scene) -> "mfem.Mesh":
 
 
 def linear_solver(scene, problem=None):
-    """``solve(K, r)`` for Newton from the scene's linear solver choice.
+    """``solve(K, r)`` for Newton from the scene's linear solver choice (``solver.linear_solver``
+    and its options): :func:`newton_linear_solve`."""
+    kind = scene.solver.linear_solver
+    opts = {}
+    if kind == "krylov":
+        opts = dict(rtol=scene.solver.krylov_rtol, maxiter=scene.solver.krylov_max_iterations)
+    if kind == "condensed":
+        opts = dict(precision=scene.solver.factor_precision,
+                    refresh_iterations=scene.solver.factor_refresh_iterations)
+    return newton_linear_solve(problem, kind, **opts)
 
-    ``condensed`` switches a contact problem to the condensed Newton matrix
+
+def newton_linear_solve(problem=None, kind: str = "condensed", **opts):
+    """``solve(K, r)`` for Newton with the linear solver ``kind`` (options ``opts`` of
+    :func:`mfemcontact.solvers.linalg.make_linear_solver`).
+
+    ``condensed`` (the default) switches a contact problem to the condensed Newton matrix
     (:meth:`ContactProblem.use_condensed`) and solves it with the kept factorisation
     (:class:`mfemcontact.solvers.direct.ReusedFactorSolver`); ``solve`` then expands the reduced
     solution to the full increment, so Newton sees the same step as with ``direct``.
@@ -211,15 +225,9 @@ def linear_solver(scene, problem=None):
     from .solvers.krylov import rigid_body_modes
     from .solvers.linalg import make_linear_solver
 
-    kind = scene.solver.linear_solver
-    opts = {}
-    if kind == "krylov":
-        opts = dict(rtol=scene.solver.krylov_rtol, maxiter=scene.solver.krylov_max_iterations)
-    if kind == "condensed":
-        opts = dict(precision=scene.solver.factor_precision,
-                    refresh_iterations=scene.solver.factor_refresh_iterations)
-        if problem is not None and hasattr(problem, "use_condensed") and problem.condensed is None:
-            problem.use_condensed(True)
+    if kind == "condensed" and problem is not None and hasattr(problem, "use_condensed") \
+            and problem.condensed is None:
+        problem.use_condensed(True)
     solver = make_linear_solver("reuse" if kind == "condensed" else kind, **opts)
     offsets = getattr(problem, "block_offsets", None)
     modes = None

@@ -14,7 +14,8 @@ import pytest
 
 from mfemcontact.physics import analytic
 from mfemcontact.solvers import newton
-from mfemcontact.fem.body import ElasticBody, direct_solve
+from mfemcontact.fem.body import ElasticBody
+from mfemcontact.runner import newton_linear_solve
 from mfemcontact.problems.surface import RigidPlane
 from mfemcontact.physics.friction import FrictionLaw
 from mfemcontact.physics.materials import MaterialLaw
@@ -34,10 +35,11 @@ def indent(law, h):
     prob = ContactProblem(body, RigidPlane(z0=0.0), FrictionLaw.FRICTIONLESS)
     P_max = analytic.hertz_load_from_approach(A_TARGET ** 2 / R, R, E, NU)
     x = prob.initial_guess()
+    solve = newton_linear_solve(prob)  # the production path: condensed, kept factorisation
     out = []
     for P in P_max * np.array([0.25, 0.6, 1.0]):
         prob.set_step(Step(P=P, dt=0.0, frictional=False))
-        res = newton.solve(prob, x, direct_solve)
+        res = newton.solve(prob, x, solve)
         assert res.converged, res.reason
         x = res.x
         ev = prob.commit(x, 0.0)

@@ -47,7 +47,8 @@ import mfem.ser as mfem
 
 from mfemcontact.physics import analytic
 from mfemcontact.solvers import newton
-from mfemcontact.fem.body import ElasticBody, direct_solve
+from mfemcontact.fem.body import ElasticBody
+from mfemcontact.runner import newton_linear_solve
 from mfemcontact.problems.surface import RigidPlane
 from mfemcontact.physics.friction import STATE_STICK, FrictionLaw
 from mfemcontact.physics.materials import MaterialLaw
@@ -106,9 +107,10 @@ def shear(prob, body, P, a, depth_target, ramp):
     Per step: d, Q, A, n_stick, n_contact, delta = d - u_x(axis node nearest depth_target),
     and the stick/slip bracket (c_lo, c_hi) with its neighbours on the symmetry line y = 0."""
     x = prob.initial_guess()
+    solve = newton_linear_solve(prob)  # the production path: condensed, kept factorisation
     for s in ramp:
         prob.set_step(Step(P=s * P, dt=0.0, frictional=False))
-        res = newton.solve(prob, x, direct_solve)
+        res = newton.solve(prob, x, solve)
         assert res.converged, res.reason
         x = res.x
         prob.commit(x, 0.0)
@@ -124,7 +126,7 @@ def shear(prob, body, P, a, depth_target, ramp):
     for f in D_OVER_DMAX:
         d = f * d_max
         prob.set_step(Step(P=P, dt=1.0, plate=(d, 0.0), frictional=True))
-        res = newton.solve(prob, x, direct_solve)
+        res = newton.solve(prob, x, solve)
         assert res.converged, res.reason
         x = res.x
         ev = prob.commit(x, 1.0)
