@@ -209,41 +209,9 @@ def linear_solver(scene, problem=None):
     if kind == "condensed":
         opts = dict(precision=scene.solver.factor_precision,
                     refresh_iterations=scene.solver.factor_refresh_iterations)
+    from .solvers.linalg import newton_linear_solve
+
     return newton_linear_solve(problem, kind, **opts)
-
-
-def newton_linear_solve(problem=None, kind: str = "condensed", **opts):
-    """``solve(K, r)`` for Newton with the linear solver ``kind`` (options ``opts`` of
-    :func:`mfemcontact.solvers.linalg.make_linear_solver`).
-
-    ``condensed`` (the default) switches a contact problem to the condensed Newton matrix
-    (:meth:`ContactProblem.use_condensed`) and solves it with the kept factorisation
-    (:class:`mfemcontact.solvers.direct.ReusedFactorSolver`); ``solve`` then expands the reduced
-    solution to the full increment, so Newton sees the same step as with ``direct``.
-    """
-    from .solvers.condensed import CondensedJacobian
-    from .solvers.krylov import rigid_body_modes
-    from .solvers.linalg import make_linear_solver
-
-    if kind == "condensed" and problem is not None and hasattr(problem, "use_condensed") \
-            and problem.condensed is None:
-        problem.use_condensed(True)
-    solver = make_linear_solver("reuse" if kind == "condensed" else kind, **opts)
-    offsets = getattr(problem, "block_offsets", None)
-    modes = None
-    if kind == "krylov" and problem is not None:
-        X = problem.body.true_coordinates().reshape(-1, 3)
-        modes = rigid_body_modes(X)[problem.free]
-
-    def solve(K, r):
-        if isinstance(K, CondensedJacobian):
-            return -K.expand(solver.solve(K.matrix, K.rhs(r)), r)
-        return solver.solve(K, r, block_offsets=offsets, near_nullspace=modes)
-
-    solve.solver = solver
-    if hasattr(solver, "set_forcing"):  # inexact Newton (solver.newton_forcing)
-        solve.set_forcing = solver.set_forcing
-    return solve
 
 
 def newton_options(scene) -> newton.NewtonOptions:

@@ -15,7 +15,7 @@ import pytest
 from mfemcontact.physics import analytic
 from mfemcontact.solvers import newton
 from mfemcontact.fem.body import ElasticBody
-from mfemcontact.runner import newton_linear_solve
+from mfemcontact.solvers.linalg import newton_linear_solve
 from mfemcontact.problems.surface import RigidPlane
 from mfemcontact.physics.friction import FrictionLaw
 from mfemcontact.physics.materials import MaterialLaw

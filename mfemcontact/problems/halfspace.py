@@ -59,7 +59,8 @@ import numpy as np
 
 from ..physics import analytic
 from ..solvers import newton
-from ..fem.body import ElasticBody, StaticProblem, direct_solve
+from ..fem.body import ElasticBody, StaticProblem
+from ..solvers.linalg import newton_linear_solve
 from ..physics.materials import MaterialLaw
 from ..fem.meshing import halfspace_cylinder_mesh
 from ..fem.refinement import refine_towards_circle
@@ -293,6 +294,7 @@ def run(scene, out_dir=None, *, mesh=None, boundary_data: str = "point", verbose
     result = HalfspaceResult(name=scene.name, model=mat.model, load=kind, r=r, mu=G, nu=nu,
                              n_elements=mesh.GetNE(), n_dofs=body.n_true, mesh_time=t_mesh,
                              order=disc.order, nc_levels=disc.rim_nc_levels)
+    solve = newton_linear_solve(system, sol.linear_solver)  # the kept factorisation by default
     ut = np.zeros(body.n_true)
     lam = 0.0  # current q/mu
     prev_level = 0.0
@@ -311,7 +313,7 @@ def run(scene, out_dir=None, *, mesh=None, boundary_data: str = "point", verbose
                 x0 = system.predictor(ut)
             except Exception:  # pragma: no cover - singular tangent
                 x0 = ut[system.free]
-            res = newton.solve(system, x0, direct_solve, opts, verbose=verbose)
+            res = newton.solve(system, x0, solve, opts, verbose=verbose)
             entry = {"q_over_mu": lam_new, "increment": lam_new - lam, "converged": res.converged,
                      "iterations": res.iterations, "residual": res.residual_norms[-1],
                      "wall_time": round(time.perf_counter() - ts, 3), "reason": res.reason}
