@@ -47,7 +47,8 @@ about 150k unknowns (p = 1), twice finer about 550k (12 GB); p = 2 at twice fine
 1M unknowns, 40 GB estimated) does not fit in 24 GB (results/resolution/sizes.csv).
 The convergence plot ``results/resolution/convergence.png`` (A_s/A_0 and Q_s against the
 node spacing, p = 1 and p = 2, both loads) gives the observed rates and Richardson
-extrapolations (mfemcontact.richardson), also printed.
+extrapolations (mfemcontact.richardson), also printed; ``results/resolution/cost.png`` what
+that accuracy costs: each run's worst deviation from the limit against its CPU time.
 """
 
 from __future__ import annotations
@@ -444,6 +445,9 @@ def main(argv=None) -> int:
             print(f"static point read as {reading!r}" + (" (the study rule):" if reading == STUDY_READING else ":"))
             for line in lines:
                 print("  " + line)
+        cost_plot([c for c in cert if c["reading"] == STUDY_READING and c.get("case") != "limit"],
+                  out / "cost.png")
+        print(f"wrote {out / 'cost.png'}")
         write_table(out / "certification.csv", cert,
                     ["reading", "load_N", "quantity", "case", "order", "spacing_over_published", "cpu_s", "within",
                      "worst_As_over_A0", "worst_Qs", "worst_ds", "limit_lo", "limit_hi", "sequences",
@@ -617,6 +621,45 @@ def plot(rows: list[dict], path: Path) -> list[str]:
         lines.append(f"[{e['reading']}] P = {e['load_N']:g} N, p = {e['order']}, {e['quantity']} at spacing "
                      f"{', '.join(f'{h:g}' for h in e['h'])} um: {vals}; {tail}")
     return lines
+
+
+def cost_plot(cert: list[dict], path: Path) -> None:
+    """What accuracy costs at the published resolution: per run (rows of :func:`certification`
+    in one reading), the worst deviation of A_s/A_0 and of Q_s from their limit interval
+    against the run's CPU time, p = 1 and p = 2 marked, one colour per load, the 1 % line of
+    the certification."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9.2, 3.8), squeeze=False)
+    loads = sorted({float(c["load_N"]) for c in cert})
+    for i, (q, name) in enumerate((("As_over_A0", "$A_s/A_0$"), ("Qs", "$Q_s$"))):
+        ax = axes[0, i]
+        for j, load in enumerate(loads):
+            for c in (c for c in cert if float(c["load_N"]) == load):
+                cpu, dev = float(c.get("cpu_s") or math.nan), float(c.get(f"worst_{q}", math.nan))
+                if not (math.isfinite(cpu) and math.isfinite(dev)):
+                    continue
+                ax.loglog(cpu, 100 * dev, "o" if int(c["order"]) == 1 else "s", color=f"C{j}",
+                          mfc="none" if int(c["order"]) == 2 else f"C{j}")
+                ax.annotate(f"p{int(c['order'])} {float(c['spacing_over_published']):g}x", (cpu, 100 * dev),
+                            fontsize=6, xytext=(3, 3), textcoords="offset points")
+            ax.plot([], [], "o", color=f"C{j}", label=f"P = {load:g} N")
+        ax.axhline(1.0, color="k", lw=0.7, ls="--")
+        plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(plain)
+            axis.set_minor_formatter(plain)
+        ax.set_xlabel("CPU time of the run [s]")
+        ax.set_ylabel(f"worst deviation of {name} from its limit [%]")
+        ax.set_title("filled: p = 1, open squares: p = 2; label: node spacing / published", fontsize=8)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

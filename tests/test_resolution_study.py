@@ -245,6 +245,15 @@ def test_convergence_plot_from_a_table(tmp_path):
               and e["quantity"] == "As_over_A0")
     assert e0["h"] == [13.0, 6.5] and not np.isfinite(e0["limit"])
     assert len(next(e for e in rs.extrapolations(rows, "stick_1pct") if e["load_N"] == 0.27)["h"]) == 3
+    # what the accuracy costs: every run's worst deviation from the limit against its CPU time
+    for k, r in enumerate(rows):
+        r.update(cpu_s=100.0 * (k + 1), case=f"c{k}")
+    cert, _ = rs.certification(rows)
+    runs = [c for c in cert if c["case"] != "limit"]
+    assert len(runs) == len(rows) and not np.isfinite(runs[0]["worst_As_over_A0"])  # no zone reading
+    assert all(np.isfinite(c["worst_As_over_A0"]) for c in runs[1:])
+    rs.cost_plot(runs, tmp_path / "cost.png")
+    assert (tmp_path / "cost.png").stat().st_size > 1000
 
 
 def test_run_case_resumes_from_the_checkpoint_and_adds_the_earlier_cost(tmp_path):
