@@ -76,6 +76,10 @@ MAX_NC_LEVELS = 6       # hanging-node levels: base contact region at h 2^L ~ a_
 DEPTH_LAYERS = 2        # rim_depth_layers: each level about two of its elements deep
 BULK_LEVELS = 2         # rim_bulk_levels: the bulk under the contact at h 2^(L-2) ~ a_H / 8
 DT_RELEASE = 0.05       # s: step cap near gross sliding (V dt = 5 um at 0.1 mm/s)
+#: m of travel after gross sliding, then stop: the study reads the static point and nothing
+#: after it (the scenes go on for 0.1 mm, 20 capped steps more; a run may be resumed with
+#: another end, mfemcontact.io.checkpoint.RUN_END_FIELDS)
+STOP_AFTER = 0.02e-3
 #: gross sliding once at most 1 % of the nodes in contact stick: from 26 um on, a patch near the
 #: leading edge re-sticks and releases again (n_stick breathing between 0.2 and 5 % of the
 #: contact nodes over 0.03-0.04 mm of travel at 13 um), so "no sticking node" is reached late,
@@ -148,6 +152,7 @@ class Case:
         if DT_RELEASE:
             over["loading.dt_release"] = DT_RELEASE
         over["loading.static_stick_fraction"] = STICK_FRACTION
+        over["loading.stop_after_gross_sliding"] = STOP_AFTER
         return over
 
     def key(self) -> tuple:

@@ -125,7 +125,11 @@ class Shear:
                             "{l_bar}{bar}| {n:.3f}/{total:.3f}", enabled)
 
     def done(self, state: RunState) -> bool:
-        return state.stopped or state.t >= self.t_end * (1 - 1e-12)
+        if state.stopped or state.t >= self.t_end * (1 - 1e-12):
+            return True
+        # past the end after gross sliding: a run resumed with a shorter stop_after_gross_sliding
+        return state.d_gross is not None and \
+            self.V * state.t >= (state.d_gross + self.L.stop_after_gross_sliding) * (1 - 1e-9)
 
     def propose(self, state: RunState) -> Increment:
         L, V = self.L, self.V

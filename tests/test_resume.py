@@ -168,6 +168,34 @@ def test_resume_of_a_finished_run_keeps_its_history(tiny, tmp_path):
         json.loads((ref / "run.json").read_text())["static_point"], rel=1e-10, nan_ok=True)
 
 
+def test_where_a_run_ends_is_no_difference_for_resume(tiny, tmp_path, capsys):
+    """loading.stop_after_gross_sliding only ends a run: a run told to stop sooner is the
+    reference's prefix (all rows but its last, clipped to the end, to 1e-10), and the finished
+    reference resumed with the sooner end is accepted and stops at once."""
+    scene_path, ref = tiny
+    rows = read_history(ref / "history.csv")
+    d_gross = next(r["d"] for r in rows if r["phase"] == "shear" and r["n_stick"] == 0)
+    assert rows[-1]["d"] >= d_gross + 0.1e-3 * (1 - 1e-9)  # the reference ended on the stop rule
+    short = load_scene(scene_path).with_overrides({"loading.stop_after_gross_sliding": 0.04e-3})
+    out = tmp_path / "short"
+    res = run_contact(short, out, progress=False)
+    k = len(res.history)
+    assert res.status == "ok" and 4 < k <= len(rows)
+    assert res.history[-1]["d"] == pytest.approx(d_gross + 0.04e-3, rel=1e-9)
+    with open(ref / "history.csv") as fa, open(out / "history.csv") as fb:
+        (tmp_path / "a.csv").write_text("".join(fa.readlines()[:k]))
+        (tmp_path / "b.csv").write_text("".join(fb.readlines()[:k]))
+    assert_same_history(tmp_path / "a.csv", tmp_path / "b.csv")
+    done = tmp_path / "done"
+    shutil.copytree(ref, done)
+    capsys.readouterr()
+    res = run_contact(short, done, resume=True, progress=False)
+    printed = capsys.readouterr().out
+    assert "ends elsewhere now" in printed and "loading.stop_after_gross_sliding = 4e-05" in printed
+    assert res.status == "ok" and len(res.history) == len(rows)
+    assert (done / "history.csv").read_text() == (ref / "history.csv").read_text()
+
+
 def test_same_scene_fills_keys_added_since_the_run_with_their_defaults():
     """A finished run's run.json scene lacks keys added later: they take today's defaults;
     a changed value is a different scene."""

@@ -200,21 +200,36 @@ def _added_at_default(current: dict, written: dict) -> list[str]:
     return out
 
 
+#: fields that only say where a run ends: no step before the end depends on them (the last
+#: step is clipped to the end), so a run may be resumed with them changed; one already past
+#: its new end stops at once (:meth:`mfemcontact.stepper.Shear.done`)
+RUN_END_FIELDS = ("loading.shear_distance", "loading.stop_after_gross_sliding")
+
+
+def _without(fp: dict, fields) -> dict:
+    """The fingerprint ``fp`` without the section.key ``fields``."""
+    return {sec: ({k: v for k, v in f.items() if f"{sec}.{k}" not in fields} if isinstance(f, dict) else f)
+            for sec, f in fp.items()}
+
+
 def check_scene(ck: dict, scene, path: Path) -> None:
     """Refuse (``InputError``) a checkpoint written for another scene.
 
     A field added to the scene schema after the checkpoint was written is no difference
     when the scene has it at its default (the resumed run goes on with that default,
-    which is reported)."""
+    which is reported); nor is a changed RUN_END_FIELDS field (reported)."""
     if ck.get("scene_hash") == scene_hash(scene):
         return
     try:
         current, written = scene_fingerprint(scene), json.loads(ck.get("scene", "{}"))
         added = _added_at_default(current, written)
-        trimmed = {sec: ({k: v for k, v in f.items() if f"{sec}.{k}" not in added} if isinstance(f, dict) else f)
-                   for sec, f in current.items()}
-        if added and not _differences(trimmed, written):
-            print("resume: fields added since the checkpoint, at their defaults: " + ", ".join(added))
+        ends = [d for d in _differences(current, written) if d.split(" = ")[0] in RUN_END_FIELDS]
+        if not _differences(_without(current, added + list(RUN_END_FIELDS)), _without(written, RUN_END_FIELDS)):
+            if added:
+                print("resume: fields added since the checkpoint, at their defaults: " + ", ".join(added))
+            if ends:
+                print("resume: the run ends elsewhere now (no step before the end depends on it): "
+                      + "; ".join(ends))
             return
         diff = _differences(current, written)
     except ValueError:
