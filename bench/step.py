@@ -1,8 +1,8 @@
 #!/usr/bin/env python
 """Time per Newton iteration of the sphere shear problem, split into its parts.
 
-The P = 2.12 N neo-Hookean study scene is solved for its normal loading and the
-first shear steps on meshes whose rim element is a_H / f, of one of two families
+The P = 2.12 N neo-Hookean study scene is solved for its normal loading (4 steps) and
+the first shear steps (a failed solve cut back into halves, whose iterations count) on meshes whose rim element is a_H / f, of one of two families
 (``--mesh``):
 
 - ``ball`` (the scene's own mesh): hanging-node levels in the ball within 1.4 a_H of the
@@ -133,18 +133,34 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     its = 0
     t_newton = 0.0
     P, V = scene.loading.normal_load, scene.loading.shear_velocity
-    steps = [Step(P=s * P, dt=0.0, frictional=False) for s in (0.25, 0.5, 0.75, 1.0)]
-    steps += [Step(P=P, dt=0.2, plate=(V * 0.2 * (k + 1), 0.0)) for k in range(shear_steps)]
-    for st in steps:
+    cutbacks = 0
+
+    def advance(P0: float, t0: float, P1: float, t1: float, depth: int = 0) -> None:
+        """Solve from the converged state at (load P0, time t0) to (P1, t1); a failed solve is
+        cut back into two halves, as the stepper would (its iterations and time count)."""
+        nonlocal x, its, t_newton, cutbacks
+        st = Step(P=P1, dt=0.0, frictional=False) if t1 == 0.0 else Step(P=P1, dt=t1 - t0, plate=(V * t1, 0.0))
         prob.set_step(st)
         t = time.perf_counter()
         res = newton.solve(Timed(), x, solve, opts)
         t_newton += time.perf_counter() - t
-        if not res.converged:
-            raise RuntimeError(f"a_H/{factor}: Newton failed at {st}: {res.reason}")
-        x = res.x
-        prob.commit(x, 0.0 if st.dt == 0 else st.dt)
         its += res.iterations
+        if res.converged:
+            x = res.x
+            prob.commit(x, st.dt)
+            return
+        if depth >= 6:
+            raise RuntimeError(f"a_H/{factor}: Newton failed at {st} after {depth} cut-backs: {res.reason}")
+        cutbacks += 1
+        Pm, tm = 0.5 * (P0 + P1), 0.5 * (t0 + t1)
+        advance(P0, t0, Pm, tm, depth + 1)
+        advance(Pm, tm, P1, t1, depth + 1)
+
+    loads = [0.0] + [s * P for s in (0.25, 0.5, 0.75, 1.0)]
+    for P0, P1 in zip(loads, loads[1:]):
+        advance(P0, 0.0, P1, 0.0)
+    for k in range(shear_steps):
+        advance(P, 0.2 * k, P, 0.2 * (k + 1))
     parts = dict(assembly=T["assembly"], contact=T["contact"], linear_solve=T["linear_solve"])
     parts["bookkeeping"] = t_newton - sum(parts.values())
     import resource
@@ -152,7 +168,7 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB (Linux)
     lin = getattr(solve_inner, "solver", None)
     return dict(factor=factor, solver=label, order=order, mesh=mesh, status="ok", h_rim=h, n_unknowns=prob.size,
-                n_contact=prob.n_c, setup_s=setup, newton_its=its, peak_MB=peak,
+                n_contact=prob.n_c, setup_s=setup, newton_its=its, cutbacks=cutbacks, peak_MB=peak,
                 factorisations=getattr(lin, "factorisations", its), linear_its=lin_its,
                 **{f"{k}_s_per_it": v / its for k, v in parts.items()}, factor_s_per_it=factor_s / its,
                 total_s_per_it=t_newton / its)
