@@ -483,7 +483,10 @@ def extrapolations(rows: list[dict], reading: str = STUDY_READING) -> list[dict]
                 lim, rate = richardson(h, v) if len(h) >= 3 else (math.nan, math.nan)
                 rec = dict(load_N=load, order=order, quantity=q, h=h, values=v, rate=rate, limit=lim,
                            reading=reading)
-                if len(h) >= 2 and not math.isfinite(lim):
+                d3 = [b - a for a, b in zip(v[-3:], v[-2:])] if len(v) >= 3 else []
+                if d3 and d3[0] * d3[1] < 0:  # oscillating: the range of the finest three
+                    rec["oscillation"] = (min(v[-3:]), max(v[-3:]))
+                elif len(h) >= 2 and not math.isfinite(lim):
                     rec["limit_rate_1_2"] = (richardson(h, v, 1.0)[0], richardson(h, v, 2.0)[0])
                 out.append(rec)
     return out
@@ -496,8 +499,14 @@ CERTIFY_ABS = {"ds": 1e-5}  # m
 
 def limit_interval(e: dict) -> tuple[float, float] | None:
     """The interval the limit of a sequence lies in: [q_inf - u, q_inf + u] with u the Richardson
-    correction |q_inf - q_finest| when the rate is observed (3 levels), else the limits for
-    rate 1 and 2 (2 levels); None with one level."""
+    correction |q_inf - q_finest| when the rate is observed (3 levels, monotone); for an
+    oscillating sequence (the last two differences of opposite sign) the finest value +- half the
+    range of the finest three (Stern et al. 2001, oscillatory convergence); else the limits for
+    rate 1 and 2 (2 levels, or differences that do not shrink); None with one level."""
+    if "oscillation" in e:
+        lo, hi = e["oscillation"]
+        u = 0.5 * (hi - lo)
+        return e["values"][-1] - u, e["values"][-1] + u
     if math.isfinite(e["limit"]):
         u = abs(e["limit"] - e["values"][-1])
         return e["limit"] - u, e["limit"] + u
@@ -602,6 +611,9 @@ def plot(rows: list[dict], path: Path) -> list[str]:
                 if math.isfinite(e["limit"]):
                     ax.axhline(e["limit"], color=color, ls="--", lw=0.8,
                                label=f"p = {e['order']} Richardson {e['limit']:.4g} (rate {e['rate']:.2f})")
+                elif "oscillation" in e:
+                    ax.axhspan(*limit_interval(e), color=color, alpha=0.15,
+                               label=f"p = {e['order']}: oscillating, finest +- half its range")
                 elif "limit_rate_1_2" in e:
                     ax.axhspan(*sorted(e["limit_rate_1_2"]), color=color, alpha=0.15,
                                label=f"p = {e['order']}: limit for rate 1..2")
@@ -621,6 +633,8 @@ def plot(rows: list[dict], path: Path) -> list[str]:
     for e in ext + ext_other:
         vals = ", ".join(f"{v:.5g}" for v in e["values"])
         tail = (f"rate {e['rate']:.2f}, Richardson {e['limit']:.5g}" if math.isfinite(e["limit"]) else
+                "oscillating: limit in [{:.5g}, {:.5g}] (finest +- half the range of three)".format(
+                    *limit_interval(e)) if "oscillation" in e else
                 (f"no observed rate; limit {e['limit_rate_1_2'][0]:.5g} (rate 1) .. {e['limit_rate_1_2'][1]:.5g} "
                  "(rate 2)" if "limit_rate_1_2" in e else "one level"))
         lines.append(f"[{e['reading']}] P = {e['load_N']:g} N, p = {e['order']}, {e['quantity']} at spacing "

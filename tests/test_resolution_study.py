@@ -296,6 +296,24 @@ def test_bulk_check_refines_the_bulk_at_a_fixed_surface_and_only_loads_normally(
     assert bulk_check.case_label(0.27, 26.0, 3) == "P0.27_p1_h26um_b3_normal"
 
 
+def test_an_oscillating_sequence_has_its_limit_within_half_its_range_of_the_finest_value(tmp_path):
+    """Q_s = 0.8378, 0.8145, 0.8190 at 26 / 13 / 6.5 um (the zone reading at 0.27 N): no rate,
+    the limit in 0.8190 +- (0.8378 - 0.8145) / 2 (Stern et al. 2001); a monotone sequence
+    keeps its Richardson interval."""
+    rs = _driver()
+    rows = [dict(load_N=0.27, model="neohookean", order=1, h_rim_um=h, node_spacing_um=h, status="ok",
+                 bulk_levels=2, As_over_A0=0.75 + 0.001 * h, Qs=0.8, ds=0.43e-3, As_over_A0_zone=0.7 + 0.001 * h,
+                 Qs_zone=q, ds_zone=0.43e-3)
+            for h, q in ((26.0, 0.8378), (13.0, 0.8145), (6.5, 0.8190))]
+    ext = {e["quantity"]: e for e in rs.extrapolations(rows)}
+    lo, hi = rs.limit_interval(ext["Qs"])
+    assert not np.isfinite(ext["Qs"]["limit"])
+    assert lo == pytest.approx(0.8190 - 0.01165) and hi == pytest.approx(0.8190 + 0.01165)
+    lo, hi = rs.limit_interval(ext["As_over_A0"])  # 0.726, 0.713, 0.7065: rate 1, limit 0.7
+    assert ext["As_over_A0"]["rate"] == pytest.approx(1.0) and (lo, hi) == (pytest.approx(0.6935), pytest.approx(0.7065))
+    assert any("oscillating" in line for line in rs.plot(rows, tmp_path / "c.png"))
+
+
 def test_certified_setting_is_the_cheapest_within_one_percent_of_the_limit_at_every_load():
     rs = _driver()
     rows = []
