@@ -466,7 +466,7 @@ def extrapolations(rows: list[dict], reading: str = STUDY_READING) -> list[dict]
     of the static point read by ``reading`` (READINGS).
 
     With two levels only the rate is not observed: the limit is given for rate 1 and 2."""
-    from mfemcontact.richardson import richardson
+    from mfemcontact.richardson import oscillation, richardson
 
     out = []
     ok = [r for r in rows if r.get("status") == "ok" and row_key(r)[4:] == (DEPTH_LAYERS, BULK_LEVELS)]
@@ -483,9 +483,9 @@ def extrapolations(rows: list[dict], reading: str = STUDY_READING) -> list[dict]
                 lim, rate = richardson(h, v) if len(h) >= 3 else (math.nan, math.nan)
                 rec = dict(load_N=load, order=order, quantity=q, h=h, values=v, rate=rate, limit=lim,
                            reading=reading)
-                d3 = [b - a for a, b in zip(v[-3:], v[-2:])] if len(v) >= 3 else []
-                if d3 and d3[0] * d3[1] < 0:  # oscillating: the range of the finest three
-                    rec["oscillation"] = (min(v[-3:]), max(v[-3:]))
+                osc = oscillation(h, v)
+                if osc is not None:  # oscillating: the range of the finest three
+                    rec["oscillation"] = osc
                 elif len(h) >= 2 and not math.isfinite(lim):
                     rec["limit_rate_1_2"] = (richardson(h, v, 1.0)[0], richardson(h, v, 2.0)[0])
                 out.append(rec)

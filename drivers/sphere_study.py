@@ -91,15 +91,16 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
             print(f"[rank {rank}] P = {load} N {model}: FAILED {exc}", flush=True)
 
 
-def read_summary_row(history: Path, load: float, model: str, reading: str) -> dict:
-    """summary_row of one finished case with the static point read by ``reading``; InputError
-    (naming the file) for a history that cannot be read that way."""
+def read_summary_row(history: Path, load: float, model: str, reading: str, rows=None) -> dict:
+    """summary_row of one finished case (its history file, or its ``rows`` read from it) with the
+    static point read by ``reading``; InputError (naming the file) for a history that cannot be
+    read that way."""
     from mfemcontact.errors import InputError
     from mfemcontact.io.output import read_history
     from mfemcontact.io.summary import summary_row
 
     try:
-        return summary_row(read_history(history), load, model, reading=reading)
+        return summary_row(read_history(history) if rows is None else rows, load, model, reading=reading)
     except ValueError as exc:
         raise InputError("--reading", reading, f"{history}: {exc}; read it with --reading first_slip") from None
 
@@ -202,7 +203,7 @@ def compare_laws(cases, out: Path, tresca: Path, f: float,
         if not (ht.exists() and hc.exists()):
             continue
         t, c = read_history(ht), read_history(hc)
-        st, sc = read_summary_row(ht, load, model, reading), read_summary_row(hc, load, model, reading)
+        st, sc = read_summary_row(ht, load, model, reading, t), read_summary_row(hc, load, model, reading, c)
         rows.append(dict(load_N=load, model=st["model"], f=f,
                          As_over_A0_tresca=st["As_over_A0"], As_over_A0_co=sc["As_over_A0"],
                          Qs_tresca=st["Qs"], Qs_co=sc["Qs"], ds_tresca=st["ds"], ds_co=sc["ds"],

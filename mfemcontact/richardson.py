@@ -28,6 +28,17 @@ def observed_rate(h, q) -> float:
     return float(slope) if slope > 0 else math.nan
 
 
+def oscillation(h, q) -> tuple[float, float] | None:
+    """(min, max) of the finest three levels when their two differences have opposite signs
+    (oscillatory convergence: the limit is taken within half that range of the finest value,
+    Stern et al. 2001); None otherwise or with fewer than three levels."""
+    h, q = _sequence(h, q)
+    if len(q) < 3:
+        return None
+    d = np.diff(q[-3:])
+    return (float(q[-3:].min()), float(q[-3:].max())) if d[0] * d[1] < 0 else None
+
+
 def richardson(h, q, rate: float | None = None) -> tuple[float, float]:
     """(q_inf, rate): the extrapolated limit and the rate used (observed if ``rate`` is None).
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mfemcontact.io.output import HISTORY_COLUMNS, read_history, write_table
-from mfemcontact.richardson import observed_rate, richardson
+from mfemcontact.richardson import observed_rate, oscillation, richardson
 from mfemcontact.io.summary import release_point
 
 from conftest import demo_scene_toml, script_module
@@ -40,6 +40,8 @@ def test_two_levels_need_the_rate_and_an_oscillating_sequence_has_none():
     assert richardson(h, q, rate=2.0)[0] == pytest.approx(1.0, abs=1e-12)
     assert richardson(h, q, rate=1.0)[0] != pytest.approx(1.0, abs=1e-3)  # the wrong rate misses it
     assert math.isnan(richardson([4.0, 2.0, 1.0], [1.0, 1.1, 1.05])[0])
+    assert oscillation([1.0, 4.0, 2.0], [1.05, 1.0, 1.1]) == (1.0, 1.1)  # any order of the levels
+    assert oscillation([4.0, 2.0, 1.0], [1.0, 1.1, 1.15]) is None and oscillation(h, q) is None
 
 
 # -- the static point ---------------------------------------------------------------------------

@@ -223,7 +223,8 @@ def check_scene(ck: dict, scene, path: Path) -> None:
     try:
         current, written = scene_fingerprint(scene), json.loads(ck.get("scene", "{}"))
         added = _added_at_default(current, written)
-        ends = [d for d in _differences(current, written) if d.split(" = ")[0] in RUN_END_FIELDS]
+        diff = _differences(current, written)
+        ends = [d for d in diff if d.split(" = ")[0] in RUN_END_FIELDS]
         if not _differences(_without(current, added + list(RUN_END_FIELDS)), _without(written, RUN_END_FIELDS)):
             if added:
                 print("resume: fields added since the checkpoint, at their defaults: " + ", ".join(added))
@@ -231,7 +232,6 @@ def check_scene(ck: dict, scene, path: Path) -> None:
                 print("resume: the run ends elsewhere now (no step before the end depends on it): "
                       + "; ".join(ends))
             return
-        diff = _differences(current, written)
     except ValueError:
         diff = []
     detail = "; ".join(diff[:6]) + (" ..." if len(diff) > 6 else "") if diff else "scene hash differs"
