@@ -1,4 +1,5 @@
-"""problems/friction_bound.py: the step solve of a pressure-dependent slip threshold.
+"""problems/friction_bound.py: the step solve and its fallbacks (a smaller rho_T, the bound
+iteration of a pressure-dependent slip threshold).
 
 The bound iteration (a fixed point on the threshold, each solve at fixed thresholds) must end
 on the solution of the implicit law: the same state as Newton on the implicit law where that
@@ -94,3 +95,41 @@ def test_a_bound_iteration_that_does_not_converge_fails_cleanly(coulomb_orowan):
     res = friction_bound.bound_iteration(prob, x0, solve, opts, max_outer=1, switch=0.0, retry=10)
     assert not res.converged and "no convergence in 1 outer iterations" in res.reason
     assert prob.frozen_limit is None
+
+
+def test_a_failed_step_is_solved_again_at_a_smaller_rho_T(tmp_path, monkeypatch):
+    """The rho_T retry: the first attempt fails (here made to, as a cycling Newton iteration
+    does), the retry at 0.1 rho_T converges, and the state handed back is the solution at the
+    scene's rho_T: the same state as the plain solve, its residual at the tolerance there, with
+    rho_T restored and every attempt's iterations counted."""
+    prob, solve, opts, x0 = _pressed(tmp_path, "tresca")
+    ref = newton.solve(prob, x0, solve, opts)
+    assert ref.converged and ref.iterations >= 3
+    rho0 = prob.rho_T
+    seen = []
+    real = friction_bound.solve_law
+
+    def cycling_at_rho0(p, x, ls, o, **kw):
+        seen.append(p.rho_T / rho0)
+        if p.rho_T == rho0:  # fails as a cycling iteration does: too few iterations
+            return real(p, x, ls, replace(o, max_iterations=1), **kw)
+        return real(p, x, ls, o, **kw)
+
+    monkeypatch.setattr(friction_bound, "solve_law", cycling_at_rho0)
+    res = friction_bound.solve(prob, x0, solve, opts)
+    assert res.converged and seen == [1.0, 0.1]
+    assert prob.rho_T == rho0 and {"rho_T_scale": 0.1} in res.log
+    assert res.iterations >= 1 + 3  # the failed attempt and the retry
+    tol = opts.atol + opts.rtol * max(ref.residual_norms[0], prob.scale)
+    assert np.linalg.norm(prob.residual(res.x)) <= tol
+    o = prob.block_offsets
+    for k, name in enumerate(prob.block_names):
+        blk = slice(o[k], o[k + 1])
+        if o[k + 1] > o[k]:
+            assert np.abs(res.x[blk] - ref.x[blk]).max() <= 1e-6 * (np.abs(ref.x[blk]).max() + 1e-300), name
+    # a retry ladder that fails throughout fails with every attempt's reason, rho_T restored
+    monkeypatch.setattr(friction_bound, "solve_law",
+                        lambda p, x, ls, o, **kw: real(p, x, ls, replace(o, max_iterations=1), **kw))
+    bad = friction_bound.solve(prob, x0, solve, opts)
+    assert not bad.converged and prob.rho_T == rho0
+    assert "rho_T x 0.1:" in bad.reason and "rho_T x 0.01:" in bad.reason

@@ -137,6 +137,7 @@ class ContactProblem:
         self.condensed = None  # CondensedSystem when the Newton matrix is condensed
         self._cached = None  # (x, step, state, R, J) of a speculative linearisation
         self._speculate = False
+        self._described = None  # node state codes of the last described iterate (describe)
 
     def use_condensed(self, on: bool = True) -> None:
         """Return the condensed Newton matrix (displacements and w, multipliers eliminated
@@ -145,6 +146,15 @@ class ContactProblem:
         from ..solvers.condensed import CondensedSystem
 
         self.condensed = CondensedSystem(self) if on else None
+
+    def set_augmentation(self, rho_T: float | None = None, rho_N: float | None = None) -> None:
+        """Change the augmentation parameters (Pa/m).  The solution of the contact equations
+        does not depend on them, only Newton's path does (friction_bound.RHO_T_RETRIES)."""
+        if rho_T is not None:
+            self.rho_T = float(rho_T)
+        if rho_N is not None:
+            self.rho_N = float(rho_N)
+        self._cached = None  # a speculative linearisation holds the old parameters
 
     def release(self) -> None:
         """Drop what only a solve on this mesh needs (the condensed maps, about 5 kB per
@@ -355,10 +365,17 @@ class ContactProblem:
         if not c:
             return {}
         d = {"active": int(c["active"].sum())}
+        code = c["active"].astype(np.int8)
         if self.has_T:
             ts = c["tstate"]
             d["stick"] = int(((ts == STATE_STICK) & c["active"]).sum())
             d["slip"] = int(((ts == STATE_SLIP) & c["active"]).sum())
+            code = code + 2 * ts.astype(np.int8)
+        # nodes whose contact or stick/slip state differs from the last described iterate: the
+        # set changes that semi-smooth Newton makes per iteration (cycling shows here)
+        prev, self._described = self._described, code
+        if prev is not None and prev.shape == code.shape:
+            d["changed"] = int(np.count_nonzero(prev != code))
         return d
 
     def evaluate(self, x) -> dict:

@@ -1,4 +1,28 @@
-"""The step solve of a contact problem whose slip threshold depends on the pressure.
+"""The step solve of a contact problem, and its fallbacks when semi-smooth Newton cycles.
+
+Two fallbacks, both exact (the committed state satisfies the law to the Newton tolerance):
+
+- a **smaller tangential augmentation** for every law (:data:`RHO_T_RETRIES`, below);
+- the **bound iteration** for a slip threshold that depends on the pressure.
+
+Smaller rho_T.  The solution of the Alart-Curnier equations does not depend on rho_T; only
+the path of semi-smooth Newton does: stick or slip is decided on |lambda_T + rho_T g_T| <= s,
+so with a large rho_T a node whose traction is at the threshold (|lambda_T + rho_T g_T| / s
+within 0.5 % of 1) flips with every iterate's error in g_T.  Measured on the harder experiment
+(E = 1.5 MPa, sigma = 0.53 MPa, P = 1.85 N) at a_H/37 (49.6k unknowns, 3734 contact nodes) near
+gross sliding (d = 1.2 mm): Newton cycles with period 3, |r| 1.6e-4, 1.2e-3, 2.1e-3, 1.6e-4,
+... N, with 1-4 nodes changing state per iteration (stick/slip nodes at the threshold and one
+leading-edge node at lambda_N ~ +-100 Pa), and the step is cut back again and again (the
+published rim size, a_H/74, crawled at 0.1-0.2 um steps).  From the same state to d = 1.26 mm:
+rho_T = mu/h (the default): cut back at every second step; mu/h / 10: one failed step, then
+11 um steps in 5-12 iterations; mu/h / 100: no failure, 15 um steps in 6-10 iterations.
+So a step whose Newton solve fails is solved again from the same start with rho_T scaled by
+0.1, then by 0.01, before the step is cut back; a solution found that way is handed to Newton
+at the scene's rho_T, which accepts it at once when it meets the tolerance there (or polishes
+it in a few iterations), so the tolerance keeps its meaning.  The iterations of every attempt
+count in the step's total.  A step that never fails is solved exactly as before.
+
+The bound iteration.
 
 With Coulomb-Orowan (threshold min(f |t_N|, sigma)) or Coulomb (f |t_N|) the semi-smooth
 Newton method on the implicit law can cycle: a node whose tangential traction is at a
@@ -49,9 +73,51 @@ def threshold(prob, x) -> np.ndarray:
     return slip_limit(prob.law, prob.split(x)[1], prob.sigma, prob.f)[0]
 
 
+#: rho_T scale factors tried in turn when the step solve fails (module docstring)
+RHO_T_RETRIES = (0.1, 0.01)
+#: Newton iterations allowed at the scene's rho_T after a retry converged
+POLISH_ITERATIONS = 4
+
+
 def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
-          max_outer: int = 80, switch: float = 1e-3, retry: int = 5,
-          implicit_iterations: int = 8, first_iterations: int = 12) -> newton.NewtonResult:
+          rho_T_retries: tuple = RHO_T_RETRIES, **law_options) -> newton.NewtonResult:
+    """The step solve from x0 (:func:`solve_law`); if it fails and the problem has tangential
+    unknowns, again from x0 with rho_T scaled by each of ``rho_T_retries`` in turn (module
+    docstring).  ``iterations`` is the total of all attempts; a retry that converged appends
+    ``{"rho_T_scale": f}`` to ``log``."""
+    res = solve_law(prob, x0, linear_solve, options, **law_options)
+    if res.converged or not rho_T_retries or not (prob.has_T and prob.step.frictional):
+        return res
+    rho0, spent, reasons = prob.rho_T, res.iterations, [res.reason]
+    try:
+        for f in rho_T_retries:
+            prob.set_augmentation(rho_T=f * rho0)
+            res = solve_law(prob, x0, linear_solve, options, **law_options)
+            spent += res.iterations
+            if not res.converged:
+                reasons.append(f"rho_T x {f:g}: {res.reason}")
+                continue
+            prob.set_augmentation(rho_T=rho0)
+            polish = newton.solve(prob, res.x, linear_solve,
+                                  replace(options, max_iterations=min(options.max_iterations, POLISH_ITERATIONS)))
+            spent += polish.iterations
+            if polish.converged:
+                polish.log = res.log + polish.log + [{"rho_T_scale": f}]
+                res = polish
+                break
+            reasons.append(f"rho_T x {f:g} converged, the polish at rho_T failed: {polish.reason}")
+            res = polish
+    finally:
+        prob.set_augmentation(rho_T=rho0)
+    res.iterations = spent
+    if not res.converged:
+        res.reason = "; ".join(reasons)
+    return res
+
+
+def solve_law(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
+              max_outer: int = 80, switch: float = 1e-3, retry: int = 5,
+              implicit_iterations: int = 8, first_iterations: int = 12) -> newton.NewtonResult:
     """Newton on the implicit law from x0; for a pressure-dependent threshold, the bound
     iteration when that fails (module docstring), the first attempt then capped at
     ``first_iterations`` (a cycling Newton iteration otherwise runs to the cap of 25).
