@@ -10,7 +10,9 @@ Sample runs:
 Every case is the sphere/plane shear run of drivers/sphere_shear.py (same boundary
 conditions) from a study scene with a few fields changed (CASES below); the rim
 element is a_H / rim-factor of the case's own Hertz radius (the ``_fine`` cases: a_H / 74, the
-published rim size, on the resolution study's surface layer graded into the depth).  A case passes when it
+published rim size, on the resolution study's surface layer graded into the depth, with gross sliding
+where the stick zone is gone, ``loading.gross_sliding = "stick_zone"``: there a few per cent of the
+nodes, near the leading edge, stick again during sliding).  A case passes when it
 reaches gross sliding, its history has no NaN, the smallest element-centre J is
 positive, and the last row is on the slip capacity within 1 %: Q = sum_i s_i A_i over the
 nodes in contact, s_i the slip limit (Q = sigma A with Tresca; min(f p_i, sigma) with
@@ -76,7 +78,7 @@ def case_scene(name: str, rim_factor: float):
         over.update({"discretisation.rim_nc_levels": int(min(6, round(math.log2(0.5 * rim_factor)))),
                      "discretisation.rim_depth_layers": 2, "discretisation.rim_bulk_levels": 2,
                      "discretisation.rim_band": 0.35,
-                     "loading.dt_release": 0.05})
+                     "loading.dt_release": 0.05, "loading.gross_sliding": "stick_zone"})
     return scene.with_overrides(over)
 
 
@@ -101,7 +103,10 @@ def check(scene, res) -> dict:
                ("lift", "lay", "dil", "comp", "total", "global_lift", "n_zone")]  # NaN before the shear
     if any(isinstance(v, float) and not math.isfinite(v) for v in numeric):
         reasons.append("NaN in the history")
-    k = static_point(rows)
+    if scene.loading.gross_sliding == "stick_zone":  # the stick zone gone (the _fine cases)
+        k = next((j for j, r in enumerate(rows) if r.get("phase") == "shear" and r.get("n_zone") == 0), None)
+    else:
+        k = static_point(rows)
     if k is None:
         reasons.append("no gross sliding")
     last = rows[-1] if rows else None

@@ -108,7 +108,8 @@ class Shear:
     ``loading.dt_release`` caps the steps from the one that releases the stick nodes (redone
     at the cap) until gross sliding and until the stick zone, the nodes stuck at every shear
     step, is gone, so that both readings of the static point (``summary.release_point`` and
-    ``summary.stick_zone_release``) are bracketed by one capped step."""
+    ``summary.stick_zone_release``) are bracketed by one capped step.  What counts as gross
+    sliding there and for the stop after it is ``loading.gross_sliding`` (:meth:`gross`)."""
 
     name = "shear"
 
@@ -142,26 +143,39 @@ class Shear:
         return Increment(Step(P=L.normal_load, dt=dt, plate=(V * t, 0.0), frictional=True), dt, t, V * t,
                          dt, f"shear at d = {V * t * 1e3:.4g} mm (dt = {dt:.3g} s)")
 
+    def gross(self, state: RunState, ev: dict) -> bool:
+        """Is ``ev`` (the evaluation of the step after the committed ``state``) gross sliding?
+        ``loading.gross_sliding``: stick_count, at most static_stick_fraction of the contact
+        nodes stick; stick_zone, the stick zone would be empty after this step (where the zone
+        is not followed, the count)."""
+        if self.L.gross_sliding == "stick_zone":
+            stick = np.asarray(ev["state"]) == STATE_STICK
+            zone = state.stick_zone
+            if state.t == 0.0 or (zone is not None and zone.shape == stick.shape):
+                after = stick if state.t == 0.0 else zone & stick
+                return ev["n_contact"] > 0 and not after.any()
+        return sliding(ev["n_contact"], ev["n_stick"], self.L.static_stick_fraction)
+
     def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
         """A converged step that releases the last sticking nodes is redone at dt_release."""
         L = self.L
         if L.dt_release > 0 and state.d_gross is None and not state.releasing \
                 and inc.dt > L.dt_release * (1 + 1e-9):
-            trial = prob.evaluate(res.x)
-            if sliding(trial["n_contact"], trial["n_stick"], L.static_stick_fraction):
+            if self.gross(state, prob.evaluate(res.x)):
                 state.releasing = True
                 return True
         return False
 
     def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
         first = state.t == 0.0
+        gross = state.d_gross is None and self.gross(state, ev)  # (before the zone is updated)
         state.t = inc.t
         stick = np.asarray(ev["state"]) == STATE_STICK
         if first:  # the stick zone: the nodes that stick at every shear step (summary.stick_zone_release)
             state.stick_zone = stick
         elif state.stick_zone is not None:
             state.stick_zone = state.stick_zone & stick if state.stick_zone.shape == stick.shape else None
-        if state.d_gross is None and sliding(ev["n_contact"], ev["n_stick"], self.L.static_stick_fraction):
+        if gross:
             state.d_gross = inc.d
         elif state.d_gross is not None and \
                 inc.d >= state.d_gross + self.L.stop_after_gross_sliding * (1 - 1e-9):

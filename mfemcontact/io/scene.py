@@ -59,6 +59,8 @@ SYMMETRIES = ("none", "half_y")
 MODELS = ("neo-hookean", "mooney-rivlin", "linear")
 FRICTION_LAWS = ("none", "tresca", "coulomb-orowan", "coulomb")
 APPROACHES = ("frictionless", "stick")
+#: what marks gross sliding during the shear (loading.gross_sliding)
+GROSS_SLIDING_RULES = ("stick_count", "stick_zone")
 TRACTION_LOADS = ("follower", "dead")
 LOCKING = ("none", "fbar")
 LINEAR_SOLVERS = ("direct", "krylov", "auto", "condensed")
@@ -467,6 +469,13 @@ class Loading(_Section):
                                          "per cent of the nodes near the leading edge re-stick and "
                                          "release again during sliding (README, the published "
                                          "resolution)", "-", interval="[0, 0.5]", used=_kind("contact"))
+    gross_sliding: str = _spec("stick_count", "what marks gross sliding for the run (d_gross: "
+                               "the stop after it, dt_release): stick_count (at most "
+                               "static_stick_fraction of the nodes in contact stick) | stick_zone "
+                               "(the stick zone, the nodes stuck at every shear step, is gone; the "
+                               "nodes that stick again near the leading edge do not hold it back: "
+                               "the rule of fine meshes, where they never all release)", type="str",
+                               choices=GROSS_SLIDING_RULES, used=_kind("contact"))
     traction_ratios: tuple = _spec((0.1, 0.2, 0.4, 0.66), "halfspace: levels q_x/mu of the "
                                    "tangential traction, strictly increasing, each reported",
                                    interval="(0, inf)", type="floats", used=_kind("halfspace"))
