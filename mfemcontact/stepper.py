@@ -58,6 +58,7 @@ class RunState:
     stopped: bool = False      # the stop after gross sliding was reached
     releasing: bool = False    # dt_release: steps capped from the step that released the stick nodes
     stick_zone: np.ndarray | None = None  # contact nodes stuck at every shear step so far (None: not followed)
+    rho_T_scale: float = 1.0   # rho_T scale the step solves start at (friction_bound.solve; < 1 after a retry)
 
 
 class NormalLoading:
@@ -323,10 +324,11 @@ class Stepper:
         inc = phase.propose(st)
         self.before_step = prob.step  # the load of the committed state the step starts from
         prob.set_step(inc.step)
-        res = friction_bound.solve(prob, st.x, self.solve, self.opts)
+        res = friction_bound.solve(prob, st.x, self.solve, self.opts, start=st.rho_T_scale)
         if not res.converged:
             st.ctl.rejected(inc.where, res.reason)
             return None
+        st.rho_T_scale = min(st.rho_T_scale, friction_bound.scale_used(res))
         if phase.redo(prob, res, inc, st):
             return None
         before = prob.state.copy() if self.adaptivity is not None else None  # (commit replaces it)
@@ -371,7 +373,7 @@ class Stepper:
         mesh = {} if self.adaptivity is None else self.adaptivity.checkpoint_entries(self.prob)
         data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x, **mesh,
                     phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
-                    releasing=st.releasing, stick_zone=st.stick_zone,
+                    releasing=st.releasing, stick_zone=st.stick_zone, rho_T_scale=st.rho_T_scale,
                     n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,
                     **ckpt.state_entries(self.prob.state), **ckpt.controller_entries(st.ctl),
                     **rec.checkpoint_entries())

@@ -127,6 +127,12 @@ def test_a_failed_step_is_solved_again_at_a_smaller_rho_T(tmp_path, monkeypatch)
         blk = slice(o[k], o[k + 1])
         if o[k + 1] > o[k]:
             assert np.abs(res.x[blk] - ref.x[blk]).max() <= 1e-6 * (np.abs(ref.x[blk]).max() + 1e-300), name
+    assert friction_bound.scale_used(res) == 0.1
+    # the next step starts at the scale that converged: no failed attempt at rho_T first
+    seen.clear()
+    nxt = friction_bound.solve(prob, x0, solve, opts, start=0.1)
+    assert nxt.converged and seen == [0.1] and friction_bound.scale_used(nxt) == 0.1
+    assert np.linalg.norm(prob.residual(nxt.x)) <= tol and prob.rho_T == rho0
     # a retry ladder that fails throughout fails with every attempt's reason, rho_T restored
     monkeypatch.setattr(friction_bound, "solve_law",
                         lambda p, x, ls, o, **kw: real(p, x, ls, replace(o, max_iterations=1), **kw))

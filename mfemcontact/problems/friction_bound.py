@@ -20,7 +20,10 @@ So a step whose Newton solve fails is solved again from the same start with rho_
 0.1, then by 0.01, before the step is cut back; a solution found that way is handed to Newton
 at the scene's rho_T, which accepts it at once when it meets the tolerance there (or polishes
 it in a few iterations), so the tolerance keeps its meaning.  The iterations of every attempt
-count in the step's total.  A step that never fails is solved exactly as before.
+count in the step's total.  The stepper starts the following steps at the scale that
+converged (``RunState.rho_T_scale``, checkpointed): near gross sliding the failing attempts
+otherwise cost 25-45 of a step's 40-61 iterations (a_H/37).  A run that never fails is
+solved exactly as before.
 
 The bound iteration.
 
@@ -80,23 +83,26 @@ POLISH_ITERATIONS = 4
 
 
 def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
-          rho_T_retries: tuple = RHO_T_RETRIES, **law_options) -> newton.NewtonResult:
-    """The step solve from x0 (:func:`solve_law`); if it fails and the problem has tangential
-    unknowns, again from x0 with rho_T scaled by each of ``rho_T_retries`` in turn (module
-    docstring).  ``iterations`` is the total of all attempts; a retry that converged appends
-    ``{"rho_T_scale": f}`` to ``log``."""
-    res = solve_law(prob, x0, linear_solve, options, **law_options)
-    if res.converged or not rho_T_retries or not (prob.has_T and prob.step.frictional):
-        return res
-    rho0, spent, reasons = prob.rho_T, res.iterations, [res.reason]
+          rho_T_retries: tuple = RHO_T_RETRIES, start: float = 1.0, **law_options) -> newton.NewtonResult:
+    """The step solve from x0 (:func:`solve_law`) at rho_T x ``start``; if it fails and the
+    problem has tangential unknowns, again from x0 at each smaller scale of ``rho_T_retries``
+    in turn (module docstring).  A solve at a scale below 1 is polished at the scene's rho_T.
+    ``iterations`` is the total of all attempts; a converged solve at a scale f < 1 appends
+    ``{"rho_T_scale": f}`` to ``log`` (:func:`scale_used`: the stepper starts the next step
+    there)."""
+    tangential = prob.has_T and prob.step.frictional
+    scales = [start if tangential else 1.0] + ([f for f in rho_T_retries if f < start] if tangential else [])
+    rho0, spent, reasons, res = prob.rho_T, 0, [], None
     try:
-        for f in rho_T_retries:
+        for f in scales:
             prob.set_augmentation(rho_T=f * rho0)
             res = solve_law(prob, x0, linear_solve, options, **law_options)
             spent += res.iterations
             if not res.converged:
-                reasons.append(f"rho_T x {f:g}: {res.reason}")
+                reasons.append(res.reason if f == 1.0 else f"rho_T x {f:g}: {res.reason}")
                 continue
+            if f == 1.0:
+                break
             prob.set_augmentation(rho_T=rho0)
             polish = newton.solve(prob, res.x, linear_solve,
                                   replace(options, max_iterations=min(options.max_iterations, POLISH_ITERATIONS)))
@@ -113,6 +119,11 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
     if not res.converged:
         res.reason = "; ".join(reasons)
     return res
+
+
+def scale_used(res: newton.NewtonResult) -> float:
+    """The rho_T scale a converged :func:`solve` ended at (1 without a retry)."""
+    return next((e["rho_T_scale"] for e in reversed(res.log) if "rho_T_scale" in e), 1.0)
 
 
 def solve_law(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
