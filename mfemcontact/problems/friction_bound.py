@@ -13,7 +13,9 @@ within 0.5 % of 1) flips with every iterate's error in g_T.  Measured on the har
 gross sliding (d = 1.2 mm): Newton cycles with period 3, |r| 1.6e-4, 1.2e-3, 2.1e-3, 1.6e-4,
 ... N, with 1-4 nodes changing state per iteration (stick/slip nodes at the threshold and one
 leading-edge node at lambda_N ~ +-100 Pa), and the step is cut back again and again (the
-published rim size, a_H/74, crawled at 0.1-0.2 um steps).  From the same state to d = 1.26 mm:
+published rim size, a_H/74, crawled at 0.1-0.2 um steps).  At the stalled iterate the Newton
+matrix is nearly singular through the tributary-area term of the slip forces sigma A(u)
+(theory.md section 5.1).  From the same state to d = 1.26 mm:
 rho_T = mu/h (the default): cut back at every second step; mu/h / 10: one failed step, then
 11 um steps in 5-12 iterations; mu/h / 100: no failure, 15 um steps in 6-10 iterations.
 So a step whose Newton solve fails is solved again from the same start with rho_T scaled by
