@@ -36,10 +36,12 @@ def test_both_phases_commit_through_the_hook_and_a_failed_solve_is_cut_back(scen
         return ev
 
     solve = stepper.newton.solve
-    failed = []
+    failed, first_step = [], []
 
     def first_shear_solve_fails(prob, x, lin, opts):
-        if prob.step.dt > 0 and not failed:  # the first attempt of the shear phase
+        # every attempt at the first shear step (at rho_T and at each smaller rho_T) fails
+        if prob.step.dt > 0 and (not first_step or prob.step is first_step[0]):
+            first_step[:1] = [prob.step]
             failed.append(prob.step.dt)
             return NewtonResult(x=x, converged=False, iterations=1, reason="forced failure")
         return solve(prob, x, lin, opts)
@@ -54,7 +56,7 @@ def test_both_phases_commit_through_the_hook_and_a_failed_solve_is_cut_back(scen
     assert "shear" in [r["phase"] for r in rows]
     np.testing.assert_array_equal([s[1:] for s in seen], [(r["t"], r["d"], r["dt"]) for r in rows])
     first = next(r for r in rows if r["phase"] == "shear")
-    assert failed == [scene.loading.dt_initial]
+    assert failed == [scene.loading.dt_initial] * (1 + len(stepper.friction_bound.RHO_T_RETRIES))
     assert first["cutbacks"] == 1
     assert first["dt"] == pytest.approx(scene.loading.dt_initial * scene.solver.step_cut, rel=1e-12)
     assert first["d"] == pytest.approx(scene.loading.shear_velocity * first["dt"], rel=1e-12)
