@@ -209,9 +209,24 @@ def accuracy_cost() -> str:
 def step_bench() -> str:
     """Seconds per Newton iteration split into parts: the condensed default and the old direct
     path measured in one run (results/bench/step.csv), beside the previous table
-    (results/bench/step_before.csv, the direct path before the rework)."""
+    (results/bench/step_before.csv, the direct path before the rework); one table per mesh
+    family (column ``mesh``: the scene's refined ball, rows without the column, then the
+    resolution study's surface layer)."""
     rows = read_csv(RESULTS / "bench" / "step.csv")
-    before = {int(r["factor"]): r for r in read_csv(RESULTS / "bench" / "step_before.csv")}
+    families = {}
+    for r in rows:
+        families.setdefault(r.get("mesh") or "ball", []).append(r)
+    text = _step_table(families.pop("ball", []), with_before=True)
+    for fam, sel in sorted(families.items()):
+        text += (f"\nThe {'surface-layer meshes of the resolution study' if fam == 'layer' else fam} "
+                 f"(`--mesh {fam}`):\n\n" + _step_table(sel, with_before=False))
+    return text
+
+
+def _step_table(rows: list[dict], with_before: bool) -> str:
+    """The per-part table of one mesh family and its growth exponents."""
+    before = ({int(r["factor"]): r for r in read_csv(RESULTS / "bench" / "step_before.csv")}
+              if with_before else {})
     parts = ("assembly", "contact", "linear_solve", "bookkeeping")
     out = []
     new = sorted((r for r in rows if r["solver"] == "condensed"), key=lambda r: int(r["n_unknowns"]))
@@ -227,14 +242,15 @@ def step_bench() -> str:
         cells.append(f"{float(r['peak_MB']) / 1e3:.1f} ({float(r['peak_MB']) / float(r['n_unknowns']) * 1e3:.0f})")
         cells.append(g(float(old["total_s_per_it"]), 3) if old else "-")
         cells.append(f"x{float(old['total_s_per_it']) / tot:.2f}" if old else "-")
-        cells.append(g(float(prev["total_s_per_it"]), 3) if prev else "-")
+        if with_before:
+            cells.append(g(float(prev["total_s_per_it"]), 3) if prev else "-")
         out.append(cells)
     text = table(["p", "rim", "unknowns", "Newton its", "factorisations / FGMRES its", "s / iteration",
                   "assembly", "contact", "linear solve", "bookkeeping", "peak GB (kB / unknown)",
-                  "direct [s]", "speed-up", "direct, previous table [s]"], out)
+                  "direct [s]", "speed-up"] + (["direct, previous table [s]"] if with_before else []), out)
     for order in sorted({r["order"] for r in new}):
         sel = [r for r in new if r["order"] == order]
-        if len(sel) >= 2 and "total_exponent" in sel[0]:
+        if len(sel) >= 2 and sel[0].get("total_exponent") not in (None, ""):
             exps = ", ".join(f"{name} {float(sel[0][key + '_exponent']):.2f}" for name, key in
                              (("linear solve", "linear_solve"), ("assembly", "assembly"),
                               ("bookkeeping", "bookkeeping"), ("total", "total")))
