@@ -35,6 +35,21 @@ def test_hard_case_on_a_coarse_mesh(name, tmp_path):
 
 
 @pytest.mark.slow
+def test_harder_experiment_on_the_fine_case_layer_at_a_third_of_the_published_size(tmp_path, monkeypatch):
+    """hard_experiment on the _fine cases' surface layer at a_H/37 (49.6k unknowns, 3734
+    contact nodes; about 15 min): from d = 1.18 mm Newton cycled at the stick/slip threshold and
+    the step was cut back at every second step (theory.md section 5.1); with the smaller-rho_T
+    retry (friction_bound.RHO_T_RETRIES) measured to d = 1.57 mm: 0 cut-backs.  It must pass
+    the matrix's check (gross sliding on the stick zone, Q on sigma A within 1 %, no inverted
+    element) without a cut-back."""
+    monkeypatch.setitem(sm.FINE, "hard_experiment_fine", ("hard_experiment", 37.0))
+    rec = sm.run_case("hard_experiment_fine", tmp_path, rim_factor=6.0)
+    print(rec)
+    assert rec["passed"], rec["reason"]
+    assert rec["cutbacks"] == 0
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [c for c in sm.CASES if c not in sm.FINE])
 def test_stability_matrix_case(name, tmp_path):
     rec = sm.run_case(name, tmp_path, rim_factor=6.0)
