@@ -139,3 +139,26 @@ def test_a_failed_step_is_solved_again_at_a_smaller_rho_T(tmp_path, monkeypatch)
     bad = friction_bound.solve(prob, x0, solve, opts)
     assert not bad.converged and prob.rho_T == rho0
     assert "rho_T x 0.1:" in bad.reason and "rho_T x 0.01:" in bad.reason
+
+
+def test_a_retry_whose_polish_cycles_is_kept_and_logged(tmp_path, monkeypatch):
+    """When Newton at the scene's rho_T cycles from the retry's solution too, that solution is
+    kept: converged, logged as not polished, its residual at rho_T within 1/f of the tolerance."""
+    prob, solve, opts, x0 = _pressed(tmp_path, "tresca")
+    rho0 = prob.rho_T
+    real_law, real_newton = friction_bound.solve_law, friction_bound.newton.solve
+    monkeypatch.setattr(friction_bound, "solve_law", lambda p, x, ls, o, **kw: real_law(
+        p, x, ls, replace(o, max_iterations=1) if p.rho_T == rho0 else o, **kw))
+
+    def polish_cycles(p, x, ls, o, **kw):
+        if p.rho_T == rho0 and o.max_iterations == friction_bound.POLISH_ITERATIONS:
+            return newton.NewtonResult(x=x, converged=False, iterations=4, reason="cycles")
+        return real_newton(p, x, ls, o, **kw)
+
+    monkeypatch.setattr(friction_bound.newton, "solve", polish_cycles)
+    res = friction_bound.solve(prob, x0, solve, opts)
+    assert res.converged and prob.rho_T == rho0
+    assert {"rho_T_scale": 0.1, "polished": False} in res.log and friction_bound.scale_used(res) == 0.1
+    ref = real_newton(prob, x0, solve, opts)
+    tol = opts.atol + opts.rtol * max(ref.residual_norms[0], prob.scale)
+    assert np.linalg.norm(prob.residual(res.x)) <= tol / 0.1

@@ -21,8 +21,10 @@ rho_T = mu/h (the default): cut back at every second step; mu/h / 10: one failed
 So a step whose Newton solve fails is solved again from the same start with rho_T scaled by
 0.1, then by 0.01, before the step is cut back; a solution found that way is handed to Newton
 at the scene's rho_T, which accepts it at once when it meets the tolerance there (or polishes
-it in a few iterations), so the tolerance keeps its meaning.  The iterations of every attempt
-count in the step's total.  The stepper starts the following steps at the scale that
+it in a few iterations), so the tolerance keeps its meaning.  Where the polish cycles as well
+(the harder experiment at a_H/74, d = 0.97 mm) the solution at the smaller rho_T is kept: its
+stick rows (A0 rho_T g_T) meet the tolerance at that rho_T, so 1/f of it at the scene's (the
+log says ``polished: False``).  The iterations of every attempt count in the step's total.  The stepper starts the following steps at the scale that
 converged (``RunState.rho_T_scale``, checkpointed): near gross sliding the failing attempts
 otherwise cost 25-45 of a step's 40-61 iterations (a_H/37).  A run that never fails is
 solved exactly as before.
@@ -113,8 +115,10 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
                 polish.log = res.log + polish.log + [{"rho_T_scale": f}]
                 res = polish
                 break
-            reasons.append(f"rho_T x {f:g} converged, the polish at rho_T failed: {polish.reason}")
-            res = polish
+            # the polish cycles too (a_H/74): keep the solution at f rho_T, whose stick rows
+            # (-rho_T g_T A0) meet the tolerance at f rho_T, i.e. 1/f of it at rho_T; logged
+            res.log = res.log + polish.log + [{"rho_T_scale": f, "polished": False}]
+            break
     finally:
         prob.set_augmentation(rho_T=rho0)
     res.iterations = spent
