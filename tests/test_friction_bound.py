@@ -139,6 +139,25 @@ def test_a_failed_step_is_solved_again_at_a_smaller_rho_T(tmp_path, monkeypatch)
     bad = friction_bound.solve(prob, x0, solve, opts)
     assert not bad.converged and prob.rho_T == rho0
     assert "rho_T x 0.1:" in bad.reason and "rho_T x 0.01:" in bad.reason
+    assert "rho_T x 0.01, matrix without dA/du:" in bad.reason and prob.area_tangent
+
+
+def test_newton_without_the_area_term_in_the_matrix_ends_on_the_same_state(tmp_path):
+    """The last resort of the retry: the matrix without the tributary-area term (a modified
+    Newton method, the residual unchanged) converges, more slowly, to the exact solve's state."""
+    prob, solve, opts, x0 = _pressed(tmp_path, "tresca")
+    ref = newton.solve(prob, x0, solve, opts)
+    prob.use_area_tangent(False)
+    try:
+        mod = newton.solve(prob, x0, solve, replace(opts, max_iterations=int(friction_bound.MODIFIED_ITERATION_FACTOR * opts.max_iterations)))
+    finally:
+        prob.use_area_tangent(True)
+    assert ref.converged and mod.converged and mod.iterations > ref.iterations
+    o = prob.block_offsets
+    for k, name in enumerate(prob.block_names):
+        blk = slice(o[k], o[k + 1])
+        if o[k + 1] > o[k]:
+            assert np.abs(mod.x[blk] - ref.x[blk]).max() <= 1e-6 * (np.abs(ref.x[blk]).max() + 1e-300), name
 
 
 def test_a_retry_whose_polish_cycles_is_kept_and_logged(tmp_path, monkeypatch):

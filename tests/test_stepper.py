@@ -39,7 +39,7 @@ def test_both_phases_commit_through_the_hook_and_a_failed_solve_is_cut_back(scen
     failed, first_step = [], []
 
     def first_shear_solve_fails(prob, x, lin, opts):
-        # every attempt at the first shear step (at rho_T and at each smaller rho_T) fails
+        # every attempt at the first shear step (friction_bound.solve's retries included) fails
         if prob.step.dt > 0 and (not first_step or prob.step is first_step[0]):
             first_step[:1] = [prob.step]
             failed.append(prob.step.dt)
@@ -56,7 +56,8 @@ def test_both_phases_commit_through_the_hook_and_a_failed_solve_is_cut_back(scen
     assert "shear" in [r["phase"] for r in rows]
     np.testing.assert_array_equal([s[1:] for s in seen], [(r["t"], r["d"], r["dt"]) for r in rows])
     first = next(r for r in rows if r["phase"] == "shear")
-    assert failed == [scene.loading.dt_initial] * (1 + len(stepper.friction_bound.RHO_T_RETRIES))
+    # the attempts: at rho_T, at each smaller rho_T, and with the matrix without dA/du
+    assert failed == [scene.loading.dt_initial] * (2 + len(stepper.friction_bound.RHO_T_RETRIES))
     assert first["cutbacks"] == 1
     assert first["dt"] == pytest.approx(scene.loading.dt_initial * scene.solver.step_cut, rel=1e-12)
     assert first["d"] == pytest.approx(scene.loading.shear_velocity * first["dt"], rel=1e-12)

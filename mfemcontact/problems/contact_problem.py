@@ -138,6 +138,9 @@ class ContactProblem:
         self._cached = None  # (x, step, state, R, J) of a speculative linearisation
         self._speculate = False
         self._described = None  # node state codes of the last described iterate (describe)
+        #: False: the Newton matrix leaves out the tributary-area term t dA/du of the contact
+        #: forces (a modified Newton method; the residual is unchanged; friction_bound.solve)
+        self.area_tangent = True
 
     def use_condensed(self, on: bool = True) -> None:
         """Return the condensed Newton matrix (displacements and w, multipliers eliminated
@@ -155,6 +158,12 @@ class ContactProblem:
         if rho_N is not None:
             self.rho_N = float(rho_N)
         self._cached = None  # a speculative linearisation holds the old parameters
+
+    def use_area_tangent(self, on: bool = True) -> None:
+        """Keep (True, exact Newton) or leave out (False) the tributary-area term of the
+        contact forces in the Newton matrix (``area_tangent``)."""
+        self.area_tangent = bool(on)
+        self._cached = None
 
     def release(self) -> None:
         """Drop what only a solve on this mesh needs (the condensed maps, about 5 kB per
@@ -284,7 +293,8 @@ class ContactProblem:
             E[:, :2, :2] = c["dCT_dlam"]
             E[:, :2, 2] = -c["dCT_ds"] * c["dlim"][:, None]
             G[:, :2, :2] = c["dCT_dg"]
-        J = self.condensed.jacobian(K_data, t, c["dAf"].reshape(-1), E, G, c["A"])
+        dAf = c["dAf"].reshape(-1) if self.area_tangent else np.zeros(c["dAf"].size)
+        J = self.condensed.jacobian(K_data, t, dAf, E, G, c["A"])
         self._last = c
         return R, J
 
@@ -307,8 +317,10 @@ class ContactProblem:
         idx = np.arange(n_c)
         # contact force derivative w.r.t. u through the tributary areas: K_c = T dA
         T = sp.csr_matrix((t.ravel(), (s.vdofs.ravel(), np.repeat(idx, 3))), shape=(n_full, n_c))
-        K_c = T @ c["dA"]
-        J_uu = (self.M_true_T @ K_int @ self.M_true + self.M_full_T @ K_c @ self.M_full).tocsr()
+        J_uu = self.M_true_T @ K_int @ self.M_true
+        if self.area_tangent:
+            J_uu = J_uu + self.M_full_T @ (T @ c["dA"]) @ self.M_full
+        J_uu = J_uu.tocsr()
         # d r_c / d lambda
         D_uN = sp.csr_matrix((-A, (s.vdofs[:, 2], idx)), shape=(n_full, n_c))
         # normal rows: A0 C_N

@@ -24,7 +24,11 @@ at the scene's rho_T, which accepts it at once when it meets the tolerance there
 it in a few iterations), so the tolerance keeps its meaning.  Where the polish cycles as well
 (the harder experiment at a_H/74, d = 0.97 mm) the solution at the smaller rho_T is kept: its
 stick rows (A0 rho_T g_T) meet the tolerance at that rho_T, so 1/f of it at the scene's (the
-log says ``polished: False``).  The iterations of every attempt count in the step's total.  The stepper starts the following steps at the scale that
+log says ``polished: False``).  Last, at the smallest scale, Newton with the tributary-area
+term t dA/du left out of the matrix (``ContactProblem.use_area_tangent(False)``; the residual,
+so the solution, is unchanged): a modified Newton method that converges linearly but does not
+see the near-singular mode (on the a_H/74 step where the exact matrix cycled at rho_T/100, 11
+iterations), then the polish as above.  The iterations of every attempt count in the step's total.  The stepper starts the following steps at the scale that
 converged (``RunState.rho_T_scale``, checkpointed): near gross sliding the failing attempts
 otherwise cost 25-45 of a step's 40-61 iterations (a_H/37).  A run that never fails is
 solved exactly as before.
@@ -84,6 +88,10 @@ def threshold(prob, x) -> np.ndarray:
 RHO_T_RETRIES = (0.1, 0.01)
 #: Newton iterations allowed at the scene's rho_T after a retry converged
 POLISH_ITERATIONS = 4
+#: iteration cap of the last resort, Newton with the tributary-area term left out of the matrix,
+#: as a multiple of the Newton cap (linear convergence: 40 at the default 25; 11 were needed on
+#: the a_H/74 step where the exact matrix cycled)
+MODIFIED_ITERATION_FACTOR = 1.6
 
 
 def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
@@ -96,15 +104,24 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
     there)."""
     tangential = prob.has_T and prob.step.frictional
     scales = [start if tangential else 1.0] + ([f for f in rho_T_retries if f < start] if tangential else [])
+    # (scale, exact matrix): last, the smallest scale with the modified matrix
+    attempts = [(f, True) for f in scales] + ([(scales[-1], False)] if tangential and rho_T_retries else [])
     rho0, spent, reasons, res = prob.rho_T, 0, [], None
     try:
-        for f in scales:
+        for f, exact in attempts:
             prob.set_augmentation(rho_T=f * rho0)
-            res = solve_law(prob, x0, linear_solve, options, **law_options)
+            prob.use_area_tangent(exact)
+            opts = options if exact else replace(
+                options, max_iterations=max(1, int(MODIFIED_ITERATION_FACTOR * options.max_iterations)))
+            res = solve_law(prob, x0, linear_solve, opts, **law_options)
+            prob.use_area_tangent(True)
             spent += res.iterations
+            label = "" if f == 1.0 and exact else f"rho_T x {f:g}{'' if exact else ', matrix without dA/du'}: "
             if not res.converged:
-                reasons.append(res.reason if f == 1.0 else f"rho_T x {f:g}: {res.reason}")
+                reasons.append(label + res.reason)
                 continue
+            if not exact:
+                res.log = res.log + [{"area_tangent": False}]
             if f == 1.0:
                 break
             prob.set_augmentation(rho_T=rho0)
@@ -121,6 +138,7 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
             break
     finally:
         prob.set_augmentation(rho_T=rho0)
+        prob.use_area_tangent(True)
     res.iterations = spent
     if not res.converged:
         res.reason = "; ".join(reasons)
