@@ -166,19 +166,24 @@ def main(argv=None) -> int:
     print(f"cases {args.cases}; rim element a_H/{args.rim_factor:g}; runs in {args.out}")
     rows = []
     table = Path(args.table)
-    kept = {}  # rows of the cases not run now, from the existing table (same rim factor only)
-    if table.exists() and set(args.cases) != set(CASES) and args.rim_factor == 6.0:
+
+    def kept() -> dict:
+        """The table's rows of the cases not run now (same rim factor only), read just before
+        each write: another driver may have written its rows meanwhile."""
+        if not table.exists() or set(args.cases) == set(CASES) or args.rim_factor != 6.0:
+            return {}
         import csv
 
         with open(table, newline="") as fh:
-            kept = {r["case"]: r for r in csv.DictReader(fh) if r["case"] in CASES and r["case"] not in args.cases}
+            return {r["case"]: r for r in csv.DictReader(fh) if r["case"] in CASES and r["case"] not in args.cases}
+
     for name in args.cases:
         rec = run_case(name, Path(args.out), args.rim_factor)
         rows.append(rec)
         print(f"  {name:22s} {'PASS' if rec['passed'] else 'FAIL'}  steps {rec.get('steps')}  cut-backs "
               f"{rec.get('cutbacks')}  its {rec.get('newton_its')}  {rec['wall_s']:.0f} s  {rec['reason']}", flush=True)
-        new = {r["case"]: r for r in rows}
-        write_table(table, [new.get(c) or kept[c] for c in CASES if c in new or c in kept], COLUMNS)
+        new, old = {r["case"]: r for r in rows}, kept()
+        write_table(table, [new.get(c) or old[c] for c in CASES if c in new or c in old], COLUMNS)
     print(f"{sum(r['passed'] for r in rows)}/{len(rows)} passed; table {table}")
     return 0 if all(r["passed"] for r in rows) else 1
 

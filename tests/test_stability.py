@@ -96,3 +96,28 @@ def test_the_sweep_lists_every_matrix_case():
     names = [c["name"] for c in sweep["case"]]
     assert sorted(names) == sorted(c for c in sm.CASES if c not in sm.FINE)
     assert all(c["scene"] == f"../stability/{c['name']}.toml" for c in sweep["case"])
+
+
+def test_the_driver_keeps_rows_another_driver_wrote_meanwhile(tmp_path, monkeypatch):
+    """Two drivers on one table: the rows another one writes while a case runs survive this
+    one's write (the kept rows are read just before writing, not when the driver starts)."""
+    import csv
+
+    from mfemcontact.io.output import write_table
+
+    table = tmp_path / "table.csv"
+
+    def row(case, steps):
+        return {c: "" for c in sm.COLUMNS} | dict(case=case, passed=True, steps=steps, wall_s=1.0, reason="")
+
+    write_table(table, [row("P_0.05", 1)], sm.COLUMNS)
+
+    def run_case(name, out, rim_factor):  # meanwhile another driver writes its row
+        write_table(table, [row("P_0.05", 1), row("P_4", 2)], sm.COLUMNS)
+        return row(name, 3)
+
+    monkeypatch.setattr(sm, "run_case", run_case)
+    sm.main(["--cases", "large_steps", "--table", str(table), "--out", str(tmp_path / "runs")])
+    with open(table, newline="") as fh:
+        got = {r["case"]: r["steps"] for r in csv.DictReader(fh)}
+    assert got == {"P_0.05": "1", "P_4": "2", "large_steps": "3"}
