@@ -98,6 +98,16 @@ class NormalLoading:
                           f"{its} Newton its, {ev['n_contact']} contact nodes")
 
 
+def zone_after(state: RunState, stick: np.ndarray) -> np.ndarray | None:
+    """The stick zone after a shear step whose sticking nodes are ``stick``: those nodes at the
+    first shear step, then the zone's nodes that stick again; None when it is not followed (the
+    mesh changed)."""
+    if state.t == 0.0:
+        return stick
+    zone = state.stick_zone
+    return zone & stick if zone is not None and zone.shape == stick.shape else None
+
+
 def zone_left(state: RunState) -> bool:
     """Does the stick zone of the shear still have nodes (False when it is not followed)?"""
     return state.stick_zone is not None and bool(state.stick_zone.any())
@@ -150,10 +160,8 @@ class Shear:
         nodes stick; stick_zone, the stick zone would be empty after this step (where the zone
         is not followed, the count)."""
         if self.L.gross_sliding == "stick_zone":
-            stick = np.asarray(ev["state"]) == STATE_STICK
-            zone = state.stick_zone
-            if state.t == 0.0 or (zone is not None and zone.shape == stick.shape):
-                after = stick if state.t == 0.0 else zone & stick
+            after = zone_after(state, np.asarray(ev["state"]) == STATE_STICK)
+            if after is not None:
                 return ev["n_contact"] > 0 and not after.any()
         return sliding(ev["n_contact"], ev["n_stick"], self.L.static_stick_fraction)
 
@@ -168,14 +176,10 @@ class Shear:
         return False
 
     def committed(self, state: RunState, inc: Increment, ev: dict, rec: "ContactRecorder") -> None:
-        first = state.t == 0.0
         gross = state.d_gross is None and self.gross(state, ev)  # (before the zone is updated)
+        # the stick zone: the nodes that stick at every shear step (summary.stick_zone_release)
+        state.stick_zone = zone_after(state, np.asarray(ev["state"]) == STATE_STICK)
         state.t = inc.t
-        stick = np.asarray(ev["state"]) == STATE_STICK
-        if first:  # the stick zone: the nodes that stick at every shear step (summary.stick_zone_release)
-            state.stick_zone = stick
-        elif state.stick_zone is not None:
-            state.stick_zone = state.stick_zone & stick if state.stick_zone.shape == stick.shape else None
         if gross:
             state.d_gross = inc.d
         elif state.d_gross is not None and \

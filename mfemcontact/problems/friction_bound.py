@@ -98,7 +98,8 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
           rho_T_retries: tuple = RHO_T_RETRIES, start: float = 1.0, **law_options) -> newton.NewtonResult:
     """The step solve from x0 (:func:`solve_law`) at rho_T x ``start``; if it fails and the
     problem has tangential unknowns, again from x0 at each smaller scale of ``rho_T_retries``
-    in turn (module docstring).  A solve at a scale below 1 is polished at the scene's rho_T.
+    in turn, last at the smallest scale with the tributary-area term left out of the matrix
+    (module docstring).  A solve at a scale below 1 is polished at the scene's rho_T.
     ``iterations`` is the total of all attempts; a converged solve at a scale f < 1 appends
     ``{"rho_T_scale": f}`` to ``log`` (:func:`scale_used`: the stepper starts the next step
     there)."""
