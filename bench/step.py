@@ -25,7 +25,8 @@ Every call is timed in place (wrappers around the instance methods, no change to
   element values) and of Newton.
 
 Every (size, solver, order) runs in its own child process, so its peak memory
-(``peak_MB``) is its own.  Prints per size the seconds per Newton iteration of each
+(``peak_MB``) is its own; ``factor_MB`` is the part of it the kept PARDISO factors take
+(MKL's own count, condensed path).  Prints per size the seconds per Newton iteration of each
 part, the peak memory, a line ``speedup vs direct: X.XX`` (direct / condensed,
 measured one after the other), and the growth exponent b of t = c n^b of each part
 over the sizes (numpy.polyfit on log-log).  Writes results/bench/step.csv.
@@ -167,7 +168,8 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
 
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB (Linux)
     lin = getattr(solve_inner, "solver", None)
-    return dict(factor=factor, solver=label, order=order, mesh=mesh, status="ok", h_rim=h, n_unknowns=prob.size,
+    fac = getattr(lin, "_factor", None)  # the kept PARDISO factors: their memory (MKL's count)
+    return dict(factor_MB=fac.memory_mb if fac is not None else None,factor=factor, solver=label, order=order, mesh=mesh, status="ok", h_rim=h, n_unknowns=prob.size,
                 n_contact=prob.n_c, setup_s=setup, newton_its=its, cutbacks=cutbacks, peak_MB=peak,
                 factorisations=getattr(lin, "factorisations", its), linear_its=lin_its,
                 **{f"{k}_s_per_it": v / its for k, v in parts.items()}, factor_s_per_it=factor_s / its,
@@ -185,6 +187,43 @@ def _child(factor: int, kind: str, order: int, mesh: str = "ball") -> dict:
         return dict(factor=factor, solver=kind, order=order, mesh=mesh,
                     status="failed: " + (out.stderr.strip().splitlines() or ["no output"])[-1])
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def write(rows: list[dict], out_path: Path, merge: bool, report: bool = False) -> None:
+    """Write the measured rows (with the kept rows of ``out_path`` if ``merge``) and the growth
+    exponent of each part per (mesh, solver, order); called after every measurement, so a
+    killed benchmark keeps the sizes it finished.  ``report``: print the exponents."""
+    if merge and out_path.exists():
+        from mfemcontact.io.output import read_history
+
+        key = lambda r: (str(r["mesh"]), int(r["factor"]), str(r["solver"]), int(r["order"]))  # noqa: E731
+        new = {key(r) for r in rows}
+        old = [{k: v for k, v in r.items() if not k.endswith("_exponent")} for r in read_history(out_path)]
+        for r in old:  # rows of before the mesh families are the ball's
+            if not r.get("mesh"):
+                r["mesh"] = "ball"
+        rows = [r for r in old if key(r) not in new] + rows
+    rows = [r for r in rows if r.get("status", "ok") == "ok"]
+    rows.sort(key=lambda r: (str(r["mesh"]), str(r["solver"]), int(r["order"]), int(r["n_unknowns"])))
+    for mesh, kind, order in sorted({(r["mesh"], r["solver"], int(r["order"])) for r in rows}):
+        sel = [r for r in rows if (r["mesh"], r["solver"], int(r["order"])) == (mesh, kind, order)]
+        if len(sel) < 2:
+            continue
+        n = np.log([r["n_unknowns"] for r in sel])
+        line = []
+        for p in PARTS + ("total",):
+            b = np.polyfit(n, np.log([max(r[p + "_s_per_it"], 1e-9) for r in sel]), 1)[0]
+            for r in sel:
+                r[f"{p}_exponent"] = b
+            line.append(f"{p} {b:.2f}")
+        if report:
+            print(f"growth exponents, {mesh} {kind} p = {order}: " + ", ".join(line))
+    from mfemcontact.io.output import write_table
+
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    out = write_table(out_path, rows, cols)
+    if report:
+        print(f"wrote {out}")
 
 
 def main(argv=None) -> int:
@@ -222,6 +261,7 @@ def main(argv=None) -> int:
                     continue
                 r = _child(f, kind, order, args.mesh)
                 rows.append(r)
+                write(rows, Path(args.out), args.merge)
                 if "status" in r and r["status"] != "ok":
                     print(f"p = {order} a_H/{f} {kind}: {r['status']}", flush=True)
                     continue
@@ -234,35 +274,7 @@ def main(argv=None) -> int:
                     base = r
                 elif base is not None:
                     print(f"speedup vs {kind}: {r['total_s_per_it'] / base['total_s_per_it']:.2f}", flush=True)
-    if args.merge and Path(args.out).exists():
-        from mfemcontact.io.output import read_history
-
-        key = lambda r: (str(r["mesh"]), int(r["factor"]), str(r["solver"]), int(r["order"]))  # noqa: E731
-        new = {key(r) for r in rows}
-        old = [{k: v for k, v in r.items() if not k.endswith("_exponent")} for r in read_history(Path(args.out))]
-        for r in old:  # rows of before the mesh families are the ball's
-            if not r.get("mesh"):
-                r["mesh"] = "ball"
-        rows = [r for r in old if key(r) not in new] + rows
-    rows = [r for r in rows if r.get("status", "ok") == "ok"]
-    rows.sort(key=lambda r: (str(r["mesh"]), str(r["solver"]), int(r["order"]), int(r["n_unknowns"])))
-    for mesh, kind, order in sorted({(r["mesh"], r["solver"], int(r["order"])) for r in rows}):
-        sel = [r for r in rows if (r["mesh"], r["solver"], int(r["order"])) == (mesh, kind, order)]
-        if len(sel) < 2:
-            continue
-        n = np.log([r["n_unknowns"] for r in sel])
-        line = []
-        for p in PARTS + ("total",):
-            b = np.polyfit(n, np.log([max(r[p + "_s_per_it"], 1e-9) for r in sel]), 1)[0]
-            for r in sel:
-                r[f"{p}_exponent"] = b
-            line.append(f"{p} {b:.2f}")
-        print(f"growth exponents, {mesh} {kind} p = {order}: " + ", ".join(line))
-    from mfemcontact.io.output import write_table
-
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    out = write_table(Path(args.out), rows, cols)
-    print(f"wrote {out}")
+    write(rows, Path(args.out), args.merge, report=True)
     return 0
 
 

@@ -9,7 +9,8 @@ Sample runs:
 
 The neo-Hookean study scenes (drivers/sphere_shear.py for the boundary conditions)
 are run with one setting changed at a time from the study default (p = 1, rim
-element a_H/8 in the refined ball, dt_max = 0.3 s, direct solver):
+element a_H/8 in the refined ball, dt_max = 0.3 s, the default linear solver
+``condensed``):
 
 - rim element a_H/4, a_H/16 (hanging-node refinement of the ball 1.4 a_H);
 - rim band: the ball at a_H/8 and a band 0.35 a_H on either side of the Hertz
@@ -21,7 +22,7 @@ element a_H/8 in the refined ball, dt_max = 0.3 s, direct solver):
   and, at 0.27 N, p = 2 with the ball at a_H/4 and a 0.45 a_H rim band at a_H/8, and
   p = 3 at a_H/2 (node spacing a_H/6, 84k unknowns);
 - dt_max = 0.6 s and 0.15 s (the time-step control);
-- the Krylov solver instead of PARDISO;
+- the Krylov solver (AMG block preconditioner) instead of the kept factorisation;
 - the watchdog line search (``solver.watchdog = 3``, the default since the
   stability study); every other case keeps the monotone line search it was
   first run with (``solver.watchdog = 0``), so their costs compare;
@@ -38,7 +39,10 @@ both.  A rim-band case whose rim (the nodes that changed
 contact state up to the static point) left the band gets the status "rim leaves
 the band" and is not a candidate.  The cheapest case (CPU time: wall times of runs that
 shared the cores are inflated, see :func:`plot`) within 1 % on A_s/A_0 is printed
-per load.  Writes results/accuracy_cost/{table.csv, pareto.png}.
+per load.  Writes results/accuracy_cost/{table.csv, pareto.png}.  The plot also draws the
+Pareto front of the same settings solved with PARDISO on the full block system, the default
+before issue 12 (``table_direct.csv``, kept as it was measured), so the move of the front
+is seen.
 """
 
 from __future__ import annotations
@@ -56,6 +60,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from mfemcontact.io.summary import static_point  # noqa: E402
 
+#: the same settings solved with the direct path (PARDISO on the full block system), the
+#: default when they were first run; kept to show the move of the CPU-time front
+BEFORE = "table_direct.csv"
 RIM_BAND = 0.35  # half-width / a_H of the rim band (discretisation.rim_band)
 COLUMNS = ["load_N", "case", "order", "rim_factor", "rim_band", "dt_max", "solver", "watchdog", "n_unknowns", "steps",
            "newton_its", "wall_s", "cpu_s", "peak_MB", "As_over_A0", "Qs", "ds", "err_As_over_A0", "err_Qs",
@@ -73,7 +80,7 @@ class Setting:
     order: int = 1
     factor: float = 8.0          # a_H / rim element size
     dt_max: float = 0.3          # s
-    solver: str = "direct"
+    solver: str = "condensed"     # solver.linear_solver (the default; table_direct.csv: "direct")
     band: float = 0.0            # discretisation.rim_band
     watchdog: int = 0            # solver.watchdog (0: the monotone line search of the first runs)
     scene: str | None = None     # another scene as it is (make demo) instead of the study scene
@@ -266,7 +273,7 @@ def main(argv=None) -> int:
                                  f"{100 * both[0]['err_As_vs_other_order']:.2f} %, {both[0]['cpu_s']:.0f} CPU s)"
                                  if both else "none"))
     write_table(out / "table.csv", table, COLUMNS)
-    plot(table, args.loads, out / "pareto.png", amr=amr_rows(), ref_As=ref_As)
+    plot(table, args.loads, out / "pareto.png", amr=amr_rows(), ref_As=ref_As, before=before_rows(out))
     print(f"wrote {out / 'table.csv'}, {out / 'pareto.png'} ({len(table)} rows)")
     return 0
 
@@ -277,6 +284,17 @@ def amr_rows() -> list[dict]:
 
     path = ROOT / "results" / "amr" / "table.csv"
     return read_history(path) if path.exists() else []
+
+
+def before_rows(out: Path) -> list[dict]:
+    """The rows of the same settings solved with the direct path (``BEFORE``; none if absent)."""
+    from mfemcontact.io.output import read_history
+
+    path = out / BEFORE
+    rows = read_history(path) if path.exists() else []
+    for r in rows:
+        r["load_N"] = float(r["load_N"])
+    return rows
 
 
 def plot_from_tables(out: Path, loads) -> int:
@@ -290,15 +308,17 @@ def plot_from_tables(out: Path, loads) -> int:
         ref_As.update({float(r["load_N"]): float(r["As_over_A0"]) for r in table if r["case"] == label})
     for r in table:
         r["load_N"] = float(r["load_N"])
-    plot(table, loads, out / "pareto.png", amr=amr_rows(), ref_As=ref_As)
+    plot(table, loads, out / "pareto.png", amr=amr_rows(), ref_As=ref_As, before=before_rows(out))
     print(f"wrote {out / 'pareto.png'}")
     return 0
 
 
-def plot(table, loads, path: Path, amr=(), ref_As=None) -> None:
+def plot(table, loads, path: Path, amr=(), ref_As=None, before=()) -> None:
     """Error of A_s/A_0 against CPU time, the Pareto front of each load as a line; the runs of
     the AMR study (``amr``: rows of results/amr/table.csv, errors against ``ref_As``, the
-    reference A_s/A_0 per load) as triangles (rim following) and diamonds (its static band).
+    reference A_s/A_0 per load) as triangles (rim following) and diamonds (its static band);
+    the front of the same settings solved with the direct path (``before``: rows of
+    table_direct.csv, their own errors) as a dotted line with small dots.
 
     CPU time (user + system of the run's process, all threads), not wall time: part of
     the runs shared the 2 cores with other work, which inflates their wall time by up
@@ -322,6 +342,14 @@ def plot(table, loads, path: Path, amr=(), ref_As=None) -> None:
                 ax.loglog(*pts[k], "x", color=f"C{j}")
         front = sorted((valid[i] for i in pareto_front([pts[k] for k in valid])), key=lambda i: pts[i][0])
         ax.plot([pts[i][0] for i in front], [pts[i][1] for i in front], "-", color=f"C{j}", lw=0.8)
+        old = [(float(r["cpu_s"]), 100 * float(r["err_As_over_A0"])) for r in before
+               if r["load_N"] == load and float(r["err_As_over_A0"]) > 0 and r["status"] == "ok"]
+        if old:
+            ax.loglog(*zip(*old), ".", color=f"C{j}", alpha=0.5, ms=4,
+                      label=f"P = {load} N, direct path (before)")
+            of = sorted(pareto_front(old))
+            of = sorted((old[i] for i in of))
+            ax.plot([c for c, _ in of], [e for _, e in of], ":", color=f"C{j}", lw=0.9, alpha=0.7)
         for r, (c, e) in zip(rr, pts):
             special = r["case"] in ("default", "make_demo")
             if special:
@@ -333,8 +361,11 @@ def plot(table, loads, path: Path, amr=(), ref_As=None) -> None:
             e = 100 * abs(float(r["As_over_A0"]) / ref_As[load] - 1)
             c = float(r["cpu_s"])
             ax.loglog(c, max(e, 1e-3), "^" if r["method"] == "adaptive" else "D", color=f"C{j}", mfc="none")
-            ax.annotate(f"{r['method']} a_H/{float(r['rim_factor']):g} (AMR study)", (c, max(e, 1e-3)),
-                        fontsize=6, xytext=(3, -8), textcoords="offset points")
+            ax.annotate(f"/{float(r['rim_factor']):.0f}", (c, max(e, 1e-3)), fontsize=5, color=f"C{j}",
+                        xytext=(3, -6), textcoords="offset points")
+    if amr:  # legend entries of the AMR study's markers (annotated with a_H / finest h)
+        ax.plot([], [], "^", color="0.4", mfc="none", label="rim following (AMR study), a_H/h")
+        ax.plot([], [], "D", color="0.4", mfc="none", label="its static band")
     ax.axhline(1.0, color="k", lw=0.7, ls="--")
     plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
     for axis in (ax.xaxis, ax.yaxis):
@@ -342,9 +373,10 @@ def plot(table, loads, path: Path, amr=(), ref_As=None) -> None:
         axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("CPU time [s] (2 threads; wall time on 2 free cores ~ CPU / 1.7)")
     ax.set_ylabel("error of $A_s/A_0$ [%] vs the finest run")
-    ax.set_title("square: study default, star: make demo, x: rim left the band; line: Pareto front;\n"
-                 "triangle: rim following, diamond: its static band (drivers/amr_study.py)", fontsize=8)
-    ax.legend(fontsize=8)
+    ax.set_title("square: study default, star: make demo, x: rim left the band; line: Pareto front\n"
+                 "(dotted: the direct path before); triangle: rim following, diamond: its static band "
+                 "(amr_study)", fontsize=8)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
 

@@ -49,7 +49,7 @@ def test_the_driver_refuses_it_with_one_line_not_a_traceback(tmp_path, monkeypat
 def test_estimate_brackets_the_measured_peaks():
     """Within 35 % of every condensed p = 1 peak in results/bench/step.csv (the fit's data)."""
     rows = [r for r in read_history(ROOT / "results" / "bench" / "step.csv")
-            if r["solver"] == "condensed" and int(r["order"]) == 1]
+            if r["solver"] == "condensed" and int(r["order"]) == 1 and (r.get("mesh") or "ball") == "ball"]
     assert len(rows) >= 3
     for r in rows:
         est = costs.estimate_peak_mb(int(r["n_unknowns"]), 1, "condensed")

@@ -183,7 +183,7 @@ def _discretisation(r: dict) -> str:
                  else f"a_H/{rim:g}")
     if float(r["dt_max"]) != 0.3:
         parts.append(f"dt_max {float(r['dt_max']):g} s")
-    if r["solver"] != "direct":
+    if r["solver"] != "condensed":
         parts.append(r["solver"])
     if int(r["watchdog"]):
         parts.append(f"watchdog {r['watchdog']}")
@@ -193,15 +193,20 @@ def _discretisation(r: dict) -> str:
 def accuracy_cost() -> str:
     """One setting at a time from the study default (results/accuracy_cost/table.csv)."""
     out = []
+    before_path = RESULTS / "accuracy_cost" / "table_direct.csv"
+    before = ({(r["load_N"], r["case"]): r for r in read_csv(before_path)} if before_path.exists() else {})
     for r in read_csv(RESULTS / "accuracy_cost" / "table.csv"):
         ref = float(r["err_As_over_A0"]) == 0.0 and float(r["err_Qs"]) == 0.0
+        old = before.get((r["load_N"], r["case"]))
         err = (lambda key: "ref." if ref else pct(r[key]))
         case = r["case"] + ("" if r["status"] == "ok" else f" ({r['status']})")
         out.append([r["load_N"], case, _discretisation(r), thousands(r["n_unknowns"]),
-                    f"{r['steps']} / {r['newton_its']}", thousands(r["cpu_s"]), thousands(r["wall_s"]),
+                    f"{r['steps']} / {r['newton_its']}", thousands(r["cpu_s"]),
+                    thousands(old["cpu_s"]) if old and r["solver"] != "krylov" else "-", thousands(r["wall_s"]),
                     thousands(r["peak_MB"]), f(r["As_over_A0"], 4), err("err_As_over_A0"),
                     pct(r["err_As_vs_other_order"]), err("err_Qs"), err("err_ds"), err("err_AQ_curve")])
-    return table(["P [N]", "case", "discretisation", "unknowns", "steps / its", "CPU [s]", "wall [s]",
+    return table(["P [N]", "case", "discretisation", "unknowns", "steps / its", "CPU [s]",
+                  "CPU, direct path [s]", "wall [s]",
                   "peak [MB]", "A_s/A_0", "err A_s/A_0", "vs other order", "err Q_s", "err d_s",
                   "err A(Q)"], out)
 
@@ -460,7 +465,7 @@ SOURCES = {
     "study": ["results/summary.csv"],
     "mesh_independence": ["results/mesh_independence/table.csv"],
     "coulomb_orowan": ["results/sphere_coulomb_orowan/comparison.csv"],
-    "accuracy_cost": ["results/accuracy_cost/table.csv"],
+    "accuracy_cost": ["results/accuracy_cost/table.csv", "results/accuracy_cost/table_direct.csv"],
     "step_bench": ["results/bench/step.csv", "results/bench/step_before.csv"],
     "stability": ["results/stability/table.csv"],
     "line_search": ["results/stability/table_monotone.csv", "results/stability/table.csv"],
