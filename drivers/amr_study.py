@@ -3,8 +3,8 @@
 Sample runs:
     python drivers/amr_study.py --rim-factor 16              # a_H/16 at 0.27 and 2.12 N (minutes)
     python drivers/amr_study.py --published --loads 2.12     # the published rim size (25 um at 2.12 N)
-    python drivers/amr_study.py --published --loads 2.12 --methods adaptive --region 1.15
-                                                             # the static base only over 1.15 a_H
+    python drivers/amr_study.py --published --loads 2.12 --methods adaptive --region 1.4
+                                                             # the adaptive base over the band's disc
     python drivers/amr_study.py --table-only
 
 The neo-Hookean study scenes (drivers/sphere_shear.py: bottom clamped but for the rigid
@@ -16,10 +16,11 @@ under the surface, the bulk under the disc at ~a_H/8, levels to ~a_H/2), h = a_H
 - ``adaptive``: ``discretisation.rim_following``: the layer at 2 h, and after every
   committed step h within ``amr_margin`` = 2 h of the current contact front.
 
-The surface layer covers the disc of ``discretisation.rim_refine_factor`` = 1.4 a_H (the
-band's design: it holds the band and the rim's path).  ``--region F`` gives the adaptive run a
-base over F a_H only (column region_factor, label suffix ``_rF``): the contact at d = 0 reaches
-about 1.06 a_H, and outside it the front rule refines where the rim goes anyway.
+The band's surface layer covers the disc of ``discretisation.rim_refine_factor`` = 1.4 a_H
+(its design: it holds the band and the rim's path).  An adaptive run's base covers
+``--region F`` a_H, by default 1.15 (``ADAPTIVE_REGION``; column region_factor, label suffix
+``_rF`` unless F = 1.4, the rows of the first runs): the contact at d = 0 reaches about
+1.06 a_H, and outside it the front rule refines where the rim goes anyway.
 
 Each run is a child process (mfemcontact.costs.run_case: wall, CPU time and peak memory
 from the OS; a killed run resumes).  ``results/amr/table.csv``: one row per run as it
@@ -46,6 +47,10 @@ COLUMNS = ["load_N", "method", "h_min_um", "rim_factor", "peak_unknowns", "cpu_s
            "region_factor"]
 METHODS = ("band", "adaptive")
 REGION = 1.4  # discretisation.rim_refine_factor of the study scenes: the disc of the surface layer / a_H
+#: the adaptive runs' default base disc / a_H (``--region``): at the published size it gives
+#: 0.49x / 0.51x the band's peak unknowns at 0.27 / 2.12 N against 0.59x / 0.63x with the
+#: band's 1.4, with A_s/A_0 within 0.23 % of the band at both loads (README, rim following)
+ADAPTIVE_REGION = 1.15
 
 
 def overrides(load: float, method: str, rim_factor: float, region: float = REGION) -> dict:
@@ -151,8 +156,9 @@ def main(argv=None) -> int:
                          "rim-factor a_H / h to 0.1); its band run is the resolution study's run when "
                          "that has finished (its folder is copied, not run again)")
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
-    ap.add_argument("--region", type=float, default=REGION,
-                    help=f"the adaptive runs' surface-layer disc / a_H (default {REGION}, the band's)")
+    ap.add_argument("--region", type=float, default=ADAPTIVE_REGION,
+                    help=f"the adaptive runs' surface-layer disc / a_H (default {ADAPTIVE_REGION}; "
+                         f"{REGION} is the band's)")
     ap.add_argument("--table-only", action="store_true")
     ap.add_argument("--rederive", action="store_true",
                     help="recompute the static point of the finished runs from their folders (costs kept)")

@@ -224,7 +224,7 @@ def predicted(case: Case, coarser: dict) -> dict:
     from mfemcontact.costs import available_mb, estimate_peak_mb
 
     n = 4 * int(coarser["n_unknowns"])
-    est = estimate_peak_mb(n, case.order, "condensed")
+    est = estimate_peak_mb(n, case.order, "condensed", "layer")
     return dict(n_unknowns=n, n_contact_nodes=4 * int(coarser["n_contact_nodes"]), rim_element_um=math.nan,
                 estimated_peak_MB=est, predicted=True, fits=est <= 0.9 * available_mb())
 

@@ -74,21 +74,34 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
 # -- memory estimate before a run -----------------------------------------------------------
 
 # Peak resident memory of a contact run, fitted to the step benchmark (bench/step.py,
-# results/bench/step.csv, 2.12 N scene, p = 1, 44k-417k unknowns, numpy.polyfit of
-# log(peak - BASE) on log n): MB = BASE + C n^EXP for the condensed path with
-# single-precision factors; the direct path (1.6-2.0 x the growing part at 44k-115k) and
-# p >= 2 (denser rows, more fill; not yet measured on the sphere: a conservative factor)
-# are scaled.
+# results/bench/step.csv, 2.12 N scene, condensed path with single-precision factors,
+# numpy.polyfit of log(peak - BASE) on log n): MB = BASE + C n^EXP per mesh family, since
+# the fill of the factors depends on the mesh's shape:
+# - "ball": hanging-node levels in a ball around the summit (p = 1, 44k-417k unknowns);
+# - "layer": levels confined to a surface layer (``discretisation.rim_depth_layers`` > 0,
+#   the resolution study's meshes; p = 1, 49k-1.0M unknowns): the factors of a thin
+#   refined layer fill like a two-dimensional problem's, about 12 kB per unknown at 0.5-1M.
+# The direct path (1.6-2.0 x the growing part at 44k-115k) and p >= 2 (denser rows, more
+# fill) are scaled.
 MEMORY_BASE_MB = 380.0
-MEMORY_COEFF_MB = 1.66e-3
-MEMORY_EXPONENT = 1.195
+MEMORY_FIT = {"ball": (1.66e-3, 1.195), "layer": (1.78e-3, 1.14)}  # (C [MB], EXP)
 MEMORY_FACTOR = {"condensed": 1.0, "direct": 2.0, "auto": 2.0, "krylov": 1.0}
 MEMORY_ORDER_FACTOR = {1: 1.0, 2: 1.6, 3: 2.2}
 
 
-def estimate_peak_mb(n_unknowns: int, order: int = 1, solver: str = "condensed") -> float:
-    """Estimated peak memory (MB) of a contact run with n unknowns (a fit, +-30 %)."""
-    grow = MEMORY_COEFF_MB * float(n_unknowns) ** MEMORY_EXPONENT
+def mesh_family(scene) -> str:
+    """The memory fit a scene's mesh belongs to: "layer" (refinement confined to a surface
+    layer, ``discretisation.rim_depth_layers`` > 0) or "ball"."""
+    return "layer" if getattr(scene.discretisation, "rim_depth_layers", 0) > 0 else "ball"
+
+
+def estimate_peak_mb(n_unknowns: int, order: int = 1, solver: str = "condensed", mesh: str = "ball") -> float:
+    """Estimated peak memory (MB) of a contact run with n unknowns on a mesh of family ``mesh``
+    ("ball" or "layer", :func:`mesh_family`); a fit, +-35 %."""
+    if mesh not in MEMORY_FIT:
+        raise ValueError(f"mesh = {mesh!r}: one of {sorted(MEMORY_FIT)}")
+    coeff, exponent = MEMORY_FIT[mesh]
+    grow = coeff * float(n_unknowns) ** exponent
     return MEMORY_BASE_MB + grow * MEMORY_FACTOR.get(solver, 2.0) * MEMORY_ORDER_FACTOR.get(order, 2.2)
 
 
@@ -120,7 +133,7 @@ def memory_check(scene, prob, margin: float = 0.9) -> dict:
     A0 = prob.A0[prob.A0 > 0]
     # a nodal tributary area is about (edge / p)^2 on a regular face: edge ~ p sqrt(A)
     rim_um = float(d.order * np.sqrt(A0.min()) * 1e6) if A0.size else float("nan")
-    est = estimate_peak_mb(prob.size, d.order, scene.solver.linear_solver)
+    est = estimate_peak_mb(prob.size, d.order, scene.solver.linear_solver, mesh_family(scene))
     avail = available_mb()
     info = dict(rim_element_um=rim_um, n_contact_nodes=int(prob.n_c), n_unknowns=int(prob.size),
                 estimated_peak_MB=est, available_MB=avail)

@@ -46,11 +46,26 @@ def test_the_driver_refuses_it_with_one_line_not_a_traceback(tmp_path, monkeypat
     assert err.startswith("error: discretisation.rim_element_size") and "estimated peak memory" in err
 
 
-def test_estimate_brackets_the_measured_peaks():
-    """Within 35 % of every condensed p = 1 peak in results/bench/step.csv (the fit's data)."""
+@pytest.mark.parametrize("mesh", ["ball", "layer"])
+def test_estimate_brackets_the_measured_peaks(mesh):
+    """Within 35 % of every condensed p = 1 peak of the family in results/bench/step.csv (the
+    fit's data; rows without the mesh column are the ball's)."""
     rows = [r for r in read_history(ROOT / "results" / "bench" / "step.csv")
-            if r["solver"] == "condensed" and int(r["order"]) == 1 and (r.get("mesh") or "ball") == "ball"]
+            if r["solver"] == "condensed" and int(r["order"]) == 1 and (r.get("mesh") or "ball") == mesh]
     assert len(rows) >= 3
     for r in rows:
-        est = costs.estimate_peak_mb(int(r["n_unknowns"]), 1, "condensed")
+        est = costs.estimate_peak_mb(int(r["n_unknowns"]), 1, "condensed", mesh)
         assert abs(est / float(r["peak_MB"]) - 1) < 0.35, (r["n_unknowns"], est, r["peak_MB"])
+
+
+def test_the_layer_family_is_read_from_the_scene():
+    from mfemcontact.io.scene import load_scene
+
+    scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
+    assert costs.mesh_family(scene) == "ball"
+    layer = scene.with_overrides({"discretisation.rim_depth_layers": 2, "discretisation.rim_nc_levels": 4})
+    assert costs.mesh_family(layer) == "layer"
+    n = 500_000
+    assert costs.estimate_peak_mb(n, mesh="layer") < costs.estimate_peak_mb(n, mesh="ball")
+    with pytest.raises(ValueError, match="mesh"):
+        costs.estimate_peak_mb(n, mesh="cube")

@@ -134,9 +134,10 @@ def test_amr_study_compares_band_and_adaptive_at_the_same_finest_size():
         load_scene(rs.study_scene(2.12)).with_overrides(over)
     assert {"load_N", "method", "h_min_um", "peak_unknowns", "cpu_s", "peak_MB", "As_over_A0", "Qs",
             "ds"} <= set(amr.COLUMNS)
-    # --region: a smaller base disc for the adaptive run only, in its label; the default is the
-    # study scenes' own disc
+    # --region: a smaller base disc for the adaptive run only, in its label (none for the study
+    # scenes' own disc, the band's); the default base still holds the contact at d = 0 (1.06 a_H)
     assert load_scene(rs.study_scene(2.12)).discretisation.rim_refine_factor == amr.REGION
+    assert 1.06 < amr.ADAPTIVE_REGION < amr.REGION
     small = amr.overrides(2.12, "adaptive", 16.0, 1.15)
     assert small == {**adaptive, "discretisation.rim_refine_factor": 1.15}
     assert amr.label(2.12, "adaptive", 16.0, 1.15) == "P2.12_adaptive_aH16_r1.15"

@@ -241,18 +241,25 @@ def _step_table(rows: list[dict], with_before: bool) -> str:
                     and x["order"] == order), None)
         prev = before.get(fac) if order == "1" else None
         tot = float(r["total_s_per_it"])
-        cells = [f"{order}", f"a_H/{fac}", thousands(r["n_unknowns"]), r["newton_its"],
+        cuts = int(float(r.get("cutbacks") or 0))
+        cells = [f"{order}", f"a_H/{fac}", thousands(r["n_unknowns"]),
+                 r["newton_its"] + (f" ({cuts} cut-back{'s' if cuts > 1 else ''})" if cuts else ""),
                  f"{int(float(r['factorisations']))} / {int(float(r['linear_its']))}",
                  g(tot, 3)] + [g(float(r[k + "_s_per_it"]), 2) for k in parts]
         cells.append(f"{float(r['peak_MB']) / 1e3:.1f} ({float(r['peak_MB']) / float(r['n_unknowns']) * 1e3:.0f})")
-        cells.append(g(float(old["total_s_per_it"]), 3) if old else "-")
+        cells.append(f"{g(float(old['total_s_per_it']), 3)} ({old['newton_its']} its)" if old else "-")
         cells.append(f"x{float(old['total_s_per_it']) / tot:.2f}" if old else "-")
+        # the whole measured solve (Newton iterations x seconds each): the paths may need
+        # different iteration counts (a cut-back in one of them)
+        cells.append(f"x{float(old['total_s_per_it']) * float(old['newton_its']) / (tot * float(r['newton_its'])):.2f}"
+                     if old else "-")
         if with_before:
             cells.append(g(float(prev["total_s_per_it"]), 3) if prev else "-")
         out.append(cells)
     text = table(["p", "rim", "unknowns", "Newton its", "factorisations / FGMRES its", "s / iteration",
                   "assembly", "contact", "linear solve", "bookkeeping", "peak GB (kB / unknown)",
-                  "direct [s]", "speed-up"] + (["direct, previous table [s]"] if with_before else []), out)
+                  "direct [s] (its)", "speed-up per iteration", "speed-up of the solve"]
+                 + (["direct, previous table [s]"] if with_before else []), out)
     for order in sorted({r["order"] for r in new}):
         sel = [r for r in new if r["order"] == order]
         if len(sel) >= 2 and sel[0].get("total_exponent") not in (None, ""):

@@ -567,7 +567,9 @@ class Discretisation(_Section):
                                 "(2 rim_element_size, no band) and after every committed step "
                                 "the last level is put where the contact front is now and taken "
                                 "away where it left (problems/adapt.py); needs rim_element_size, "
-                                "rim_nc_levels >= 1 and rim_depth_layers >= 1",
+                                "rim_nc_levels >= 1 and rim_depth_layers >= 1; the layer covers "
+                                "rim_refine_factor a_H (1.15 halves the unknowns of the band "
+                                "design's 1.4: README, rim following)",
                                 type="bool", used=_kind("contact"))
     amr_margin: float = _spec(2.0, "rim following: the finest level covers the elements within "
                               "this many rim_element_size of the flagged faces (the rim moves "
