@@ -2,7 +2,8 @@
 """Time per Newton iteration of the sphere shear problem, split into its parts.
 
 The P = 2.12 N neo-Hookean study scene is solved for its normal loading (4 steps) and
-the first shear steps (a failed solve cut back into halves, whose iterations count) on meshes whose rim element is a_H / f, of one of two families
+the first shear steps (``--shear-steps``, 2 of 0.2 s; a failed solve cut back into halves,
+whose iterations count) on meshes whose rim element is a_H / f, of one of two families
 (``--mesh``):
 
 - ``ball`` (the scene's own mesh): hanging-node levels in the ball within 1.4 a_H of the
@@ -135,6 +136,7 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     t_newton = 0.0
     P, V = scene.loading.normal_load, scene.loading.shear_velocity
     cutbacks = 0
+    failures = []  # why a solve was cut back
 
     def advance(P0: float, t0: float, P1: float, t1: float, depth: int = 0) -> None:
         """Solve from the converged state at (load P0, time t0) to (P1, t1); a failed solve is
@@ -153,6 +155,8 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
         if depth >= 6:
             raise RuntimeError(f"a_H/{factor}: Newton failed at {st} after {depth} cut-backs: {res.reason}")
         cutbacks += 1
+        failures.append(f"{'normal' if t1 == 0.0 else 'shear'} step to P = {P1:.4g} N, t = {t1:.4g} s: "
+                        f"{res.reason} after {res.iterations} iterations")
         Pm, tm = 0.5 * (P0 + P1), 0.5 * (t0 + t1)
         advance(P0, t0, Pm, tm, depth + 1)
         advance(Pm, tm, P1, t1, depth + 1)
@@ -169,24 +173,32 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB (Linux)
     lin = getattr(solve_inner, "solver", None)
     fac = getattr(lin, "_factor", None)  # the kept PARDISO factors: their memory (MKL's count)
-    return dict(factor_MB=fac.memory_mb if fac is not None else None,factor=factor, solver=label, order=order, mesh=mesh, status="ok", h_rim=h, n_unknowns=prob.size,
-                n_contact=prob.n_c, setup_s=setup, newton_its=its, cutbacks=cutbacks, peak_MB=peak,
+    return dict(shear_steps=shear_steps, factor_MB=fac.memory_mb if fac is not None else None,factor=factor, solver=label, order=order, mesh=mesh, status="ok", h_rim=h, n_unknowns=prob.size,
+                n_contact=prob.n_c, setup_s=setup, newton_its=its, cutbacks=cutbacks,
+                failures="; ".join(failures), peak_MB=peak,
                 factorisations=getattr(lin, "factorisations", its), linear_its=lin_its,
                 **{f"{k}_s_per_it": v / its for k, v in parts.items()}, factor_s_per_it=factor_s / its,
                 total_s_per_it=t_newton / its)
 
 
-def _child(factor: int, kind: str, order: int, mesh: str = "ball") -> dict:
+def _child(factor: int, kind: str, order: int, mesh: str = "ball", shear_steps: int = 2) -> dict:
     """One measurement in a fresh process, so that its peak memory is its own."""
     import json
     import subprocess
 
-    cmd = [sys.executable, __file__, "--one", str(factor), kind, str(order), "--mesh", mesh]
+    cmd = [sys.executable, __file__, "--one", str(factor), kind, str(order), "--mesh", mesh,
+           "--shear-steps", str(shear_steps)]
     out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode != 0:
         return dict(factor=factor, solver=kind, order=order, mesh=mesh,
                     status="failed: " + (out.stderr.strip().splitlines() or ["no output"])[-1])
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def shear_steps_of(r: dict) -> int:
+    """The shear steps a row was measured over (rows of before the column: 2)."""
+    v = r.get("shear_steps")
+    return 2 if v is None or v == "" else int(v)
 
 
 def write(rows: list[dict], out_path: Path, merge: bool, report: bool = False) -> None:
@@ -196,7 +208,8 @@ def write(rows: list[dict], out_path: Path, merge: bool, report: bool = False) -
     if merge and out_path.exists():
         from mfemcontact.io.output import read_history
 
-        key = lambda r: (str(r["mesh"]), int(r["factor"]), str(r["solver"]), int(r["order"]))  # noqa: E731
+        key = lambda r: (str(r["mesh"]), int(r["factor"]), str(r["solver"]), int(r["order"]),  # noqa: E731
+                         shear_steps_of(r))
         new = {key(r) for r in rows}
         old = [{k: v for k, v in r.items() if not k.endswith("_exponent")} for r in read_history(out_path)]
         for r in old:  # rows of before the mesh families are the ball's
@@ -205,8 +218,11 @@ def write(rows: list[dict], out_path: Path, merge: bool, report: bool = False) -
         rows = [r for r in old if key(r) not in new] + rows
     rows = [r for r in rows if r.get("status", "ok") == "ok"]
     rows.sort(key=lambda r: (str(r["mesh"]), str(r["solver"]), int(r["order"]), int(r["n_unknowns"])))
-    for mesh, kind, order in sorted({(r["mesh"], r["solver"], int(r["order"])) for r in rows}):
-        sel = [r for r in rows if (r["mesh"], r["solver"], int(r["order"])) == (mesh, kind, order)]
+    def group(r):  # rows measured over the same steps
+        return (r["mesh"], r["solver"], int(r["order"]), shear_steps_of(r))
+
+    for mesh, kind, order, steps in sorted({group(r) for r in rows}):
+        sel = [r for r in rows if group(r) == (mesh, kind, order, steps)]
         if len(sel) < 2:
             continue
         n = np.log([r["n_unknowns"] for r in sel])
@@ -217,7 +233,7 @@ def write(rows: list[dict], out_path: Path, merge: bool, report: bool = False) -
                 r[f"{p}_exponent"] = b
             line.append(f"{p} {b:.2f}")
         if report:
-            print(f"growth exponents, {mesh} {kind} p = {order}: " + ", ".join(line))
+            print(f"growth exponents, {mesh} {kind} p = {order}, {steps} shear steps: " + ", ".join(line))
     from mfemcontact.io.output import write_table
 
     cols = list(dict.fromkeys(k for r in rows for k in r))
@@ -236,6 +252,9 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="a_H/8 and a_H/12 only (ball), a_H/24 and a_H/37 (layer)")
     ap.add_argument("--mesh", default="ball", choices=("ball", "layer"),
                     help="mesh family: the scene's refined ball or the resolution study's surface layer")
+    ap.add_argument("--shear-steps", type=int, default=2,
+                    help="shear steps after the normal loading (fewer: a shorter run at the largest sizes; "
+                         "column shear_steps)")
     ap.add_argument("--one", nargs=3, metavar=("FACTOR", "SOLVER", "ORDER"), help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "step.csv"))
     ap.add_argument("--merge", action="store_true",
@@ -244,7 +263,8 @@ def main(argv=None) -> int:
     if args.one:
         import json
 
-        r = measure(int(args.one[0]), args.one[1], int(args.one[2]), mesh=args.mesh)
+        r = measure(int(args.one[0]), args.one[1], int(args.one[2]), mesh=args.mesh,
+                    shear_steps=args.shear_steps)
         print(json.dumps(r))
         return 0
     factors = ([8, 12] if args.mesh == "ball" else [24, 37]) if args.quick else args.factors
@@ -259,7 +279,7 @@ def main(argv=None) -> int:
             for kind in args.solvers:
                 if kind == "direct" and f > args.direct_max:
                     continue
-                r = _child(f, kind, order, args.mesh)
+                r = _child(f, kind, order, args.mesh, args.shear_steps)
                 rows.append(r)
                 write(rows, Path(args.out), args.merge)
                 if "status" in r and r["status"] != "ok":
@@ -270,6 +290,8 @@ def main(argv=None) -> int:
                 print(f"{args.mesh} p = {order} a_H/{f:<3d} {kind:<9s} {r['n_unknowns']:>8d} unknowns {r['newton_its']:3d} its "
                       f"{r['total_s_per_it']:7.3f} s/it ({shares}); peak {r['peak_MB']:.0f} MB "
                       f"({1e3 * r['peak_MB'] / r['n_unknowns']:.1f} kB/unknown)", flush=True)
+                if r.get("failures"):
+                    print(f"  cut back: {r['failures']}", flush=True)
                 if kind == args.solvers[0]:
                     base = r
                 elif base is not None:

@@ -79,14 +79,17 @@ def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool 
 # the fill of the factors depends on the mesh's shape:
 # - "ball": hanging-node levels in a ball around the summit (p = 1, 44k-417k unknowns);
 # - "layer": levels confined to a surface layer (``discretisation.rim_depth_layers`` > 0,
-#   the resolution study's meshes; p = 1, 49k-1.0M unknowns): the factors of a thin
-#   refined layer fill like a two-dimensional problem's, about 12 kB per unknown at 0.5-1M.
+#   the resolution study's meshes; p = 1, 49k-152k unknowns of the benchmark and the 583k of
+#   the 6.5 um resolution run, 7.0 GB): the factors of a thin refined layer fill like a
+#   two-dimensional problem's, about 12 kB per unknown from 150k on (24 GB: about 1.6M).
 # The direct path (1.6-2.0 x the growing part at 44k-115k) and p >= 2 (denser rows, more
 # fill) are scaled.
 MEMORY_BASE_MB = 380.0
-MEMORY_FIT = {"ball": (1.66e-3, 1.195), "layer": (1.78e-3, 1.14)}  # (C [MB], EXP)
+MEMORY_FIT = {"ball": (1.66e-3, 1.195), "layer": (1.84e-3, 1.137)}  # (C [MB], EXP)
 MEMORY_FACTOR = {"condensed": 1.0, "direct": 2.0, "auto": 2.0, "krylov": 1.0}
-MEMORY_ORDER_FACTOR = {1: 1.0, 2: 1.6, 3: 2.2}
+# p >= 2 per family: the ball's p = 2 runs of the accuracy-cost study (36-89k unknowns) lie
+# within 5 % of 1.6 x; the layer's p = 2 runs of the resolution study (100k, 122k) need 2.85 x
+MEMORY_ORDER_FACTOR = {"ball": {1: 1.0, 2: 1.6, 3: 2.2}, "layer": {1: 1.0, 2: 2.85, 3: 4.0}}
 
 
 def mesh_family(scene) -> str:
@@ -102,7 +105,8 @@ def estimate_peak_mb(n_unknowns: int, order: int = 1, solver: str = "condensed",
         raise ValueError(f"mesh = {mesh!r}: one of {sorted(MEMORY_FIT)}")
     coeff, exponent = MEMORY_FIT[mesh]
     grow = coeff * float(n_unknowns) ** exponent
-    return MEMORY_BASE_MB + grow * MEMORY_FACTOR.get(solver, 2.0) * MEMORY_ORDER_FACTOR.get(order, 2.2)
+    by_order = MEMORY_ORDER_FACTOR[mesh]
+    return MEMORY_BASE_MB + grow * MEMORY_FACTOR.get(solver, 2.0) * by_order.get(order, max(by_order.values()))
 
 
 def available_mb() -> float:

@@ -69,3 +69,13 @@ def test_the_layer_family_is_read_from_the_scene():
     assert costs.estimate_peak_mb(n, mesh="layer") < costs.estimate_peak_mb(n, mesh="ball")
     with pytest.raises(ValueError, match="mesh"):
         costs.estimate_peak_mb(n, mesh="cube")
+
+
+def test_estimate_brackets_the_resolution_study_peaks():
+    """Within 35 % of the peak of every finished run of the resolution study (surface-layer
+    meshes, p = 1 and p = 2; results/resolution/table.csv): data the p = 1 fit did not all see."""
+    rows = [r for r in read_history(ROOT / "results" / "resolution" / "table.csv") if r["status"] == "ok"]
+    assert {int(r["order"]) for r in rows} == {1, 2}
+    for r in rows:
+        est = costs.estimate_peak_mb(int(r["n_unknowns"]), int(r["order"]), "condensed", "layer")
+        assert abs(est / float(r["peak_MB"]) - 1) < 0.35, (r["case"], est, r["peak_MB"])

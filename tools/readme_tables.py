@@ -242,7 +242,10 @@ def _step_table(rows: list[dict], with_before: bool) -> str:
         prev = before.get(fac) if order == "1" else None
         tot = float(r["total_s_per_it"])
         cuts = int(float(r.get("cutbacks") or 0))
-        cells = [f"{order}", f"a_H/{fac}", thousands(r["n_unknowns"]),
+        steps = int(float(r.get("shear_steps") or 2))
+        rim = f"a_H/{fac}" + ("" if steps == 2 else
+                              " (normal loading only)" if steps == 0 else f" ({steps} shear step{'s' * (steps > 1)})")
+        cells = [f"{order}", rim, thousands(r["n_unknowns"]),
                  r["newton_its"] + (f" ({cuts} cut-back{'s' if cuts > 1 else ''})" if cuts else ""),
                  f"{int(float(r['factorisations']))} / {int(float(r['linear_its']))}",
                  g(tot, 3)] + [g(float(r[k + "_s_per_it"]), 2) for k in parts]
@@ -261,7 +264,7 @@ def _step_table(rows: list[dict], with_before: bool) -> str:
                   "direct [s] (its)", "speed-up per iteration", "speed-up of the solve"]
                  + (["direct, previous table [s]"] if with_before else []), out)
     for order in sorted({r["order"] for r in new}):
-        sel = [r for r in new if r["order"] == order]
+        sel = [r for r in new if r["order"] == order and int(float(r.get("shear_steps") or 2)) == 2]
         if len(sel) >= 2 and sel[0].get("total_exponent") not in (None, ""):
             exps = ", ".join(f"{name} {float(sel[0][key + '_exponent']):.2f}" for name, key in
                              (("linear solve", "linear_solve"), ("assembly", "assembly"),
