@@ -237,8 +237,11 @@ def _step_table(rows: list[dict], with_before: bool) -> str:
     new = sorted((r for r in rows if r["solver"] == "condensed"), key=lambda r: int(r["n_unknowns"]))
     for r in new:
         order, fac = r["order"], int(r["factor"])
+        def steps_of(x):
+            return int(float(x.get("shear_steps") or 2))
+
         old = next((x for x in rows if x["solver"] == "direct" and x["factor"] == r["factor"]
-                    and x["order"] == order), None)
+                    and x["order"] == order and steps_of(x) == steps_of(r)), None)
         prev = before.get(fac) if order == "1" else None
         tot = float(r["total_s_per_it"])
         cuts = int(float(r.get("cutbacks") or 0))
