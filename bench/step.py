@@ -173,8 +173,8 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB (Linux)
     lin = getattr(solve_inner, "solver", None)
     fac = getattr(lin, "_factor", None)  # the kept PARDISO factors: their memory (MKL's count)
-    return dict(shear_steps=shear_steps, factor_MB=fac.memory_mb if fac is not None else None,factor=factor, solver=label, order=order, mesh=mesh, status="ok", h_rim=h, n_unknowns=prob.size,
-                n_contact=prob.n_c, setup_s=setup, newton_its=its, cutbacks=cutbacks,
+    return dict(factor=factor, solver=label, order=order, mesh=mesh, status="ok", h_rim=h, n_unknowns=prob.size,
+                shear_steps=shear_steps, factor_MB=fac.memory_mb if fac is not None else None, n_contact=prob.n_c, setup_s=setup, newton_its=its, cutbacks=cutbacks,
                 failures="; ".join(failures), peak_MB=peak,
                 factorisations=getattr(lin, "factorisations", its), linear_its=lin_its,
                 **{f"{k}_s_per_it": v / its for k, v in parts.items()}, factor_s_per_it=factor_s / its,
@@ -218,6 +218,7 @@ def write(rows: list[dict], out_path: Path, merge: bool, report: bool = False) -
         rows = [r for r in old if key(r) not in new] + rows
     rows = [r for r in rows if r.get("status", "ok") == "ok"]
     rows.sort(key=lambda r: (str(r["mesh"]), str(r["solver"]), int(r["order"]), int(r["n_unknowns"])))
+
     def group(r):  # rows measured over the same steps
         return (r["mesh"], r["solver"], int(r["order"]), shear_steps_of(r))
 

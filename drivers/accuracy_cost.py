@@ -347,8 +347,7 @@ def plot(table, loads, path: Path, amr=(), ref_As=None, before=()) -> None:
         if old:
             ax.loglog(*zip(*old), ".", color=f"C{j}", alpha=0.5, ms=4,
                       label=f"P = {load} N, direct path (before)")
-            of = sorted(pareto_front(old))
-            of = sorted((old[i] for i in of))
+            of = sorted(old[i] for i in pareto_front(old))
             ax.plot([c for c, _ in of], [e for _, e in of], ":", color=f"C{j}", lw=0.9, alpha=0.7)
         for r, (c, e) in zip(rr, pts):
             special = r["case"] in ("default", "make_demo")

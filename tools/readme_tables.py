@@ -228,6 +228,12 @@ def step_bench() -> str:
     return text
 
 
+def _shear_steps(r: dict) -> int:
+    """The shear steps a step-benchmark row was measured over (empty: rows of before the
+    column, 2; bench/step.shear_steps_of for the benchmark's own rows)."""
+    return int(float(r.get("shear_steps") or 2))
+
+
 def _step_table(rows: list[dict], with_before: bool) -> str:
     """The per-part table of one mesh family and its growth exponents."""
     before = ({int(r["factor"]): r for r in read_csv(RESULTS / "bench" / "step_before.csv")}
@@ -237,15 +243,12 @@ def _step_table(rows: list[dict], with_before: bool) -> str:
     new = sorted((r for r in rows if r["solver"] == "condensed"), key=lambda r: int(r["n_unknowns"]))
     for r in new:
         order, fac = r["order"], int(r["factor"])
-        def steps_of(x):
-            return int(float(x.get("shear_steps") or 2))
-
+        steps = _shear_steps(r)
         old = next((x for x in rows if x["solver"] == "direct" and x["factor"] == r["factor"]
-                    and x["order"] == order and steps_of(x) == steps_of(r)), None)
+                    and x["order"] == order and _shear_steps(x) == steps), None)
         prev = before.get(fac) if order == "1" else None
         tot = float(r["total_s_per_it"])
         cuts = int(float(r.get("cutbacks") or 0))
-        steps = int(float(r.get("shear_steps") or 2))
         rim = f"a_H/{fac}" + ("" if steps == 2 else
                               " (normal loading only)" if steps == 0 else f" ({steps} shear step{'s' * (steps > 1)})")
         cells = [f"{order}", rim, thousands(r["n_unknowns"]),
@@ -267,7 +270,7 @@ def _step_table(rows: list[dict], with_before: bool) -> str:
                   "direct [s] (its)", "speed-up per iteration", "speed-up of the solve"]
                  + (["direct, previous table [s]"] if with_before else []), out)
     for order in sorted({r["order"] for r in new}):
-        sel = [r for r in new if r["order"] == order and int(float(r.get("shear_steps") or 2)) == 2]
+        sel = [r for r in new if r["order"] == order and _shear_steps(r) == 2]
         if len(sel) >= 2 and sel[0].get("total_exponent") not in (None, ""):
             exps = ", ".join(f"{name} {float(sel[0][key + '_exponent']):.2f}" for name, key in
                              (("linear solve", "linear_solve"), ("assembly", "assembly"),
