@@ -35,23 +35,40 @@ def test_hard_case_on_a_coarse_mesh(name, tmp_path):
         assert rec["cutbacks"] >= 1  # a step failed, was cut back, and the run still got there
 
 
-@pytest.mark.slow
-def test_harder_experiment_on_the_fine_case_layer_at_a_third_of_the_published_size(tmp_path, monkeypatch):
+@pytest.fixture(scope="module")
+def harder_at_a_third(tmp_path_factory):
     """hard_experiment on the _fine cases' surface layer at a_H/37 (49.6k unknowns, 3734
-    contact nodes; about 11 min): from d = 1.18 mm Newton cycled at the stick/slip threshold and
-    the step was cut back at every second step (theory.md section 5.1).  With the smaller-rho_T
-    retry (friction_bound.RHO_T_RETRIES) it must reach gross sliding (the stick zone gone)
-    without a cut-back and without an inverted element.  Measured: 57 steps, 0 cut-backs, 440
-    Newton iterations, the zone gone at d = 1.3925 mm, min J 0.953, and Q = 0.982 sum_i s_i A_i
-    at the end: 2-4 % of the contact nodes, entering contact near the leading edge, stick for
-    about one step until their traction has built up (theory.md section 6), so at this mesh the
-    matrix's 1 % criterion is missed; the band is one node wide, its share falls with h."""
-    monkeypatch.setitem(sm.FINE, "hard_experiment_fine", ("hard_experiment", 37.0))
-    rec = sm.run_case("hard_experiment_fine", tmp_path, rim_factor=6.0)
+    contact nodes; about 11 min), run once for the two tests below."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setitem(sm.FINE, "hard_experiment_fine", ("hard_experiment", 37.0))
+        rec = sm.run_case("hard_experiment_fine", tmp_path_factory.mktemp("harder"), rim_factor=6.0)
     print(rec)
+    return rec
+
+
+@pytest.mark.slow
+def test_harder_experiment_on_the_fine_case_layer_at_a_third_of_the_published_size(harder_at_a_third):
+    """From d = 1.18 mm Newton cycled at the stick/slip threshold and the step was cut back at
+    every second step (theory.md section 5.1).  With the smaller-rho_T retry
+    (friction_bound.RHO_T_RETRIES) it must reach gross sliding (the stick zone gone) without a
+    cut-back and without an inverted element.  Measured: 57 steps, 0 cut-backs, 440 Newton
+    iterations, the zone gone at d = 1.3925 mm, min J 0.953, Q = 0.982 sum_i s_i A_i."""
+    rec = harder_at_a_third
     assert rec["cutbacks"] == 0 and math.isfinite(rec["d_gross_mm"]) and rec["min_J"] > 0
     assert "NaN" not in rec["reason"] and "no gross sliding" not in rec["reason"]
+    # where the end state is measured today; the matrix's 1 % is the expected failure below
     assert 0.97 <= rec["Q_over_sigmaA"] <= 1.01
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 13 item 6: Q = 0.982 sum_i s_i A_i at the end at a_H/37 "
+                                       "(2-4 % of the contact nodes, entering near the leading edge, "
+                                       "stick for about one step), outside the matrix's 1 %")
+def test_harder_experiment_at_a_third_of_the_published_size_passes_the_matrix_check(harder_at_a_third):
+    """The matrix's whole check (gross sliding on the stick zone, Q on sigma A within 1 %, no
+    inverted element), as asked for the _fine rows: an expected failure until the end state
+    meets 1 % (strict: it fails loudly once it passes, so the mark must go)."""
+    assert harder_at_a_third["passed"], harder_at_a_third["reason"]
 
 
 @pytest.mark.slow
