@@ -85,3 +85,52 @@ def test_a_failing_linear_solve_ends_the_iteration_cleanly():
 
     res = newton.solve(Rosenbrock(), np.array([-1.2, 1.0]), singular, newton.NewtonOptions())
     assert not res.converged and "linear solve failed at iteration 1" in res.reason
+
+
+class SwitchingSystem(Arctan):
+    """arctan(x) from x = 1.3 (six Newton steps) with a made-up contact log: ``changed`` nodes
+    per described iterate."""
+
+    def __init__(self, changes):
+        self.changes = list(changes)
+        self.described = 0
+
+    def describe(self, x):
+        n = self.changes[min(self.described, len(self.changes) - 1)]
+        self.described += 1
+        return {"changed": n}
+
+
+def _forcing_log(system, exact_while_changing):
+    asked = []
+
+    def linear_solve(K, r):
+        asked.append(linear_solve.eta)
+        linear_solve.eta = None
+        return np.linalg.solve(K, r)
+
+    linear_solve.eta = None
+
+    def set_forcing(eta):
+        linear_solve.eta = eta
+
+    linear_solve.set_forcing = set_forcing
+    opts = newton.NewtonOptions(rtol=0.0, atol=1e-12, forcing=0.01, exact_while_changing=exact_while_changing)
+    res = newton.solve(system, np.array([1.3]), linear_solve, opts)
+    assert res.converged and len(asked) >= 5
+    return asked
+
+
+def test_solves_are_exact_while_the_contact_set_changes():
+    """The start and the first iterate change nodes (3, 2): those two solves get no forcing
+    (None = the solver's own tolerance); once nothing changes the forcing is set."""
+    asked = _forcing_log(SwitchingSystem([3, 2, 0]), exact_while_changing=True)
+    assert asked[:2] == [None, None] and all(eta is not None for eta in asked[2:])
+    # the switch off: every solve inexact, as before it existed
+    asked = _forcing_log(SwitchingSystem([3, 2, 0]), exact_while_changing=False)
+    assert all(eta is not None and eta <= 0.01 for eta in asked)
+
+
+def test_a_system_that_reports_no_changes_gets_the_forcing_throughout():
+    asked = _forcing_log(SwitchingSystem([0]), exact_while_changing=True)
+    assert asked and all(eta is not None for eta in asked)

@@ -385,9 +385,11 @@ class ContactProblem:
             code = code + 2 * ts.astype(np.int8)
         # nodes whose contact or stick/slip state differs from the last described iterate: the
         # set changes that semi-smooth Newton makes per iteration (cycling shows here)
+        # (the first described iterate counts its changes from the open state: code 0 everywhere)
         prev, self._described = self._described, code
-        if prev is not None and prev.shape == code.shape:
-            d["changed"] = int(np.count_nonzero(prev != code))
+        if prev is None or prev.shape != code.shape:
+            prev = np.zeros_like(code)
+        d["changed"] = int(np.count_nonzero(prev != code))
         return d
 
     def evaluate(self, x) -> dict:

@@ -33,7 +33,12 @@ residual eta_k = min(eta_max, ||r_k|| / max(||r_0||, scale)) only (Dembo, Eisens
 1982: eta_k = O(||r_k||) keeps the convergence quadratic); the solver's own tolerance is the
 floor.  After a step that needed the line search (alpha < 1) or did not halve ||r||, eta_max
 is divided by 10 for the rest of the solve (nu = 0.4999 needed 16 iterations in a shear step
-without that safeguard, 11 with exact solves).  Convergence is always judged on the true nonlinear residual.
+without that safeguard, 11 with exact solves).  With ``exact_while_changing`` (default) and a
+system whose ``describe`` reports ``changed`` (nodes whose contact or stick/slip state moved
+since the last iterate), a solve is exact while that set is still changing and inexact only once
+it has settled: a loose direction in a step where thousands of nodes come into contact made the
+first load step of a 145k-unknown mesh fail after 25 iterations that the exact solves converge in
+(README, step benchmark).  Convergence is always judged on the true nonlinear residual.
 
 Convergence: ||r|| <= atol + rtol * max(||r_0||, scale), or a full Newton step
 with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  A residual containing
@@ -67,6 +72,7 @@ class NewtonOptions:
     watchdog: int = 0  # relaxed (non-monotone) full steps in a row before backtracking; 0 = monotone
     watchdog_growth: float = 1e3  # a relaxed step may not raise |r| above this times the verified |r|
     forcing: float = 0.0  # inexact Newton: the linear solve to eta = min(forcing, |r| / ref); 0 = off
+    exact_while_changing: bool = True  # inexact only once the contact/stick set has stopped changing
 
 
 @dataclass
@@ -108,6 +114,11 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         return result
     forcing = getattr(linear_solve, "set_forcing", None) if options.forcing > 0 else None
     eta_max = options.forcing  # tightened tenfold after every step that was not a clear descent
+    # nodes whose contact state changed since the last iterate (the previous solve's last one
+    # for the start); None = the system does not say, and the forcing applies throughout
+    changing = None
+    if forcing is not None and options.exact_while_changing and hasattr(system, "describe"):
+        changing = system.describe(x).get("changed")
     use_watchdog = options.watchdog > 0 and options.line_search and getattr(system, "energy", None) is None
     watch = None  # (x, r, K, |r|, dx) of the last verified iterate while relaxed steps are taken
     relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
@@ -115,7 +126,7 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         if rn <= tol:
             result.converged = True
             break
-        if forcing is not None:
+        if forcing is not None and not changing:
             forcing(min(eta_max, rn / ref_norm) if ref_norm > 0 else eta_max)
         try:
             dx = -linear_solve(K, r)
@@ -202,6 +213,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
             entry.update(system.block_norms(r))
         if hasattr(system, "describe"):
             entry.update(system.describe(x))
+            if changing is not None:
+                changing = entry.get("changed", 0)
         result.log.append(entry)
         if verbose:
             print("  newton " + ", ".join(f"{k} {v:.3e}" if isinstance(v, float) else f"{k} {v}"
