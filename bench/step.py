@@ -88,6 +88,7 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
     from mfemcontact.problems.contact_problem import Step
     from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
     from mfemcontact.io.scene import load_scene
+    from mfemcontact.stepper import start_approach
 
     label = kind
     if kind == "condensed-exact":  # the condensed path with exact linear solves (no inexact Newton)
@@ -144,8 +145,10 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
         nonlocal x, its, t_newton, cutbacks
         st = Step(P=P1, dt=0.0, frictional=False) if t1 == 0.0 else Step(P=P1, dt=t1 - t0, plate=(V * t1, 0.0))
         prob.set_step(st)
+        delta = start_approach(scene, P1) if P0 == 0.0 else None  # as the stepper starts
+        x0 = x if delta is None else prob.approach_start(delta)
         t = time.perf_counter()
-        res = newton.solve(Timed(), x, solve, opts)
+        res = newton.solve(Timed(), x0, solve, opts)
         t_newton += time.perf_counter() - t
         its += res.iterations
         if res.converged:

@@ -61,6 +61,17 @@ class RunState:
     rho_T_scale: float = 1.0   # rho_T scale the step solves start at (friction_bound.solve; < 1 after a retry)
 
 
+def start_approach(scene, P: float) -> float | None:
+    """The translation [m] that starts the first normal step at load P [N] (``solver.normal_start``):
+    the Hertz approach a^2 / R with a = a_H (P / P_total)^(1/3); None for ``rest`` or a body
+    without a curved summit."""
+    aH = scene.hertz_radius
+    if scene.solver.normal_start != "approach" or not aH or P <= 0.0:
+        return None
+    a = aH * (P / scene.loading.normal_load) ** (1.0 / 3.0)
+    return a * a / scene.geometry.cap_radius
+
+
 class NormalLoading:
     """Phase 1: force-controlled normal loading to P, load fraction s from 0 to 1 (theory.md section 5)."""
 
@@ -84,6 +95,16 @@ class NormalLoading:
         P = (state.s + h) * self.P
         return Increment(Step(P=P, dt=0.0, frictional=self.frictional), h, 0.0, 0.0, 0.0,
                          f"normal loading at P = {P:.4g} N")
+
+    def start(self, prob: ContactProblem, state: RunState, inc: Increment) -> np.ndarray:
+        """Newton's start for ``inc``: the committed state, except for the first step from the
+        unloaded body with ``solver.normal_start = "approach"`` on a curved summit: then the body
+        translated by the Hertz approach delta = a^2 / R of the step's load P (a = a_H
+        (P / P_total)^(1/3)).  From the summit's nodes alone the first force-controlled Newton
+        step overshoots: at a_H/52 it pushed 5157 nodes into contact where 906 carry P/4, and
+        then crawled back in line-search-shortened steps (README, step benchmark)."""
+        delta = start_approach(self.scene, inc.step.P) if state.s == 0.0 else None
+        return state.x if delta is None else prob.approach_start(delta)
 
     def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
         return False
@@ -164,6 +185,10 @@ class Shear:
             if after is not None:
                 return ev["n_contact"] > 0 and not after.any()
         return sliding(ev["n_contact"], ev["n_stick"], self.L.static_stick_fraction)
+
+    def start(self, prob: ContactProblem, state: RunState, inc: Increment) -> np.ndarray:
+        """Newton's start for ``inc``: the committed state."""
+        return state.x
 
     def redo(self, prob, res, inc: Increment, state: RunState) -> bool:
         """A converged step that releases the last sticking nodes is redone at dt_release."""
@@ -328,7 +353,7 @@ class Stepper:
         inc = phase.propose(st)
         self.before_step = prob.step  # the load of the committed state the step starts from
         prob.set_step(inc.step)
-        res = friction_bound.solve(prob, st.x, self.solve, self.opts, start=st.rho_T_scale)
+        res = friction_bound.solve(prob, phase.start(prob, st, inc), self.solve, self.opts, start=st.rho_T_scale)
         if not res.converged:
             st.ctl.rejected(inc.where, res.reason)
             return None

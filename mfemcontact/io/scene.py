@@ -65,6 +65,7 @@ TRACTION_LOADS = ("follower", "dead")
 LOCKING = ("none", "fbar")
 LINEAR_SOLVERS = ("direct", "krylov", "auto", "condensed")
 FACTOR_PRECISIONS = ("double", "single")
+NORMAL_STARTS = ("approach", "rest")
 ELASTIC_CONSTANTS = ("E", "nu", "mu", "kappa")
 #: mesh formats MFEM reads
 MESH_SUFFIXES = (".mesh", ".msh", ".vtk", ".vtu")
@@ -637,6 +638,12 @@ class Solver(_Section):
                                   "own tolerance); for the kept factorisation (condensed)", "-",
                                   interval="[0, 0.5]",
                                   used=lambda s: s.solver.linear_solver == "condensed")
+    normal_start: str = _spec("approach", "start of the first normal step: approach (the body "
+                              "translated toward the plane by the Hertz approach a^2/R of the "
+                              "step's load, so that Newton starts from a contact disc about "
+                              "sqrt(2) a wide; sphere_cap and gmsh bodies) | rest (the unloaded "
+                              "body touching the plane at its summit)", type="str",
+                              choices=NORMAL_STARTS)
     newton_max_iterations: int = _spec(25, "Newton iterations before a step counts as failed",
                                        type="int", interval="[1, inf)")
     newton_rtol: float = _spec(1e-9, "relative tolerance on the residual norm", "-",

@@ -193,6 +193,16 @@ class ContactProblem:
         s = self.state
         return self.pack(s.u, s.lam_N, s.lam_T, s.w)
 
+    def approach_start(self, delta: float) -> np.ndarray:
+        """The committed state translated rigidly by delta [m] toward the plane (+z), as a
+        Newton start: every displacement z-component and w are raised by delta, so the nodes
+        within sqrt(2 R delta) of the summit start pushed into the plane (and active) rather
+        than the contact starting from the summit's nodes (stepper.NormalLoading.start)."""
+        s = self.state
+        u = s.u.copy()
+        u[self.body.true_to_vdof_index() % 3 == 2] += float(delta)
+        return self.pack(u, s.lam_N, s.lam_T, s.w + float(delta))
+
     def displacement(self, x) -> np.ndarray:
         """True-dof displacement (m) of the unknown vector x."""
         return self.M_true @ np.concatenate([x[:self.n_u], [x[self.block_offsets[3]]]])
