@@ -362,6 +362,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                                      "total", "global_lift")}
     if stepper.ck_count:
         info.update(checkpoints=stepper.ck_count, checkpoint_time=stepper.ck_time)
+    if stepper.floor_steps:  # (since the start or the resume)
+        info["floor_steps"] = stepper.floor_steps
     if adaptivity is not None:
         p = stepper.prob
         its = adaptivity.adapted_step_its

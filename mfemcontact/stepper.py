@@ -336,6 +336,7 @@ class Stepper:
                              scene=json.dumps(ckpt.scene_fingerprint(scene), sort_keys=True))
         self.ck_time, self.ck_count = 0.0, 0
         self.before_step = prob.step  # the load of the last committed state (set by advance)
+        self.floor_steps = 0  # steps whose Newton ended on contact-state cycling at the floor
 
     def run(self, phase, progress: bool) -> None:
         """Step ``phase`` until it is done."""
@@ -360,6 +361,7 @@ class Stepper:
         st.rho_T_scale = min(st.rho_T_scale, friction_bound.scale_used(res))
         if phase.redo(prob, res, inc, st):
             return None
+        self.floor_steps += bool(res.floor)
         before = prob.state.copy() if self.adaptivity is not None else None  # (commit replaces it)
         st.x = res.x
         ev = prob.commit(st.x, inc.t)

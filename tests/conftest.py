@@ -65,6 +65,15 @@ def demo_scene_toml(name: str, overrides: dict) -> str:
     return dict_to_toml(d)
 
 
+def demo_scene(folder: Path, name: str, overrides: dict):
+    """:func:`demo_scene_toml` written to ``folder/scene.toml`` and loaded (a ``Scene``)."""
+    from mfemcontact.io.scene import load_scene
+
+    p = Path(folder) / "scene.toml"
+    p.write_text(demo_scene_toml(name, overrides))
+    return load_scene(p)
+
+
 def assert_same_history(a: Path, b: Path, rtol: float = 1e-10, ignore: tuple = ()) -> None:
     """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
     (Q_y, round-off around zero, to rtol of Q's; area fractions also to 1e-12 absolute)."""

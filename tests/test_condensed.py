@@ -21,20 +21,17 @@ from mfemcontact.solvers import newton
 from mfemcontact.physics.friction import STATE_SLIP, STATE_STICK
 from mfemcontact.problems.contact_problem import Step
 from mfemcontact.runner import build_contact_problem, linear_solver, newton_options, run_contact
-from mfemcontact.io.scene import load_scene
 
-from conftest import assert_same_history, demo_scene_toml
+from conftest import assert_same_history, demo_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _scene(tmp_path, **over):
-    base = {"discretisation.element_size": 4e-3, "discretisation.rim_element_size": 0.5e-3,
-            "discretisation.rim_nc_levels": 1, "output.checkpoint": False}
-    base.update(over)
-    p = tmp_path / "scene.toml"
-    p.write_text(demo_scene_toml("condensed", base))
-    return load_scene(p)
+    return demo_scene(tmp_path, "condensed", {"discretisation.element_size": 4e-3,
+                                              "discretisation.rim_element_size": 0.5e-3,
+                                              "discretisation.rim_nc_levels": 1, "output.checkpoint": False,
+                                              **over})
 
 
 def _loaded_problem(scene):

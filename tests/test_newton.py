@@ -134,3 +134,39 @@ def test_solves_are_exact_while_the_contact_set_changes():
 def test_a_system_that_reports_no_changes_gets_the_forcing_throughout():
     asked = _forcing_log(SwitchingSystem([0]), exact_while_changing=True)
     assert asked and all(eta is not None for eta in asked)
+
+
+class NewtonCycle:
+    """f(x) = x^3 - 2x + 2 from x = 0: full Newton steps cycle 0 -> 1 -> 0 -> ... (|f| = 2, 1),
+    standing in for a contact solve whose iterates flip a node's state (``changed``)."""
+
+    scale = 0.0
+
+    def __init__(self, changed=1):
+        self.changed = changed
+
+    def residual(self, x):
+        return x ** 3 - 2.0 * x + 2.0
+
+    def linearise(self, x):
+        return self.residual(x), np.array([[3.0 * x[0] ** 2 - 2.0]])
+
+    def describe(self, x):
+        return {"changed": self.changed}
+
+
+def _cycle(system, atol):
+    opts = newton.NewtonOptions(rtol=0.0, atol=atol, line_search=False, max_iterations=20)
+    return newton.solve(system, np.array([0.0]), lambda K, r: np.linalg.solve(K, r), opts)
+
+
+def test_a_contact_cycle_below_the_floor_ends_on_its_best_iterate():
+    res = _cycle(NewtonCycle(), atol=1e-3)  # floor 1e3 x tol = 1 = |f(1)|
+    assert res.converged and res.floor and res.x[0] == 1.0
+    assert res.iterations == 1 + newton.NewtonOptions().cycle_window
+
+
+def test_a_cycle_above_the_floor_or_without_state_changes_fails():
+    assert not _cycle(NewtonCycle(), atol=1e-4).converged  # floor 0.1 < 1
+    res = _cycle(NewtonCycle(changed=0), atol=1e-3)  # no contact change: a plain Newton cycle
+    assert not res.converged and not res.floor and res.iterations == 20

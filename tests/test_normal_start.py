@@ -9,22 +9,19 @@ solution, reached from both starts to the Newton tolerance.
 
 import numpy as np
 
-from mfemcontact.io.scene import load_scene
 from mfemcontact.problems.contact_problem import Step
 from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
 from mfemcontact.solvers import newton
 from mfemcontact.stepper import start_approach
 
-from conftest import demo_scene_toml
+from conftest import demo_scene
 
 
 def _scene(tmp_path, **over):
-    base = {"discretisation.element_size": 4e-3, "discretisation.rim_element_size": 0.25e-3,
-            "discretisation.rim_nc_levels": 2, "output.checkpoint": False}
-    base.update(over)
-    p = tmp_path / "scene.toml"
-    p.write_text(demo_scene_toml("start", base))
-    return load_scene(p)
+    return demo_scene(tmp_path, "start", {"discretisation.element_size": 4e-3,
+                                          "discretisation.rim_element_size": 0.25e-3,
+                                          "discretisation.rim_nc_levels": 2, "output.checkpoint": False,
+                                          **over})
 
 
 def test_the_approach_is_hertz_and_rest_has_none(tmp_path):

@@ -11,7 +11,7 @@ import weakref
 import numpy as np
 import pytest
 
-from conftest import assert_same_history, demo_scene_toml, script_module
+from conftest import assert_same_history, demo_scene, script_module
 from mfemcontact.errors import InputError
 from mfemcontact.io import checkpoint
 from mfemcontact.io.output import read_history
@@ -25,9 +25,7 @@ OVER = {"discretisation.rim_element_size": 0.3e-3, "discretisation.rim_nc_levels
 
 
 def _scene(tmp_path, **more):
-    p = tmp_path / "scene.toml"
-    p.write_text(demo_scene_toml("rim_following", {**OVER, **more}))
-    return load_scene(p)
+    return demo_scene(tmp_path, "rim_following", {**OVER, **more})
 
 
 @pytest.fixture(scope="module")

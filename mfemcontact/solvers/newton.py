@@ -41,7 +41,14 @@ first load step of a 145k-unknown mesh fail after 25 iterations that the exact s
 (README, step benchmark).  Convergence is always judged on the true nonlinear residual.
 
 Convergence: ||r|| <= atol + rtol * max(||r_0||, scale), or a full Newton step
-with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  A residual containing
+with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  The same floor,
+1e3 times the tolerance, ends an iteration that cycles among contact states: when
+``cycle_window`` iterations in a row each changed some node's contact or stick/slip state
+(``describe()["changed"]``) without improving on the best residual so far, and that best is
+below the floor, the best iterate is returned as converged (``NewtonResult.floor``).  Such
+a cycle is the semi-smooth Newton's limit where a few nodes sit within round-off of their
+stick/slip threshold (the a_H/74 harder experiment: |r| cycling between 2e-8 and 4e-6 N, with
+1-7 nodes changing per iteration, against a tolerance of 9e-10 N).  A residual containing
 NaN (an inverted element) makes the line search cut the step; the iteration
 fails cleanly (``converged = False`` with a reason) and the caller cuts the
 load step; so does a linear solve that raises ``LinearSolverError``.
@@ -72,6 +79,7 @@ class NewtonOptions:
     watchdog: int = 0  # relaxed (non-monotone) full steps in a row before backtracking; 0 = monotone
     watchdog_growth: float = 1e3  # a relaxed step may not raise |r| above this times the verified |r|
     forcing: float = 0.0  # inexact Newton: the linear solve to eta = min(forcing, |r| / ref); 0 = off
+    cycle_window: int = 4  # contact-state cycling without progress for this many iterations ends at the floor
     exact_while_changing: bool = True  # inexact only once the contact/stick set has stopped changing
 
 
@@ -83,6 +91,7 @@ class NewtonResult:
     residual_norms: list = field(default_factory=list)
     reason: str = ""
     log: list = field(default_factory=list)
+    floor: bool = False  # converged at the floor 1e3 x tol, ended by contact-state cycling
     wall_time: float = 0.0
 
     def observed_order(self) -> float:
@@ -122,6 +131,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     use_watchdog = options.watchdog > 0 and options.line_search and getattr(system, "energy", None) is None
     watch = None  # (x, r, K, |r|, dx) of the last verified iterate while relaxed steps are taken
     relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
+    best = (rn, x)  # the iterate with the smallest residual, and how many iterations cycled since
+    cycling = 0
     for it in range(1, options.max_iterations + 1):
         if rn <= tol:
             result.converged = True
@@ -225,6 +236,16 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         if small_step and rn <= 1e3 * tol:
             result.converged = True
             break
+        if rn < best[0]:
+            best, cycling = (rn, x), 0
+        elif entry.get("changed", 0) > 0:
+            cycling += 1
+            if cycling >= options.cycle_window and best[0] <= 1e3 * tol:
+                rn, x = best
+                result.converged = result.floor = True
+                break
+        else:
+            cycling = 0
     else:
         if rn <= tol:
             result.converged = True
