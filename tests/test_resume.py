@@ -143,13 +143,14 @@ def test_resume_without_checkpoint_starts_fresh(tiny, tmp_path):
     res = run_contact(normal_only, out, resume=True, progress=False)
     info = json.loads((out / "run.json").read_text())
     assert res.status == "ok" and info["status"] == "ok" and "resumed_at_step" not in info
-    assert info["checkpoints"] == info["n_steps"] == 4
-    # the same numbers as the normal loading of the reference run
+    # the same steps and numbers as the normal loading of the reference run
     ref_rows = read_history(ref / "history.csv")
+    n_normal = sum(r["phase"] == "normal" for r in ref_rows)
+    assert n_normal >= 2 and all(r["phase"] == "normal" for r in ref_rows[:n_normal])
+    assert info["checkpoints"] == info["n_steps"] == n_normal
     normal = tmp_path / "normal.csv"
     with open(ref / "history.csv") as fh:
-        normal.write_text("".join(fh.readlines()[:1 + 4]))
-    assert all(r["phase"] == "normal" for r in ref_rows[:4])
+        normal.write_text("".join(fh.readlines()[:1 + n_normal]))
     assert_same_history(normal, out / "history.csv")
 
 

@@ -52,7 +52,8 @@ def test_both_phases_commit_through_the_hook_and_a_failed_solve_is_cut_back(scen
     assert res.status == "ok"
     rows = res.history
     assert [s[0] for s in seen] == [r["phase"] for r in rows]
-    assert [r["phase"] for r in rows].count("normal") == scene.loading.normal_steps
+    normal = [r for r in rows if r["phase"] == "normal"]  # (the steps grow after easy ones)
+    assert len(normal) >= 2 and normal[-1]["P"] == pytest.approx(scene.loading.normal_load, rel=1e-12)
     assert "shear" in [r["phase"] for r in rows]
     np.testing.assert_array_equal([s[1:] for s in seen], [(r["t"], r["d"], r["dt"]) for r in rows])
     first = next(r for r in rows if r["phase"] == "shear")
