@@ -151,6 +151,9 @@ def measure(factor: int, kind: str = "condensed", order: int = 1, shear_steps: i
         res = newton.solve(Timed(), x0, solve, opts)
         t_newton += time.perf_counter() - t
         its += res.iterations
+        print(f"    a_H/{factor} {label}: {'normal' if t1 == 0.0 else 'shear'} step to P = {P1:.4g} N, "
+              f"t = {t1:.4g} s: {res.iterations} its in {time.perf_counter() - t:.0f} s"
+              f"{'' if res.converged else ', failed'}", file=sys.stderr, flush=True)
         if res.converged:
             x = res.x
             prob.commit(x, st.dt)
@@ -191,11 +194,16 @@ def _child(factor: int, kind: str, order: int, mesh: str = "ball", shear_steps: 
 
     cmd = [sys.executable, __file__, "--one", str(factor), kind, str(order), "--mesh", mesh,
            "--shear-steps", str(shear_steps)]
-    out = subprocess.run(cmd, capture_output=True, text=True)
-    if out.returncode != 0:
-        return dict(factor=factor, solver=kind, order=order, mesh=mesh,
-                    status="failed: " + (out.stderr.strip().splitlines() or ["no output"])[-1])
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    # the child's progress lines (stderr) are echoed as they come: a long size shows its steps
+    child = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    last = "no output"
+    for line in child.stderr:
+        print(line, end="", file=sys.stderr, flush=True)
+        last = line.strip() or last
+    stdout = child.stdout.read()
+    if child.wait() != 0:
+        return dict(factor=factor, solver=kind, order=order, mesh=mesh, status="failed: " + last)
+    return json.loads(stdout.strip().splitlines()[-1])
 
 
 def shear_steps_of(r: dict) -> int:
