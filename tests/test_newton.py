@@ -91,14 +91,15 @@ class SwitchingSystem(Arctan):
     """arctan(x) from x = 1.3 (six Newton steps) with a made-up contact log: ``changed`` nodes
     per described iterate."""
 
-    def __init__(self, changes):
+    def __init__(self, changes, active=None):
         self.changes = list(changes)
+        self.active = active
         self.described = 0
 
     def describe(self, x):
         n = self.changes[min(self.described, len(self.changes) - 1)]
         self.described += 1
-        return {"changed": n}
+        return {"changed": n} if self.active is None else {"changed": n, "active": self.active}
 
 
 def _forcing_log(system, exact_while_changing):
@@ -170,3 +171,12 @@ def test_a_cycle_above_the_floor_or_without_state_changes_fails():
     assert not _cycle(NewtonCycle(), atol=1e-4).converged  # floor 0.1 < 1
     res = _cycle(NewtonCycle(changed=0), atol=1e-3)  # no contact change: a plain Newton cycle
     assert not res.converged and not res.floor and res.iterations == 20
+
+
+def test_a_few_changes_among_many_active_nodes_keep_the_forcing():
+    """3 of 1000 active nodes changing (a stick/slip front moving in a shear step) is below
+    the 1 % of ``changing_fraction``: inexact solves; 30 of 1000 is above: exact."""
+    asked = _forcing_log(SwitchingSystem([3], active=1000), exact_while_changing=True)
+    assert all(eta is not None for eta in asked)
+    asked = _forcing_log(SwitchingSystem([30, 30, 0], active=1000), exact_while_changing=True)
+    assert asked[:2] == [None, None] and all(eta is not None for eta in asked[2:])

@@ -35,8 +35,8 @@ floor.  After a step that needed the line search (alpha < 1) or did not halve ||
 is divided by 10 for the rest of the solve (nu = 0.4999 needed 16 iterations in a shear step
 without that safeguard, 11 with exact solves).  With ``exact_while_changing`` (default) and a
 system whose ``describe`` reports ``changed`` (nodes whose contact or stick/slip state moved
-since the last iterate), a solve is exact while that set is still changing and inexact only once
-it has settled: a loose direction in a step where thousands of nodes come into contact made the
+since the last iterate), a solve is exact while more than ``changing_fraction`` (1 %) of the
+``active`` nodes changed and inexact once the set has (nearly) settled: a loose direction in a step where thousands of nodes come into contact made the
 first load step of a 145k-unknown mesh fail after 25 iterations that the exact solves converge in
 (README, step benchmark).  Convergence is always judged on the true nonlinear residual.
 
@@ -80,7 +80,8 @@ class NewtonOptions:
     watchdog_growth: float = 1e3  # a relaxed step may not raise |r| above this times the verified |r|
     forcing: float = 0.0  # inexact Newton: the linear solve to eta = min(forcing, |r| / ref); 0 = off
     cycle_window: int = 4  # contact-state cycling without progress for this many iterations ends at the floor
-    exact_while_changing: bool = True  # inexact only once the contact/stick set has stopped changing
+    exact_while_changing: bool = True  # exact solves while the contact/stick set changes much ...
+    changing_fraction: float = 0.01  # ... i.e. more than this fraction of the active nodes changed
 
 
 @dataclass
@@ -107,6 +108,14 @@ def _norm(r: np.ndarray) -> float:
     return float(np.linalg.norm(r)) if np.all(np.isfinite(r)) else math.inf
 
 
+def _changing(described: dict, fraction: float) -> bool | None:
+    """Did more than ``fraction`` of the active nodes (at least one node) change state?
+    None when the system does not count changes."""
+    if "changed" not in described:
+        return None
+    return described["changed"] > max(fraction * described.get("active", 0), 0.0)
+
+
 def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonOptions(),
           verbose: bool = False) -> NewtonResult:
     """Solve system(x) = 0 from x0; ``linear_solve(K, r)`` returns K^{-1} r."""
@@ -127,7 +136,7 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     # for the start); None = the system does not say, and the forcing applies throughout
     changing = None
     if forcing is not None and options.exact_while_changing and hasattr(system, "describe"):
-        changing = system.describe(x).get("changed")
+        changing = _changing(system.describe(x), options.changing_fraction)
     use_watchdog = options.watchdog > 0 and options.line_search and getattr(system, "energy", None) is None
     watch = None  # (x, r, K, |r|, dx) of the last verified iterate while relaxed steps are taken
     relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
@@ -225,7 +234,7 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         if hasattr(system, "describe"):
             entry.update(system.describe(x))
             if changing is not None:
-                changing = entry.get("changed", 0)
+                changing = _changing(entry, options.changing_fraction)
         result.log.append(entry)
         if verbose:
             print("  newton " + ", ".join(f"{k} {v:.3e}" if isinstance(v, float) else f"{k} {v}"
