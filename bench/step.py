@@ -45,6 +45,7 @@ over the sizes (numpy.polyfit on log-log).  Writes results/bench/step.csv.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -212,6 +213,10 @@ def shear_steps_of(r: dict) -> int:
     return 2 if v is None or v == "" else int(v)
 
 
+INTEGER_COLUMNS = ("factor", "order", "n_unknowns", "n_contact", "newton_its", "factorisations",
+                   "linear_its", "cutbacks", "shear_steps")
+
+
 def write(rows: list[dict], out_path: Path, merge: bool, report: bool = False) -> None:
     """Write the measured rows (with the kept rows of ``out_path`` if ``merge``) and the growth
     exponent of each part per (mesh, solver, order); called after every measurement, so a
@@ -226,6 +231,9 @@ def write(rows: list[dict], out_path: Path, merge: bool, report: bool = False) -
         for r in old:  # rows of before the mesh families are the ball's
             if not r.get("mesh"):
                 r["mesh"] = "ball"
+            for k in INTEGER_COLUMNS:  # read back as floats: 1012482.0 must not become 1.01248e+06
+                if isinstance(r.get(k), float) and math.isfinite(r[k]):
+                    r[k] = int(r[k])
         rows = [r for r in old if key(r) not in new] + rows
     rows = [r for r in rows if r.get("status", "ok") == "ok"]
     rows.sort(key=lambda r: (str(r["mesh"]), str(r["solver"]), int(r["order"]), int(r["n_unknowns"])))

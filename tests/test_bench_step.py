@@ -38,3 +38,16 @@ def test_rows_of_other_steps_are_kept_and_fitted_apart(tmp_path):
 def test_rows_without_the_steps_column_count_as_two_shear_steps():
     assert step.shear_steps_of({}) == 2 and step.shear_steps_of({"shear_steps": ""}) == 2
     assert step.shear_steps_of({"shear_steps": 0}) == 0
+
+
+def test_a_merged_row_keeps_its_integers_exact(tmp_path):
+    """Rows read back from the CSV are floats; a million unknowns must not be written as 1.01248e+06."""
+    out = tmp_path / "step.csv"
+    row = dict(factor=200, solver="condensed", order=1, mesh="layer", status="ok", n_unknowns=1012482,
+               n_contact=98829, newton_its=138, shear_steps=0, total_s_per_it=38.8,
+               assembly_s_per_it=8.3, contact_s_per_it=0.2, linear_solve_s_per_it=28.5,
+               bookkeeping_s_per_it=1.7)
+    step.write([row], out, merge=False)
+    step.write([dict(row, factor=104, n_unknowns=537260)], out, merge=True)
+    text = out.read_text()
+    assert "1012482" in text and "e+06" not in text

@@ -269,14 +269,15 @@ def _step_table(rows: list[dict], with_before: bool) -> str:
                   "assembly", "contact", "linear solve", "bookkeeping", "peak GB (kB / unknown)",
                   "direct [s] (its)", "speed-up per iteration", "speed-up of the solve"]
                  + (["direct, previous table [s]"] if with_before else []), out)
-    for order in sorted({r["order"] for r in new}):
-        sel = [r for r in new if r["order"] == order and _shear_steps(r) == 2]
+    for order, steps in sorted({(r["order"], _shear_steps(r)) for r in new}, key=lambda k: (k[0], -k[1])):
+        sel = [r for r in new if r["order"] == order and _shear_steps(r) == steps]
         if len(sel) >= 2 and sel[0].get("total_exponent") not in (None, ""):
             exps = ", ".join(f"{name} {float(sel[0][key + '_exponent']):.2f}" for name, key in
                              (("linear solve", "linear_solve"), ("assembly", "assembly"),
                               ("bookkeeping", "bookkeeping"), ("total", "total")))
             n = [int(x["n_unknowns"]) for x in sel]
-            text += (f"\nGrowth exponents of the condensed path at p = {order} (t = c n^b over "
+            over = "" if steps == 2 else ", normal loading only" if steps == 0 else f", {steps} shear steps"
+            text += (f"\nGrowth exponents of the condensed path at p = {order}{over} (t = c n^b over "
                      f"{thousands(min(n))}-{thousands(max(n))} unknowns): **{exps}**.\n")
     return text
 
