@@ -74,6 +74,14 @@ def demo_scene(folder: Path, name: str, overrides: dict):
     return load_scene(p)
 
 
+def coarse_demo_scene(folder: Path, name: str, rim_element_size: float, rim_nc_levels: int, **overrides):
+    """:func:`demo_scene` on the 4 mm base mesh with a refined rim, no checkpoints."""
+    return demo_scene(folder, name, {"discretisation.element_size": 4e-3,
+                                     "discretisation.rim_element_size": rim_element_size,
+                                     "discretisation.rim_nc_levels": rim_nc_levels,
+                                     "output.checkpoint": False, **overrides})
+
+
 def assert_same_history(a: Path, b: Path, rtol: float = 1e-10, ignore: tuple = ()) -> None:
     """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
     (Q_y, round-off around zero, to rtol of Q's; area fractions also to 1e-12 absolute)."""

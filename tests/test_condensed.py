@@ -22,16 +22,13 @@ from mfemcontact.physics.friction import STATE_SLIP, STATE_STICK
 from mfemcontact.problems.contact_problem import Step
 from mfemcontact.runner import build_contact_problem, linear_solver, newton_options, run_contact
 
-from conftest import assert_same_history, demo_scene
+from conftest import assert_same_history, coarse_demo_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _scene(tmp_path, **over):
-    return demo_scene(tmp_path, "condensed", {"discretisation.element_size": 4e-3,
-                                              "discretisation.rim_element_size": 0.5e-3,
-                                              "discretisation.rim_nc_levels": 1, "output.checkpoint": False,
-                                              **over})
+    return coarse_demo_scene(tmp_path, "condensed", 0.5e-3, 1, **over)
 
 
 def _loaded_problem(scene):

@@ -14,14 +14,11 @@ from mfemcontact.runner import build_contact_problem, linear_solver, newton_opti
 from mfemcontact.solvers import newton
 from mfemcontact.stepper import start_approach
 
-from conftest import demo_scene
+from conftest import coarse_demo_scene
 
 
 def _scene(tmp_path, **over):
-    return demo_scene(tmp_path, "start", {"discretisation.element_size": 4e-3,
-                                          "discretisation.rim_element_size": 0.25e-3,
-                                          "discretisation.rim_nc_levels": 2, "output.checkpoint": False,
-                                          **over})
+    return coarse_demo_scene(tmp_path, "start", 0.25e-3, 2, **over)
 
 
 def test_the_approach_is_hertz_and_rest_has_none(tmp_path):
