@@ -180,3 +180,14 @@ def test_a_few_changes_among_many_active_nodes_keep_the_forcing():
     assert all(eta is not None for eta in asked)
     asked = _forcing_log(SwitchingSystem([30, 30, 0], active=1000), exact_while_changing=True)
     assert asked[:2] == [None, None] and all(eta is not None for eta in asked[2:])
+
+
+def test_the_cap_reached_while_states_flip_below_the_floor_ends_on_the_best_iterate():
+    """A cycle that keeps finding slightly better iterates never counts cycle_window idle
+    iterations; at the cap its best iterate is taken when it is below the floor."""
+    opts = newton.NewtonOptions(rtol=0.0, atol=1e-3, line_search=False, max_iterations=3, cycle_window=50)
+    res = newton.solve(NewtonCycle(), np.array([0.0]), lambda K, r: np.linalg.solve(K, r), opts)
+    assert res.converged and res.floor and res.x[0] == 1.0
+    opts = newton.NewtonOptions(rtol=0.0, atol=1e-3, line_search=False, max_iterations=3, cycle_window=50)
+    res = newton.solve(NewtonCycle(changed=0), np.array([0.0]), lambda K, r: np.linalg.solve(K, r), opts)
+    assert not res.converged
