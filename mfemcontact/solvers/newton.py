@@ -46,7 +46,8 @@ with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  The sa
 ``cycle_window`` iterations in a row each changed some node's contact or stick/slip state
 (``describe()["changed"]``) without improving on the best residual so far, and that best is
 below the floor, the best iterate is returned as converged (``NewtonResult.floor``); so it is
-when the iteration cap is reached while the last iteration still changed states.  Such
+when the iteration cap is reached while states still changed in the last ``cycle_window``
+iterations.  Such
 a cycle is the semi-smooth Newton's limit where a few nodes sit within round-off of their
 stick/slip threshold (the a_H/74 harder experiment: |r| cycling between 2e-8 and 4e-6 N, with
 1-7 nodes changing per iteration, against a tolerance of 9e-10 N).  A residual containing
@@ -142,7 +143,7 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     watch = None  # (x, r, K, |r|, dx) of the last verified iterate while relaxed steps are taken
     relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
     best = (rn, x)  # the iterate with the smallest residual, and how many iterations cycled since
-    cycling, flipping = 0, False
+    cycling, flips = 0, []  # flips: did each iteration change some node's state?
     for it in range(1, options.max_iterations + 1):
         if rn <= tol:
             result.converged = True
@@ -246,10 +247,10 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         if small_step and rn <= 1e3 * tol:
             result.converged = True
             break
-        flipping = entry.get("changed", 0) > 0
+        flips.append(entry.get("changed", 0) > 0)
         if rn < best[0]:
             best, cycling = (rn, x), 0
-        elif flipping:
+        elif flips[-1]:
             cycling += 1
             if cycling >= options.cycle_window and best[0] <= 1e3 * tol:
                 rn, x = best
@@ -260,7 +261,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     else:
         if rn <= tol:
             result.converged = True
-        elif flipping and best[0] <= 1e3 * tol:  # the cap, reached while states flip below the floor
+        elif any(flips[-options.cycle_window:]) and best[0] <= 1e3 * tol:
+            # the cap, reached while states still flip and the best iterate is below the floor
             rn, x = best
             result.converged = result.floor = True
         else:
