@@ -103,6 +103,6 @@ def assert_same_history(a: Path, b: Path, rtol: float = 1e-10, ignore: tuple = (
             scale = max(scale, np.max(np.abs([r["Q"] for r in ra] + [r["P"] for r in ra]), initial=0.0))
         # area fractions (order 0.1) that may stay at round-off level in a tiny case
         atol = 1e-12 if k in ("lift", "lay", "dil", "comp", "total") else 0.0
-        if k == "global_lift":  # (w - w0) / w0 of two Newton solutions: each w to ~1e-9 of itself
-            atol = 1e-8
+        if k == "global_lift":  # (w - w0) / w0 of two Newton solutions, each w to the Newton
+            atol = 1e-9  # rtol 1e-9 of itself (mpiexec against serial measured 4.6e-10 once)
         assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= rtol * scale + atol, k

@@ -115,7 +115,7 @@ def _changing(described: dict, fraction: float) -> bool | None:
     None when the system does not count changes."""
     if "changed" not in described:
         return None
-    return described["changed"] > max(fraction * described.get("active", 0), 0.0)
+    return described["changed"] > fraction * described.get("active", 0)
 
 
 def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonOptions(),
