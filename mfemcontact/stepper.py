@@ -374,7 +374,7 @@ class Stepper:
         zone = st.stick_zone if phase.name == "shear" else None
         self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks,
                         None if zone is None else int(zone.sum()))
-        st.ctl.accepted(res.iterations)
+        st.ctl.accepted(res.iterations, bool(res.floor))
         self.save()
         return inc, ev, res.iterations
 

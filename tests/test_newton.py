@@ -191,3 +191,25 @@ def test_the_cap_reached_while_states_flip_below_the_floor_ends_on_the_best_iter
     opts = newton.NewtonOptions(rtol=0.0, atol=1e-3, line_search=False, max_iterations=3, cycle_window=50)
     res = newton.solve(NewtonCycle(changed=0), np.array([0.0]), lambda K, r: np.linalg.solve(K, r), opts)
     assert not res.converged
+
+
+class Creep(NewtonCycle):
+    """f(x) = x with the Jacobian taken as 10: each full step keeps 0.9 of x, a best iterate
+    that creeps down (the a_H/74 solves at the floor) and never counts as an idle cycle."""
+
+    def residual(self, x):
+        return x.copy()
+
+    def linearise(self, x):
+        return self.residual(x), np.array([[10.0]])
+
+
+def test_a_creeping_best_below_the_floor_ends_cycle_window_iterations_after_reaching_it():
+    opts = newton.NewtonOptions(rtol=0.0, atol=1e-3, line_search=False, max_iterations=100)
+    res = newton.solve(Creep(), np.array([1.0]), lambda K, r: np.linalg.solve(K, r), opts)
+    # below the floor (1) from iteration 1; states flip: it ends at 1 + cycle_window
+    assert res.converged and res.floor and res.iterations == 1 + opts.cycle_window
+    assert res.x[0] == pytest.approx(0.9 ** (1 + opts.cycle_window))
+    res = newton.solve(Creep(changed=0), np.array([1.0]), lambda K, r: np.linalg.solve(K, r), opts)
+    # no state changes: a slow but honest convergence to tol, 0.9^k <= 1e-3 at k = 66
+    assert res.converged and not res.floor and res.iterations == 66

@@ -90,3 +90,12 @@ def test_a_stick_zone_run_stops_after_the_zone_is_gone(tmp_path):
             assert k > 0 and shear_rows[k - 1]["n_zone"] > 0
             assert ends[rule] == pytest.approx(shear_rows[k]["d"] + 0.05e-3, rel=1e-9)
     assert ends["stick_zone"] <= ends["stick_count"] * (1 + 1e-12) and ends["stick_count"] < 1.2e-3
+
+
+def test_a_step_that_ended_on_the_floor_grows_like_an_easy_one():
+    """Its iterations went to nodes flipping at their threshold, which no shorter step removes."""
+    c = StepController(h=0.1, h_min=0.01, h_max=1.0, growth=1.5, easy_iterations=5)
+    c.accepted(25, floor=True)
+    assert c.h == pytest.approx(0.15)
+    c.accepted(25)
+    assert c.h == pytest.approx(0.15)

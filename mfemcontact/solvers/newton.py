@@ -46,8 +46,10 @@ with ||dx|| <= xtol ||x|| (the residual is then at its round-off floor).  The sa
 ``cycle_window`` iterations in a row each changed some node's contact or stick/slip state
 (``describe()["changed"]``) without improving on the best residual so far, and that best is
 below the floor, the best iterate is returned as converged (``NewtonResult.floor``); so it is
-when the iteration cap is reached while states still changed in the last ``cycle_window``
-iterations.  Such
+``cycle_window`` iterations after the first iterate below the floor when states changed in
+any of the last ``cycle_window`` iterations (a creeping best, each iterate a little better,
+never counts as a cycle: at a_H/74 such solves ran to the 25-iteration cap), and at the
+iteration cap under the same condition.  Such
 a cycle is the semi-smooth Newton's limit where a few nodes sit within round-off of their
 stick/slip threshold (the a_H/74 harder experiment: |r| cycling between 2e-8 and 4e-6 N, with
 1-7 nodes changing per iteration, against a tolerance of 9e-10 N).  A residual containing
@@ -144,6 +146,7 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
     relaxed, cooldown = 0, False  # cooldown: no relaxed step right after a return
     best = (rn, x)  # the iterate with the smallest residual, and how many iterations cycled since
     cycling, flips = 0, []  # flips: did each iteration change some node's state?
+    at_floor = None  # the iteration whose iterate first came below the floor 1e3 x tol
     for it in range(1, options.max_iterations + 1):
         if rn <= tol:
             result.converged = True
@@ -250,6 +253,8 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
         flips.append(entry.get("changed", 0) > 0)
         if rn < best[0]:
             best, cycling = (rn, x), 0
+            if rn <= 1e3 * tol and at_floor is None:
+                at_floor = it
         elif flips[-1]:
             cycling += 1
             if cycling >= options.cycle_window and best[0] <= 1e3 * tol:
@@ -258,6 +263,13 @@ def solve(system, x0: np.ndarray, linear_solve, options: NewtonOptions = NewtonO
                 break
         else:
             cycling = 0
+        if (at_floor is not None and it - at_floor >= options.cycle_window
+                and any(flips[-options.cycle_window:])):
+            # below the floor for cycle_window iterations while states still flip: the
+            # flipping, not the step, keeps |r| above tol; more iterations only creep
+            rn, x = best
+            result.converged = result.floor = True
+            break
     else:
         if rn <= tol:
             result.converged = True

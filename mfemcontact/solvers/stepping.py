@@ -23,10 +23,15 @@ class StepController:
     cutbacks: int = 0           # consecutive
     total_cutbacks: int = 0
 
-    def accepted(self, iterations: int) -> None:
-        """A step converged in ``iterations`` Newton iterations: maybe grow the next one."""
+    def accepted(self, iterations: int, floor: bool = False) -> None:
+        """A step converged in ``iterations`` Newton iterations: maybe grow the next one.
+
+        ``floor``: the step ended on contact-state cycling below the residual floor
+        (``NewtonResult.floor``).  It grows like an easy step: the iterations it took went to a
+        few nodes flipping at their stick/slip threshold, which a shorter step does not
+        remove (the a_H/74 harder experiment stayed at 0.18 um steps for this reason)."""
         self.cutbacks = 0
-        if iterations <= self.easy_iterations:
+        if floor or iterations <= self.easy_iterations:
             self.h = min(self.h * self.growth, self.h_max)
 
     def rejected(self, where: str, reason: str) -> None:
