@@ -153,16 +153,16 @@ def curve_error(c, ref):
     return float(np.max(np.abs(np.interp(grid, Q1, a1) - np.interp(grid, Q2, a2))))
 
 
-def rim_path(folder: Path, rows: list[dict], stick_fraction: float = 0.0) -> tuple[float, float]:
+def rim_path(folder: Path, rows: list[dict], stick_fraction: float = 0.0, last: int | None = None) -> tuple[float, float]:
     """Smallest and largest reference radius (m) of the nodes whose contact state changed
-    between d = 0 and the static point: where the rim went (out/surface snapshots, one per
-    history row)."""
+    between d = 0 and the static point (or the history row ``last``): where the rim went
+    (out/surface snapshots, one per history row)."""
     ref = np.load(folder / "surface" / "reference.npz")
     X = ref["X_all"][ref["primary"]]
     r = np.hypot(X[:, 0], X[:, 1])
     changed = np.zeros(len(r), bool)
     files = sorted((folder / "surface").glob("step_*.npz"))
-    for k in range(static_point(rows, stick_fraction) + 1):
+    for k in range((static_point(rows, stick_fraction) if last is None else last) + 1):
         if rows[k]["phase"] != "shear":
             continue
         z = np.load(files[k])

@@ -67,7 +67,7 @@ sys.path.insert(0, str(ROOT))
 COLUMNS = ["load_N", "model", "order", "h_rim_um", "node_spacing_um", "n_unknowns", "n_contact_nodes",
            "As_over_A0", "Qs", "ds", "lpar_over_lperp_s", "lift", "lay", "dil", "comp", "global_lift", "steps",
            "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case", "depth_layers",
-           "bulk_levels", "ds_zone", "ds_zone_err", "As_over_A0_zone", "Qs_zone"]
+           "bulk_levels", "ds_zone", "ds_zone_err", "As_over_A0_zone", "Qs_zone", "note"]
 #: p = 1 rim element sizes (m): twice coarser than, equal to, twice finer than the published ones
 P1_SIZES = {0.27: (26e-6, 13e-6, 6.5e-6), 2.12: (50e-6, 25e-6, 12.5e-6)}
 BAND = {0.27: 0.45}     # rim_band half-width / a_H; 0.35 at the other loads
@@ -85,6 +85,11 @@ STOP_AFTER = 0.02e-3
 #: contact nodes over 0.03-0.04 mm of travel at 13 um), so "no sticking node" is reached late,
 #: at a travel that depends on the mesh, or not at all
 STICK_FRACTION = 0.01
+#: what ends a run (loading.gross_sliding): the stick zone gone, the study reading (below), and
+#: STOP_AFTER beyond it.  At 6.5 um 250-1000 nodes near the leading edge kept re-sticking, more
+#: than 1 % of the contact nodes, so the 1 % rule may never end a run there; it is read when it
+#: is met before the stop (the rows of the runs finished before ended on it)
+GROSS_SLIDING = "stick_zone"
 MODEL = "neohookean"
 #: the two readings of the static point, as table columns per quantity: "zone" (the stick zone
 #: of the shear is gone; does not depend on the step near the release nor on the re-sticking of
@@ -152,6 +157,7 @@ class Case:
         if DT_RELEASE:
             over["loading.dt_release"] = DT_RELEASE
         over["loading.static_stick_fraction"] = STICK_FRACTION
+        over["loading.gross_sliding"] = GROSS_SLIDING
         over["loading.stop_after_gross_sliding"] = STOP_AFTER
         return over
 
@@ -323,26 +329,32 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
     hist = folder / "history.csv"
     rows = read_history(hist) if hist.exists() else []
     s = release_point(rows, STICK_FRACTION) if rows else None
-    if s is None:
+    z = stick_zone_point(rows, folder / "surface") if rows else None  # the study reading
+    if s is None and z is None:
         if row["status"] == "ok":
             row["status"] = "no gross sliding"
         return row
     band = case.overrides()["discretisation.rim_band"]
     if row["status"] == "ok" and band > 0 and (folder / "surface" / "reference.npz").exists():
-        lo, hi = rim_path(folder, rows)  # the band must hold the rim's path up to the static point
+        # the band must hold the rim's path up to the static point (the end of a run that
+        # stopped on the stick zone before the 1 % rule was met)
+        lo, hi = rim_path(folder, rows, None if s is not None else len(rows) - 1)
         if lo < (1 - band) * case.aH or hi > (1 + band) * case.aH:
             row["status"] = "rim leaves the band"
     A0 = reference_row(rows)["A"]
-    z = stick_zone_point(rows, folder / "surface")  # the second reading: the stick zone is gone
     if z is not None:
         row.update(ds_zone=z["d"], ds_zone_err=z["d_err"], As_over_A0_zone=z["A"] / A0, Qs_zone=z["Q"])
-    row.update(As_over_A0=s["A"] / A0, Qs=s["Q"], ds=s["d"], ds_err=s["d_err"],
-               lpar_over_lperp_s=s["l_par"] / s["l_perp"] if s["l_perp"] > 0 else math.nan,
-               lift=s["lift"], lay=s["lay"], dil=s["dil"], comp=s["comp"], global_lift=s["global_lift"])
+    if s is not None:
+        row.update(As_over_A0=s["A"] / A0, Qs=s["Q"], ds=s["d"], ds_err=s["d_err"])
+    else:
+        row["note"] = "1 % rule not met before the stop: mechanism columns at the stick-zone release"
+    m = s if s is not None else z  # the mechanism split at the static point
+    row.update(lpar_over_lperp_s=m["l_par"] / m["l_perp"] if m["l_perp"] > 0 else math.nan,
+               lift=m["lift"], lay=m["lay"], dil=m["dil"], comp=m["comp"], global_lift=m["global_lift"])
     return row
 
 
-def rim_path(folder: Path, rows: list[dict]) -> tuple[float, float]:
+def rim_path(folder: Path, rows: list[dict], last: int | None = None) -> tuple[float, float]:
     """Radii (m) the rim swept up to the static point (drivers/accuracy_cost.py)."""
     import importlib.util
 
@@ -351,7 +363,7 @@ def rim_path(folder: Path, rows: list[dict]) -> tuple[float, float]:
         spec = importlib.util.spec_from_file_location("accuracy_cost", ROOT / "drivers" / "accuracy_cost.py")
         mod = sys.modules["accuracy_cost"] = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)
-    return mod.rim_path(folder, rows, STICK_FRACTION)
+    return mod.rim_path(folder, rows, STICK_FRACTION, last)
 
 
 def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | None = None, run_case=None, sizes: dict | None = None) -> list[dict]:

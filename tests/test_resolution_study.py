@@ -351,3 +351,26 @@ def test_static_point_checks_change_one_field_of_the_study_case():
         assert over["loading.static_stick_fraction"] == 0.0  # the whole sliding is recorded
         diff = {k for k in over if over[k] != study.get(k)} - {"loading.static_stick_fraction"}
         assert diff == set(changed)
+
+
+def test_a_run_ended_on_the_stick_zone_before_the_one_percent_rule_keeps_its_zone_reading(tmp_path):
+    """The study ends runs on the stick zone (GROSS_SLIDING): at 6.5 um more than 1 % of the
+    contact nodes re-stick, so the 1 % reading may be missing; the row keeps the zone reading,
+    leaves the 1 % columns empty, says so, and takes the mechanism split at the zone release."""
+    rs = _driver()
+    assert rs.Case(0.27, 1, 26e-6, 0.924e-3).overrides()["loading.gross_sliding"] == rs.GROSS_SLIDING == "stick_zone"
+    rows = _rows(np.array([0.1, 0.2, 0.3]) * 1e-3, [50, 20, 5], Q=np.array([1.0, 1.5, 1.6]))
+    for r, (n, lift) in zip(rows[1:], ((40, -0.1), (10, -0.2), (0, -0.3))):
+        r.update(n_zone=n, lift=lift)
+    write_table(tmp_path / "history.csv", rows, HISTORY_COLUMNS)
+    (tmp_path / "run.json").write_text('{"n_contact_nodes": 7}')
+    row = rs.result_row(rs.Case(0.27, 1, 26e-6, 0.924e-3), dict(status="ok"), tmp_path)
+    # the zone line through 40, 10 reaches 0 at d = 0.2 + 0.1 / 3 mm
+    dz = 0.2e-3 + 0.1e-3 / 3
+    assert row["status"] == "ok" and row["ds_zone"] == pytest.approx(dz)
+    assert row["As_over_A0_zone"] == pytest.approx(1 - dz) and "As_over_A0" not in row and "Qs" not in row
+    assert row["lift"] == pytest.approx(-0.2 - 0.1 / 3) and "1 % rule not met" in row["note"]
+    rows[-1]["n_stick"] = 0  # with the 1 % rule met as well, both readings and no note
+    write_table(tmp_path / "history.csv", rows, HISTORY_COLUMNS)
+    row = rs.result_row(rs.Case(0.27, 1, 26e-6, 0.924e-3), dict(status="ok"), tmp_path)
+    assert math.isfinite(row["As_over_A0"]) and "note" not in row

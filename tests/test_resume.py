@@ -251,3 +251,18 @@ def test_inexact_newton_resume_agrees_to_the_newton_tolerance(tmp_path):
     assert max(its) <= 1
     assert_same_history(tmp_path / "ref" / "history.csv", tmp_path / "killed" / "history.csv", rtol=1e-7,
                         ignore=("newton_its",))
+
+
+def test_the_gross_sliding_rule_may_change_only_before_gross_sliding(capsys):
+    """loading.gross_sliding decides where gross sliding is found: a checkpoint that has not
+    found it yet resumes under the other rule (reported); one that has is refused."""
+    scene = load_scene(ROOT / "scenes" / "demo_shear.toml")
+    ck = dict(scene_hash=checkpoint.scene_hash(scene),
+              scene=json.dumps(checkpoint.scene_fingerprint(scene), sort_keys=True), d_gross=None)
+    other = scene.with_overrides({"loading.gross_sliding": "stick_zone"})
+    checkpoint.check_scene(ck, other, Path("ck.npz"))
+    assert "loading.gross_sliding = 'stick_zone'" in capsys.readouterr().out
+    with pytest.raises(InputError, match="different scene"):
+        checkpoint.check_scene(dict(ck, d_gross=0.4e-3), other, Path("ck.npz"))
+    with pytest.raises(InputError, match="different scene"):  # any other field stays refused
+        checkpoint.check_scene(ck, scene.with_overrides({"material.nu": 0.45}), Path("ck.npz"))

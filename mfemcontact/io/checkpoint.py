@@ -205,6 +205,10 @@ def _added_at_default(current: dict, written: dict) -> list[str]:
 #: step is clipped to the end), so a run may be resumed with them changed; one already past
 #: its new end stops at once (:meth:`mfemcontact.stepper.Shear.done`)
 RUN_END_FIELDS = ("loading.shear_distance", "loading.stop_after_gross_sliding")
+#: fields that decide where gross sliding is found (and so the stop after it and the step cap
+#: near it): a run may be resumed with them changed while it has not found gross sliding yet
+#: (no committed step depended on them); after that, refused like any other change
+GROSS_RULE_FIELDS = ("loading.gross_sliding",)
 
 
 def _without(fp: dict, fields) -> dict:
@@ -225,8 +229,11 @@ def check_scene(ck: dict, scene, path: Path) -> None:
         current, written = scene_fingerprint(scene), json.loads(ck.get("scene", "{}"))
         added = _added_at_default(current, written)
         diff = _differences(current, written)
-        ends = [d for d in diff if d.split(" = ")[0] in RUN_END_FIELDS]
-        if not _differences(_without(current, added + list(RUN_END_FIELDS)), _without(written, RUN_END_FIELDS)):
+        free = list(RUN_END_FIELDS)
+        if ck.get("d_gross") is None:
+            free += GROSS_RULE_FIELDS  # gross sliding not found yet: its rule may change
+        ends = [d for d in diff if d.split(" = ")[0] in free]
+        if not _differences(_without(current, added + free), _without(written, free)):
             if added:
                 print("resume: fields added since the checkpoint, at their defaults: " + ", ".join(added))
             if ends:
