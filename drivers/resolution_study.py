@@ -70,7 +70,7 @@ COLUMNS = ["load_N", "model", "order", "h_rim_um", "node_spacing_um", "n_unknown
            "bulk_levels", "ds_zone", "ds_zone_err", "As_over_A0_zone", "Qs_zone", "note"]
 #: p = 1 rim element sizes (m): twice coarser than, equal to, twice finer than the published ones
 P1_SIZES = {0.27: (26e-6, 13e-6, 6.5e-6), 2.12: (50e-6, 25e-6, 12.5e-6)}
-BAND = {0.27: 0.45}     # rim_band half-width / a_H; 0.35 at the other loads
+BAND = {0.27: 0.45, 0.55: 0.45}  # rim_band half-width / a_H; 0.35 at the other loads
 DEFAULT_BAND = 0.35
 MAX_NC_LEVELS = 6       # hanging-node levels: base contact region at h 2^L ~ a_H / 2
 DEPTH_LAYERS = 2        # rim_depth_layers: each level about two of its elements deep
@@ -177,6 +177,20 @@ def cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS) -> list[Cas
         for order in (1, 2):
             out += [Case(load, order, round(h * order * 1e8) * 1e-8, aH, depth, bulk) for h in sizes]
     return out
+
+
+#: the study settings a case can be run at, by name: (order, node spacing / published);
+#: drivers/sphere_study.py --mesh takes these names
+SETTINGS = {f"p{o}x{f:g}": (o, f) for o in (1, 2) for f in (2.0, 1.0, 0.5) if not (o == 2 and f == 0.5)}
+
+
+def setting_case(load: float, setting: str, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS) -> Case:
+    """The case of ``load`` at a named setting (SETTINGS): node spacing ``f`` times the
+    published one of that load (P1_SIZES; at another load scaled with a_H from 0.27 N, as in
+    :func:`cases`), element size ``order`` times the spacing."""
+    order, f = SETTINGS[setting]
+    three = sorted((c for c in cases([load], depth, bulk) if c.order == order), key=lambda c: c.node_spacing)
+    return three[{0.5: 0, 1.0: 1, 2.0: 2}[f]]  # twice finer, published, twice coarser
 
 
 def _int_or(value, default: int) -> int:

@@ -8,6 +8,8 @@ Sample runs:
     mpirun -n 2 python drivers/sphere_study.py          # one case per rank (needs mpi4py)
     python drivers/sphere_study.py --friction coulomb-orowan --models neo-hookean
                                                         # the published appendix's law, f = 10
+    python drivers/sphere_study.py --mesh p1x1          # at the published rim size (resolution study):
+                                                        # results/sphere_p1x1, results/summary_p1x1.csv
 
 Each case is drivers/sphere_shear.py on scenes/sphere_shear_P<load>_<model>.toml (see
 that driver for the boundary conditions); its folder results/sphere/P<load>_<model>
@@ -20,6 +22,12 @@ figures results/sphere/{A_vs_Q_all,area_ratio_vs_load,mechanisms_at_ds}.png.
 (default, the resolution study's rule) where the stick zone of the shear is gone, between
 two steps; ``first_slip`` on the first step with no sticking node (the only reading of
 histories without the ``n_zone`` column, written by older versions).
+
+``--mesh`` runs the cases on one of the resolution study's mesh settings
+(drivers/resolution_study.py SETTINGS: p<order>x<node spacing over the published one>; at
+0.55 and 1.65 N the published size scaled with a_H) with its static-point rules (runs end
+0.02 mm after the stick zone is gone, steps capped at 5 um near it); a killed case resumes
+from its checkpoint.
 
 ``--friction coulomb-orowan`` runs the same scenes with the slip limit min(f |t_N|, sigma)
 (``--friction-coefficient`` f, default 10, sigma unchanged) into
@@ -39,6 +47,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from sphere_shear import LOADS, MODELS, ROOT, scene_path  # noqa: E402
 
+COARSE = "coarse"  # the scenes' own mesh (rim a_H/8)
+
 
 def case_dir(out: Path, load: float, model: str) -> Path:
     return out / f"P{load:g}_{MODELS[model]}"
@@ -55,11 +65,24 @@ def finished(folder: Path, scene) -> bool:
     return info.get("status") == "ok" and same_scene(info.get("scene", {}), scene)
 
 
-def study_scene(load: float, model: str, friction: str = "tresca", f: float | None = None):
-    """The study scene of a case, with another friction law (and coefficient f) if asked."""
+def mesh_overrides(load: float, mesh: str = COARSE) -> dict:
+    """The scene fields of the mesh setting ``mesh``: none for the scenes' own coarse mesh
+    (rim a_H/8), else the resolution study's settings (resolution_study.SETTINGS: p1x1 = p = 1
+    at the published rim size of the load, scaled with a_H between 0.27 and 2.12 N; p1x2 twice
+    coarser, ...), with its static-point rules (the stick zone, steps capped near it)."""
+    if mesh == COARSE:
+        return {}
+    import resolution_study as rs
+
+    return rs.setting_case(load, mesh).overrides()
+
+
+def study_scene(load: float, model: str, friction: str = "tresca", f: float | None = None, mesh: str = COARSE):
+    """The study scene of a case, with another friction law (and coefficient f) and another
+    mesh setting if asked."""
     from mfemcontact.io.scene import load_scene
 
-    over = {}
+    over = dict(mesh_overrides(load, mesh))
     if friction != "tresca":
         over["effects.friction"] = friction
         if f is not None:
@@ -68,20 +91,30 @@ def study_scene(load: float, model: str, friction: str = "tresca", f: float | No
 
 
 def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False,
-              friction: str = "tresca", f: float | None = None) -> None:
+              friction: str = "tresca", f: float | None = None, mesh: str = COARSE) -> None:
+    """Run the cases of this rank; a finished case (run.json ok, same scene) is skipped, a
+    killed one resumes from its checkpoint (``force``: every case afresh)."""
     import sphere_shear
+    from mfemcontact.errors import InputError
 
     for k, (load, model) in enumerate(cases):
         if k % size != rank:
             continue
         folder = case_dir(out, load, model)
-        scene = study_scene(load, model, friction, f)
+        scene = study_scene(load, model, friction, f, mesh)
         if finished(folder, scene) and not force:
             print(f"[rank {rank}] P = {load} N {model}: done already ({folder})")
             continue
         t0 = time.perf_counter()
         try:
-            res, row = sphere_shear.run(scene, folder, progress=False)
+            try:
+                res, row = sphere_shear.run(scene, folder, progress=False, resume=not force)
+            except InputError as exc:  # a checkpoint of another scene (the scene file changed)
+                if "different scene" not in str(exc):
+                    raise
+                print(f"[rank {rank}] P = {load} N {model}: its checkpoint is of another scene, "
+                      "run afresh", flush=True)
+                res, row = sphere_shear.run(scene, folder, progress=False)
             print(f"[rank {rank}] P = {load} N {model}: {res.status}, {len(res.history)} steps, "
                   f"{res.info['n_unknowns']} unknowns, {time.perf_counter() - t0:.0f} s, "
                   f"As/A0 = {row['As_over_A0']:.4f}, ds = {row['ds'] * 1e3:.3f} mm", flush=True)
@@ -231,6 +264,8 @@ def compare_laws(cases, out: Path, tresca: Path, f: float,
 
 
 def main(argv=None) -> int:
+    import resolution_study as rs
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--loads", type=float, nargs="+", default=list(LOADS))
     ap.add_argument("--models", nargs="+", default=list(MODELS), choices=sorted(MODELS))
@@ -245,9 +280,15 @@ def main(argv=None) -> int:
                     help="static point: where the stick zone is gone (the study rule, needs histories "
                          "with n_zone) or the first step with no sticking node")
     ap.add_argument("--force", action="store_true", help="re-run finished cases")
+    ap.add_argument("--mesh", default=COARSE, choices=[COARSE] + sorted(rs.SETTINGS),
+                    help="mesh setting: the scenes' own (coarse, rim a_H/8, the default) or one of "
+                         "the resolution study's (p<order>x<node spacing / published>, e.g. p1x1: "
+                         "p = 1 at the published rim size); folders and summary get the suffix _<mesh>")
     args = ap.parse_args(argv)
     cases = [(load, model) for load in args.loads for model in args.models]
     tag = "" if args.friction == "tresca" else "_" + args.friction.replace("-", "_")
+    mtag = "" if args.mesh == COARSE else f"_{args.mesh}"
+    tag += mtag
     args.out = args.out or str(ROOT / "results" / f"sphere{tag}")
     args.summary = args.summary or str(ROOT / "results" / f"summary{tag}.csv")
     f = args.friction_coefficient if args.friction != "tresca" else None
@@ -255,12 +296,12 @@ def main(argv=None) -> int:
 
     try:
         if f is not None:
-            study_scene(cases[0][0], cases[0][1], args.friction, f)  # validates f
+            study_scene(cases[0][0], cases[0][1], args.friction, f, args.mesh)  # validates f
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"cases: {len(cases)}; friction = {args.friction}" + (f" (f = {f:g})" if f is not None else "")
-          + f"; out = {args.out}; summary = {args.summary}")
+          + f"; mesh = {args.mesh}; out = {args.out}; summary = {args.summary}")
     out = Path(args.out)
     rank, size, comm = 0, 1, None
     try:
@@ -271,13 +312,13 @@ def main(argv=None) -> int:
     except ImportError:
         pass
     if not args.summary_only:
-        run_cases(cases, out, rank, size, args.force, args.friction, f)
+        run_cases(cases, out, rank, size, args.force, args.friction, f, args.mesh)
     if comm is not None:
         comm.Barrier()
     if rank == 0:
         try:
             rows = write_summary(cases, out, Path(args.summary), args.reading)
-            comp, paths = ([], []) if f is None else compare_laws(cases, out, ROOT / "results" / "sphere", f,
+            comp, paths = ([], []) if f is None else compare_laws(cases, out, ROOT / "results" / f"sphere{mtag}", f,
                                                                   args.reading)
         except InputError as exc:
             print(f"error: {exc}", file=sys.stderr)

@@ -95,3 +95,44 @@ def test_a_history_without_zone_counts_is_one_error_line_naming_the_other_readin
     assert st.main(args + ["--reading", "first_slip"]) == 0
     row = read_history(tmp_path / "summary.csv")[0]
     assert row["As_over_A0"] == pytest.approx(0.80) and row["ds"] == pytest.approx(0.48e-3)
+
+
+def test_a_mesh_setting_is_the_resolution_studys_case_of_that_load():
+    """--mesh p1x1: p = 1 at the published rim size (13 um at 0.27 N, 25 um at 2.12 N, scaled
+    with a_H between), the material and the friction untouched; coarse is the scene itself."""
+    st = _driver()
+    coarse = st.study_scene(0.27, "mooney-rivlin")
+    assert st.study_scene(0.27, "mooney-rivlin", mesh="coarse") == coarse
+    h = {}
+    for load in (0.27, 0.55, 1.65, 2.12):
+        sc = st.study_scene(load, "mooney-rivlin", mesh="p1x1")
+        assert sc.material == st.study_scene(load, "mooney-rivlin").material and sc.effects == coarse.effects
+        assert sc.discretisation.order == 1 and sc.discretisation.locking == "fbar"
+        assert sc.loading.gross_sliding == "stick_zone"
+        h[load] = sc.discretisation.rim_element_size / sc.hertz_radius
+    assert st.study_scene(0.27, "linear", mesh="p1x1").discretisation.rim_element_size == pytest.approx(13e-6)
+    assert st.study_scene(2.12, "linear", mesh="p1x1").discretisation.rim_element_size == pytest.approx(25e-6)
+    assert st.study_scene(0.55, "linear", mesh="p1x1").discretisation.rim_element_size == pytest.approx(
+        13e-6 * st.study_scene(0.55, "linear").hertz_radius / coarse.hertz_radius, rel=1e-3)  # (to 0.01 um)
+    sc = st.study_scene(2.12, "neo-hookean", mesh="p2x2")
+    assert sc.discretisation.order == 2 and sc.discretisation.rim_element_size == pytest.approx(100e-6)
+
+
+def test_a_killed_case_resumes_and_a_checkpoint_of_another_scene_runs_afresh(tmp_path, monkeypatch):
+    import sphere_shear
+    from mfemcontact.errors import InputError
+
+    st = _driver()
+    calls = []
+
+    def fake_run(scene, folder, progress=True, resume=False):
+        calls.append(resume)
+        if resume and len(calls) == 1:
+            raise InputError("--resume", "ck", "the checkpoint belongs to a different scene (x)")
+        raise RuntimeError("stop")  # (recorded as a failed case)
+
+    monkeypatch.setattr(sphere_shear, "run", fake_run)
+    st.run_cases([(0.27, "neo-hookean")], tmp_path)
+    assert calls == [True, False]  # resumed first, afresh after the refusal
+    st.run_cases([(0.27, "neo-hookean")], tmp_path, force=True)
+    assert calls[-1] is False and "stop" in (tmp_path / "P0.27_neohookean" / "error.txt").read_text()

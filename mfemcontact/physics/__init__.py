@@ -4,6 +4,7 @@
 - :mod:`.friction`    nodal contact and friction laws in Alart-Curnier form
 - :mod:`.energy`      energy bookkeeping of a quasi-static contact run
 - :mod:`.mechanisms`  the contact-area outputs: mechanism split, contact sizes
+- :mod:`.contact_area` the contact area with the rim fitted inside its faces (a diagnostic)
 - :mod:`.analytic`    closed-form linear-elastic contact solutions (Hertz, Cattaneo-Mindlin,
                       Cerruti, ...), the references of the tests
 
