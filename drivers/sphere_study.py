@@ -124,6 +124,38 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
             print(f"[rank {rank}] P = {load} N {model}: FAILED {exc}", flush=True)
 
 
+def band_check(cases, out: Path, mesh: str) -> list[dict]:
+    """Did the rim stay inside the mesh setting's rim band up to the static point (where the
+    stick zone is gone)?  Per finished case with surface snapshots: the smallest and largest
+    reference radius of the nodes that changed contact state, over a_H, against the band
+    1 -+ rim_band (the resolution study's check, resolution_study.rim_path); written to
+    out/band_check.csv, a case outside printed."""
+    import resolution_study as rs
+    from mfemcontact.io.output import read_history, write_table
+    from mfemcontact.io.summary import stick_zone_point
+
+    rows_out = []
+    for load, model in cases:
+        folder = case_dir(out, load, model)
+        if not ((folder / "history.csv").exists() and (folder / "surface" / "reference.npz").exists()):
+            continue
+        rows = read_history(folder / "history.csv")
+        z = stick_zone_point(rows)
+        last = len(rows) - 1 if z is None else next(k for k, r in enumerate(rows) if r["d"] >= z["d_hi"] - 1e-15)
+        lo, hi = rs.rim_path(folder, rows, last)
+        band = rs.setting_case(load, mesh).overrides()["discretisation.rim_band"]
+        aH = study_scene(load, model, mesh=mesh).hertz_radius
+        inside = bool(lo >= (1 - band) * aH and hi <= (1 + band) * aH)
+        rows_out.append(dict(load_N=load, model=MODELS[model], rim_lo_over_aH=lo / aH, rim_hi_over_aH=hi / aH,
+                             band=band, inside=inside))
+        if not inside:
+            print(f"P = {load:g} N {model}: the rim left the band (r/a_H {lo / aH:.3f}-{hi / aH:.3f}, band "
+                  f"1 -+ {band:g}): the static point was read where the mesh is coarser")
+    if rows_out:
+        write_table(out / "band_check.csv", rows_out, list(rows_out[0]))
+    return rows_out
+
+
 def read_summary_row(history: Path, load: float, model: str, reading: str, rows=None) -> dict:
     """summary_row of one finished case (its history file, or its ``rows`` read from it) with the
     static point read by ``reading``; InputError (naming the file) for a history that cannot be
@@ -323,6 +355,8 @@ def main(argv=None) -> int:
         except InputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        if args.mesh != COARSE:
+            band_check(cases, out, args.mesh)
         figs = study_figures(cases, out, rows, 0.41e6)
         print(f"{len(rows)} rows -> {args.summary} (static point: {args.reading}); "
               f"figures: {', '.join(str(p) for p in figs)}")

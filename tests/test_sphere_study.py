@@ -136,3 +136,26 @@ def test_a_killed_case_resumes_and_a_checkpoint_of_another_scene_runs_afresh(tmp
     assert calls == [True, False]  # resumed first, afresh after the refusal
     st.run_cases([(0.27, "neo-hookean")], tmp_path, force=True)
     assert calls[-1] is False and "stop" in (tmp_path / "P0.27_neohookean" / "error.txt").read_text()
+
+
+def test_the_band_check_flags_a_rim_that_left_the_band(tmp_path, monkeypatch, capsys):
+    import numpy as np
+    import resolution_study as rs
+
+    st = _driver()
+    folder = tmp_path / "P0.27_mooneyrivlin"
+    (folder / "surface").mkdir(parents=True)
+    np.savez(folder / "surface" / "reference.npz", x=np.zeros(1))
+    base = dict(t=0.0, d=0.0, Q=0.0, A=1.0, n_contact=10, n_stick=10, phase="normal", l_par=1.0, l_perp=1.0,
+                lift=0.0, lay=0.0, dil=0.0, comp=0.0, total=0.0, global_lift=0.0)
+    rows = [base] + [dict(base, d=d, t=d / 1e-4, phase="shear", n_zone=n) for d, n in ((1e-4, 5), (2e-4, 2), (3e-4, 0))]
+    write_table(folder / "history.csv", rows, HISTORY_COLUMNS)
+    aH = st.study_scene(0.27, "mooney-rivlin").hertz_radius
+    seen = []
+    for lo, inside in ((0.6, True), (0.5, False)):  # the band at 0.27 N is 1 -+ 0.45
+        monkeypatch.setattr(rs, "rim_path", lambda f, r, last, lo=lo: (seen.append(last) or (lo * aH, 1.1 * aH)))
+        out = st.band_check([(0.27, "mooney-rivlin")], tmp_path, "p1x1")
+        assert out[0]["inside"] is inside and out[0]["band"] == 0.45
+    assert seen == [3, 3]  # the rim's path up to the row after the zone's release
+    assert "left the band" in capsys.readouterr().out
+    assert read_history(tmp_path / "band_check.csv")[0]["rim_lo_over_aH"] == pytest.approx(0.5)
