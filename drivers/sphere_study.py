@@ -48,6 +48,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from sphere_shear import LOADS, MODELS, ROOT, scene_path  # noqa: E402
 
 COARSE = "coarse"  # the scenes' own mesh (rim a_H/8)
+#: the mesh setting of the study (results/sphere, results/summary.csv); another setting writes
+#: to results/sphere_<mesh>, results/summary_<mesh>.csv.  It becomes the certified setting of
+#: the resolution study (results/resolution/certification.csv) once one is certified
+STUDY_MESH = COARSE
 
 
 def case_dir(out: Path, load: float, model: str) -> Path:
@@ -312,14 +316,15 @@ def main(argv=None) -> int:
                     help="static point: where the stick zone is gone (the study rule, needs histories "
                          "with n_zone) or the first step with no sticking node")
     ap.add_argument("--force", action="store_true", help="re-run finished cases")
-    ap.add_argument("--mesh", default=COARSE, choices=[COARSE] + sorted(rs.SETTINGS),
-                    help="mesh setting: the scenes' own (coarse, rim a_H/8, the default) or one of "
-                         "the resolution study's (p<order>x<node spacing / published>, e.g. p1x1: "
-                         "p = 1 at the published rim size); folders and summary get the suffix _<mesh>")
+    ap.add_argument("--mesh", default=STUDY_MESH, choices=[COARSE] + sorted(rs.SETTINGS),
+                    help=f"mesh setting: the scenes' own (coarse, rim a_H/8) or one of the resolution "
+                         f"study's (p<order>x<node spacing / published>, e.g. p1x1: p = 1 at the "
+                         f"published rim size); default {STUDY_MESH} (the study's); another setting's "
+                         f"folders and summary get the suffix _<mesh>")
     args = ap.parse_args(argv)
     cases = [(load, model) for load in args.loads for model in args.models]
     tag = "" if args.friction == "tresca" else "_" + args.friction.replace("-", "_")
-    mtag = "" if args.mesh == COARSE else f"_{args.mesh}"
+    mtag = "" if args.mesh == STUDY_MESH else f"_{args.mesh}"
     tag += mtag
     args.out = args.out or str(ROOT / "results" / f"sphere{tag}")
     args.summary = args.summary or str(ROOT / "results" / f"summary{tag}.csv")
