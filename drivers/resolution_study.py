@@ -67,7 +67,7 @@ sys.path.insert(0, str(ROOT))
 COLUMNS = ["load_N", "model", "order", "h_rim_um", "node_spacing_um", "n_unknowns", "n_contact_nodes",
            "As_over_A0", "Qs", "ds", "lpar_over_lperp_s", "lift", "lay", "dil", "comp", "global_lift", "steps",
            "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case", "depth_layers",
-           "bulk_levels", "ds_zone", "ds_zone_err", "As_over_A0_zone", "Qs_zone", "note"]
+           "bulk_levels", "ds_zone", "ds_zone_err", "As_over_A0_zone", "Qs_zone", "As_enclosed_over_A0_zone", "note"]
 #: p = 1 rim element sizes (m): twice coarser than, equal to, twice finer than the published ones
 P1_SIZES = {0.27: (26e-6, 13e-6, 6.5e-6), 2.12: (50e-6, 25e-6, 12.5e-6)}
 BAND = {0.27: 0.45, 0.55: 0.45}  # rim_band half-width / a_H; 0.35 at the other loads
@@ -330,7 +330,7 @@ def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
 def result_row(case: Case, cost: dict, folder: Path) -> dict:
     """The table row of a finished (or failed) run."""
     from mfemcontact.io.output import read_history
-    from mfemcontact.io.summary import reference_row, release_point, stick_zone_point
+    from mfemcontact.io.summary import enclosed_areas, reference_row, release_point, stick_zone_point
 
     row = dict(load_N=case.load, model=MODEL, order=case.order, h_rim_um=round(case.h * 1e6, 3),
                node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),
@@ -358,6 +358,9 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
     A0 = reference_row(rows)["A"]
     if z is not None:
         row.update(ds_zone=z["d"], ds_zone_err=z["d_err"], As_over_A0_zone=z["A"] / A0, Qs_zone=z["Q"])
+        enc = enclosed_areas(folder / "surface")
+        if enc is not None and len(enc) == len(rows):  # the area within the contact line there
+            row["As_enclosed_over_A0_zone"] = _at(enc, z["d"], rows) / _at(enc, 0.0, rows, reference=True)
     if s is not None:
         row.update(As_over_A0=s["A"] / A0, Qs=s["Q"], ds=s["d"], ds_err=s["d_err"])
     else:
@@ -366,6 +369,21 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
     row.update(lpar_over_lperp_s=m["l_par"] / m["l_perp"] if m["l_perp"] > 0 else math.nan,
                lift=m["lift"], lay=m["lay"], dil=m["dil"], comp=m["comp"], global_lift=m["global_lift"])
     return row
+
+
+def _at(enc: list[dict], d: float, rows: list[dict], reference: bool = False) -> float:
+    """A_enclosed of the snapshots ``enc`` (one per history row) at the reference row (the end
+    of the normal loading) or interpolated linearly in d between the shear rows around d."""
+    from mfemcontact.io.summary import reference_row
+
+    if reference:
+        return enc[rows.index(reference_row(rows))]["A_enclosed"]
+    k = [i for i, r in enumerate(rows) if r.get("phase") == "shear"]
+    for a, b in zip(k, k[1:]):
+        if rows[a]["d"] <= d <= rows[b]["d"]:
+            w = (d - rows[a]["d"]) / (rows[b]["d"] - rows[a]["d"]) if rows[b]["d"] > rows[a]["d"] else 0.0
+            return (1 - w) * enc[a]["A_enclosed"] + w * enc[b]["A_enclosed"]
+    return math.nan
 
 
 def rim_path(folder: Path, rows: list[dict], last: int | None = None) -> tuple[float, float]:

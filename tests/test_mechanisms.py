@@ -107,3 +107,56 @@ def test_static_point_and_summary():
     assert s["ds"] == 2e-4 and s["lpar_over_lperp_s"] == 0.5
     assert static_point(rows[:2]) is None
     assert math.isnan(summary_row(rows[:2], 0.27, "linear")["As"])
+
+
+def _grid_faces(n):
+    """n x n nodes, (n-1)^2 quads with corners counter-clockwise."""
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    k = (i * n + j).ravel()
+    return np.column_stack([k, k + n, k + n + 1, k + 1])
+
+
+def test_enclosed_separations_are_the_open_nodes_the_contact_surrounds():
+    """A 7 x 7 grid: contact within |x|, |y| <= 2 except one open node at the centre and an
+    open notch on the edge of the contact; only the centre is enclosed (the notch reaches the
+    outside through open nodes), and its area closes the contact's hole."""
+    from mfemcontact.physics.mechanisms import enclosed_separations
+
+    n = 7
+    f = _grid_faces(n)
+    G = surface_adjacency(f, None, n * n)
+    ij = np.array([(a, b) for a in range(n) for b in range(n)]) - 3
+    on = (np.abs(ij) <= 2).all(axis=1)
+    centre = np.flatnonzero((ij == 0).all(axis=1))[0]
+    notch = np.flatnonzero((ij[:, 0] == 2) & (ij[:, 1] == 0))[0]
+    on[centre] = on[notch] = False
+    outer = (np.abs(ij) == 3).any(axis=1)
+    hole = enclosed_separations(G, on, outer)
+    assert np.flatnonzero(hole).tolist() == [centre]
+    assert not enclosed_separations(G, np.zeros(n * n, bool), outer).any()  # no contact, no hole
+
+
+def test_enclosed_areas_read_from_snapshots(tmp_path):
+    """The snapshot reader: per step the contact area and the area within the contact line."""
+    from mfemcontact.io.summary import enclosed_areas
+
+    n = 7
+    f = _grid_faces(n)
+    ij = np.array([(a, b) for a in range(n) for b in range(n)], float) - 3
+    X = np.column_stack([ij, np.zeros(n * n)]) * 1e-4
+    surf = tmp_path / "surface"
+    surf.mkdir()
+    idx = np.arange(n * n)
+    np.savez(surf / "reference.npz", X_all=X, face_nodes=f, primary=idx, lump_rows=idx, lump_cols=idx,
+             lump_vals=np.ones(n * n), z_plane=0.0)
+    on = (np.abs(ij) <= 2).all(axis=1)
+    A = np.full(n * n, 1e-8)
+    for k, d in enumerate((0.0, 1e-5)):
+        act = on.copy()
+        if k:
+            act[(ij == 0).all(axis=1)] = False
+        np.savez(surf / f"step_{k:04d}.npz", d=d, active=act.astype(float), A=A)
+    enc = enclosed_areas(surf)
+    assert [e["n_enclosed"] for e in enc] == [0, 1]
+    assert enc[1]["A"] == pytest.approx(24e-8) and enc[1]["A_enclosed"] == pytest.approx(25e-8)
+    assert enclosed_areas(tmp_path / "nothing") is None

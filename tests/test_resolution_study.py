@@ -137,6 +137,8 @@ def test_release_step_cap_brackets_the_static_point(tmp_path):
         row = rs.result_row(rs.Case(0.27, 1, 0.4e-3, a), dict(status="ok"), tmp_path / "out0.2")
         assert row["ds"] == pytest.approx(driver["d"]) and row["Qs"] == pytest.approx(driver["Q"])
         assert status is None or row["status"] == status
+        # the area within the contact line: the contact area plus the enclosed separations
+        assert row["As_enclosed_over_A0_zone"] >= row["As_over_A0_zone"] * (1 - 1e-12)
 
 
 # -- the driver's table ---------------------------------------------------------------------------

@@ -225,3 +225,41 @@ def stick_zone_point(rows: list[dict], surface=None) -> dict | None:
             w = (d - lo["d"]) / (hi["d"] - lo["d"]) if hi["d"] > lo["d"] else 0.0
             return {**{c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}, **z}
     return None
+
+
+def enclosed_areas(surface) -> list[dict] | None:
+    """Per surface snapshot (one per history row, ``surface/step_*.npz``): the plate travel
+    ``d`` (m), the contact area ``A`` (the nodes in contact) and ``A_enclosed``, the area within
+    the contact line: A plus the tributary areas of the separated nodes the contact encloses
+    (:func:`mfemcontact.physics.mechanisms.enclosed_separations`; the outer nodes are those
+    beyond 0.98 of the largest reference radius of the candidate surface), both of the
+    modelled (half) body, m^2, and ``n_enclosed``.  At 6.5 um rim elements nodes a few
+    elements inside the rim separate by 0.01-0.4 um during the shear (README, the published
+    resolution).  None without snapshots, or when the mesh changed during the run (rim
+    following: the snapshots then have several references)."""
+    import glob
+    from pathlib import Path
+
+    import numpy as np
+    import scipy.sparse as sp
+
+    from ..physics.mechanisms import enclosed_separations, surface_adjacency
+
+    folder = Path(surface)
+    files = sorted(glob.glob(str(folder / "step_*.npz")))
+    if not (folder / "reference.npz").exists() or not files or glob.glob(str(folder / "reference_v*.npz")):
+        return None
+    with np.load(folder / "reference.npz") as ref:
+        prim, faces, X = ref["primary"], ref["face_nodes"], ref["X_all"]
+        lump = sp.csr_matrix((ref["lump_vals"], (ref["lump_rows"], ref["lump_cols"])), shape=(prim.size, X.shape[0]))
+    G = surface_adjacency(faces, lump, prim.size)
+    r = np.hypot(X[prim, 0], X[prim, 1])
+    outer = r >= 0.98 * r.max()
+    out = []
+    for f in files:
+        with np.load(f) as z:
+            on, A, d = z["active"] > 0.5, z["A"], float(z["d"])
+        hole = enclosed_separations(G, on, outer)
+        out.append(dict(d=d, A=float(A[on].sum()), A_enclosed=float(A[on].sum() + A[hole].sum()),
+                        n_enclosed=int(hole.sum())))
+    return out

@@ -10,6 +10,8 @@ Pure functions of node sets and nodal tributary areas (no MFEM):
   exactly (it is a partition of A - A_0).
 - :func:`surface_adjacency`: which contact nodes share a surface face (hanging
   nodes are replaced by their master nodes).
+- :func:`enclosed_separations`: the separated nodes enclosed by the contact (spots inside
+  the contact line), whose areas make the contact area the area within the contact line.
 - :func:`contact_sizes`: extents along and across the shear direction of the
   main connected contact region (separated spots excluded); the rim is placed
   at the midpoint of every edge between a contact node and a separated one.
@@ -96,6 +98,22 @@ def main_region(adjacency: sp.csr_matrix, in_contact: np.ndarray, weights: np.nd
     _, labels = connected_components(sub, directed=False)
     w = np.bincount(labels, weights=np.asarray(weights, float)[idx])
     out[idx[labels == int(np.argmax(w))]] = True
+    return out
+
+
+def enclosed_separations(adjacency: sp.csr_matrix, in_contact: np.ndarray, outer: np.ndarray) -> np.ndarray:
+    """Bool mask of the separated nodes enclosed by the contact: the open nodes whose
+    connected set of open nodes (through ``adjacency``) holds none of the ``outer`` nodes (the
+    edge of the candidate surface, far outside the contact).  Their tributary area added to
+    the contact area gives the area within the contact line."""
+    open_ = ~np.asarray(in_contact, bool)
+    out = np.zeros(open_.size, bool)
+    idx = np.flatnonzero(open_)
+    if idx.size == 0:
+        return out
+    _, labels = connected_components(adjacency[idx][:, idx], directed=False)
+    reach = np.unique(labels[np.asarray(outer, bool)[idx]])
+    out[idx[~np.isin(labels, reach)]] = True
     return out
 
 
