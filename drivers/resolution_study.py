@@ -398,16 +398,19 @@ def rim_path(folder: Path, rows: list[dict], last: int | None = None) -> tuple[f
     return mod.rim_path(folder, rows, STICK_FRACTION, last)
 
 
-def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | None = None, run_case=None, sizes: dict | None = None) -> list[dict]:
+def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | None = None, run_case=None,
+              sizes: dict | None = None, force: bool = False) -> list[dict]:
     """Run the cases not finished in ``table``; a row is written as each run ends.
 
-    ``sizes``: {label: size_table entry} (``--max-unknowns`` skips on its unknowns)."""
+    ``sizes``: {label: size_table entry} (``--max-unknowns`` skips on its unknowns).
+    ``force``: run finished cases again too (their rows are replaced when the new run ends;
+    a run folder with a checkpoint of the new run resumes)."""
     if run_case is None:
         from mfemcontact.costs import run_case
     rows = read_table(table)
     done = finished(rows)
     for c in todo:
-        if c.key() in done:
+        if c.key() in done and not (force and not _finished_folder(runs / c.label)):
             print(f"{c.label}: in the table, skipped", flush=True)
             continue
         folder = runs / c.label
@@ -422,6 +425,12 @@ def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | Non
     return rows
 
 
+def _finished_folder(folder: Path) -> bool:
+    """Has the run in ``folder`` (of this version, forced again) finished (run.json ok)?"""
+    p = folder / "run.json"
+    return p.exists() and json.loads(p.read_text()).get("status") == "ok"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--loads", type=float, nargs="+", default=[0.27, 2.12])
@@ -433,6 +442,9 @@ def main(argv=None) -> int:
                          "--depth-layers / --bulk-levels) from their run folders, e.g. after a "
                          "change of the static-point rule; their cost columns are kept")
     ap.add_argument("--max-unknowns", type=int, help="skip cases with more unknowns")
+    ap.add_argument("--force", action="store_true",
+                    help="run the --cases again although their rows are in the table (a run "
+                         "finished in runs/ is not run a third time); the row is replaced")
     ap.add_argument("--depth-layers", type=int, default=DEPTH_LAYERS,
                     help=f"rim_depth_layers of the cases (default {DEPTH_LAYERS}; other values are the check "
                          "of the depth grading, labelled _d<N>, not in the convergence plot)")
@@ -448,6 +460,9 @@ def main(argv=None) -> int:
     if args.cases and len(todo) < len(args.cases):
         known = ", ".join(c.label for c in cases(args.loads, args.depth_layers, args.bulk_levels))
         print(f"error: --cases: unknown label among {args.cases}; allowed: {known}", file=sys.stderr)
+        return 2
+    if args.force and not args.cases:
+        print("error: --force: name the cases to run again (--cases)", file=sys.stderr)
         return 2
     out = Path(args.out)
     table = out / "table.csv"
@@ -475,9 +490,9 @@ def main(argv=None) -> int:
                   f"d_s {old.get('ds')} -> {new.get('ds')}")
         args.table_only = True
     if not args.table_only:
-        left = [c for c in todo if c.key() not in finished(read_table(table))]
+        left = [c for c in todo if args.force or c.key() not in finished(read_table(table))]
         sizes = size_table(left, args.max_build, runs)
-        run_study(left, table, runs, args.max_unknowns, sizes=sizes)
+        run_study(left, table, runs, args.max_unknowns, sizes=sizes, force=args.force)
     rows = read_table(table)
     if not rows:
         print(f"no rows in {table} yet: no convergence plot")

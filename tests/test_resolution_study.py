@@ -376,3 +376,19 @@ def test_a_run_ended_on_the_stick_zone_before_the_one_percent_rule_keeps_its_zon
     write_table(tmp_path / "history.csv", rows, HISTORY_COLUMNS)
     row = rs.result_row(rs.Case(0.27, 1, 26e-6, 0.924e-3), dict(status="ok"), tmp_path)
     assert math.isfinite(row["As_over_A0"]) and "note" not in row
+
+
+def test_force_runs_a_finished_case_again_once_and_replaces_its_row(tmp_path, capsys):
+    rs = _driver()
+    todo = [rs.Case(0.27, 1, 26e-6, 0.924e-3)]
+    table, runs = tmp_path / "table.csv", tmp_path / "runs"
+    fake = FakeRuns()
+    rs.run_study(todo, table, runs, run_case=fake)
+    rs.run_study(todo, table, runs, run_case=fake)
+    assert len(fake.calls) == 1  # finished: skipped
+    rs.run_study(todo, table, runs, run_case=fake, force=True)
+    assert len(fake.calls) == 2 and len(read_history(table)) == 1
+    (runs / todo[0].label / "run.json").write_text('{"status": "ok", "n_contact_nodes": 7}')
+    rs.run_study(todo, table, runs, run_case=fake, force=True)  # the forced run has finished
+    assert len(fake.calls) == 2
+    assert rs.main(["--force"]) == 2 and "--cases" in capsys.readouterr().err
