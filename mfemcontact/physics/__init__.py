@@ -5,6 +5,7 @@
 - :mod:`.energy`      energy bookkeeping of a quasi-static contact run
 - :mod:`.mechanisms`  the contact-area outputs: mechanism split, contact sizes
 - :mod:`.contact_area` the contact area with the rim fitted inside its faces (a diagnostic)
+- :mod:`.surface_stretch` in-plane principal stretches of a deformed surface mesh
 - :mod:`.analytic`    closed-form linear-elastic contact solutions (Hertz, Cattaneo-Mindlin,
                       Cerruti, ...), the references of the tests
 

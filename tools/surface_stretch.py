@@ -1,0 +1,93 @@
+#!/usr/bin/env python
+"""How far the free surface around the contact is compressed in its plane (a run's surface snapshots).
+
+    python tools/surface_stretch.py runs/stability/hard_experiment_fine
+    python tools/surface_stretch.py runs/resolution/P0.27_p1_h6.5um --csv stretch.csv
+
+Per snapshot (plate travel d in mm): the smallest in-plane principal stretch lambda_1 of the
+surface faces (mfemcontact.physics.surface_stretch, at face centres) among those in contact
+(all four corners) and among the open ones within 1.5 contact radii, where the smallest lies
+(r/R from the contact centroid over the largest contact radius, x/R with the plate moving in
++x: x > 0 is the leading side), and the area of open faces below the creasing stretch 0.65 of
+a compressed neo-Hookean half-space (Hong, Zhao & Suo 2009; Biot's wrinkling at 0.544). A
+free surface that approaches those stretches can fold, and the quasi-static Newton matrix
+becomes singular where it does. Reads ``surface/reference.npz`` (X_all, face_nodes, primary)
+and ``surface/step_*.npz`` (x_all, state); snapshots of another mesh (rim following) are
+skipped; hanging nodes count as in contact where one of their masters is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import sys
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from mfemcontact.physics.surface_stretch import CREASE_STRETCH, face_centres, face_stretches  # noqa: E402
+
+
+def stretch_history(run: Path) -> list[dict]:
+    ref = np.load(run / "surface" / "reference.npz")
+    X, faces, prim = ref["X_all"], ref["face_nodes"], ref["primary"]
+    # the lumping (primary x all nodes): a hanging node is in contact where a master is
+    lump = sp.csr_matrix((np.ones(ref["lump_rows"].size), (ref["lump_rows"], ref["lump_cols"])),
+                         shape=(prim.size, X.shape[0]))
+    rows = []
+    for f in sorted(glob.glob(str(run / "surface" / "step_*.npz"))):
+        z = np.load(f)
+        x, st = z["x_all"], z["state"]
+        if x.shape != X.shape or st.size != prim.size:
+            continue
+        contact_all = (lump.T @ (st > 0).astype(float)) > 0
+        if not contact_all.any():
+            continue
+        lam = face_stretches(X, x, faces)[:, 0]
+        c = face_centres(x, faces)
+        pts = x[contact_all]
+        centre = pts[:, :2].mean(0)
+        R = float(np.hypot(*(pts[:, :2] - centre).T).max())
+        r = np.hypot(*(c[:, :2] - centre).T) / R
+        s = (c[:, 0] - centre[0]) / R
+        in_c = contact_all[faces[:, :4]].all(axis=1)
+        near_open = (~contact_all[faces[:, :4]].any(axis=1)) & (r < 1.5)
+        a0 = np.linalg.norm(np.cross(X[faces[:, 2]] - X[faces[:, 0]], X[faces[:, 3]] - X[faces[:, 1]]), axis=1) / 2
+        row = {"d_mm": float(z["d"]) * 1e3}
+        for name, m in (("contact", in_c), ("open", near_open)):
+            if m.any():
+                k = np.flatnonzero(m)[np.argmin(lam[m])]
+                row.update({f"lam1_{name}": lam[k], f"r_{name}": r[k], f"x_{name}": s[k]})
+        row["open_area_below_crease_mm2"] = float(a0[near_open & (lam < CREASE_STRETCH)].sum() * 1e6)
+        rows.append(row)
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--csv", type=Path, help="write the rows here")
+    a = ap.parse_args(argv)
+    if not (a.run / "surface" / "reference.npz").exists():
+        print(f"error: {a.run}/surface/reference.npz not found (a run with surface snapshots)", file=sys.stderr)
+        return 2
+    rows = stretch_history(a.run)
+    for r in rows:
+        print(f"d = {r['d_mm']:.4f} mm: in contact lambda_1 min {r.get('lam1_contact', np.nan):.3f} "
+              f"(r/R {r.get('r_contact', np.nan):.2f}, x/R {r.get('x_contact', np.nan):+.2f}); open within 1.5 R "
+              f"{r.get('lam1_open', np.nan):.3f} (r/R {r.get('r_open', np.nan):.2f}, x/R {r.get('x_open', np.nan):+.2f}); "
+              f"open area below {CREASE_STRETCH} {r['open_area_below_crease_mm2']:.4f} mm^2")
+    if a.csv and rows:
+        keys = sorted({k for r in rows for k in r}, key=lambda k: (k != "d_mm", k))
+        with open(a.csv, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
