@@ -3,6 +3,8 @@
 
     python tools/surface_stretch.py runs/stability/hard_experiment_fine
     python tools/surface_stretch.py runs/resolution/P0.27_p1_h6.5um --csv stretch.csv
+    python tools/surface_stretch.py runs/stability/hard_experiment runs/stability/reference_P2.12 \
+        --csv-dir results/stability --png results/stability/surface_stretch.png
 
 Per snapshot (plate travel d in mm): the smallest in-plane principal stretch lambda_1 of the
 surface faces (mfemcontact.physics.surface_stretch, at face centres) among those in contact
@@ -66,26 +68,63 @@ def stretch_history(run: Path) -> list[dict]:
     return rows
 
 
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    keys = sorted({k for r in rows for k in r}, key=lambda k: (k != "d_mm", k))
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _plot(histories: dict, png: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mfemcontact.physics.surface_stretch import BIOT_STRETCH
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for name, rows in histories.items():
+        d = [r["d_mm"] for r in rows]
+        line, = ax.plot(d, [r.get("lam1_open", np.nan) for r in rows], label=f"{name}: open, within 1.5 R")
+        ax.plot(d, [r.get("lam1_contact", np.nan) for r in rows], "--", color=line.get_color(),
+                label=f"{name}: in contact")
+    ax.axhline(CREASE_STRETCH, color="k", lw=0.8, ls=":")
+    ax.axhline(BIOT_STRETCH, color="k", lw=0.8, ls="-.")
+    ax.text(0.0, CREASE_STRETCH + 0.005, "creasing (plane strain)", fontsize=8)
+    ax.text(0.0, BIOT_STRETCH + 0.005, "Biot wrinkling (plane strain)", fontsize=8)
+    ax.set_xlabel("plate travel d [mm]")
+    ax.set_ylabel("smallest in-plane stretch of the surface")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("run", type=Path)
-    ap.add_argument("--csv", type=Path, help="write the rows here")
+    ap.add_argument("runs", type=Path, nargs="+")
+    ap.add_argument("--csv", type=Path, help="write the rows of the (one) run here")
+    ap.add_argument("--csv-dir", type=Path, help="write surface_stretch_<run>.csv of every run here")
+    ap.add_argument("--png", type=Path, help="plot the smallest stretches against d here")
     a = ap.parse_args(argv)
-    if not (a.run / "surface" / "reference.npz").exists():
-        print(f"error: {a.run}/surface/reference.npz not found (a run with surface snapshots)", file=sys.stderr)
-        return 2
-    rows = stretch_history(a.run)
-    for r in rows:
-        print(f"d = {r['d_mm']:.4f} mm: in contact lambda_1 min {r.get('lam1_contact', np.nan):.3f} "
-              f"(r/R {r.get('r_contact', np.nan):.2f}, x/R {r.get('x_contact', np.nan):+.2f}); open within 1.5 R "
-              f"{r.get('lam1_open', np.nan):.3f} (r/R {r.get('r_open', np.nan):.2f}, x/R {r.get('x_open', np.nan):+.2f}); "
-              f"open area below {CREASE_STRETCH} {r['open_area_below_crease_mm2']:.4f} mm^2")
-    if a.csv and rows:
-        keys = sorted({k for r in rows for k in r}, key=lambda k: (k != "d_mm", k))
-        with open(a.csv, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
+    histories = {}
+    for run in a.runs:
+        if not (run / "surface" / "reference.npz").exists():
+            print(f"error: {run}/surface/reference.npz not found (a run with surface snapshots)", file=sys.stderr)
+            return 2
+        rows = stretch_history(run)
+        histories[run.name] = rows
+        print(run.name)
+        for r in rows:
+            print(f"  d = {r['d_mm']:.4f} mm: in contact lambda_1 min {r.get('lam1_contact', np.nan):.3f} "
+                  f"(r/R {r.get('r_contact', np.nan):.2f}, x/R {r.get('x_contact', np.nan):+.2f}); open within 1.5 R "
+                  f"{r.get('lam1_open', np.nan):.3f} (r/R {r.get('r_open', np.nan):.2f}, x/R {r.get('x_open', np.nan):+.2f}); "
+                  f"open area below {CREASE_STRETCH} {r['open_area_below_crease_mm2']:.4f} mm^2")
+        if rows and a.csv_dir:
+            a.csv_dir.mkdir(parents=True, exist_ok=True)
+            _write_csv(a.csv_dir / f"surface_stretch_{run.name}.csv", rows)
+    if a.csv and len(a.runs) == 1 and histories[a.runs[0].name]:
+        _write_csv(a.csv, histories[a.runs[0].name])
+    if a.png:
+        _plot(histories, a.png)
     return 0
 
 
