@@ -1,0 +1,124 @@
+#!/usr/bin/env python
+"""The softest mode of a run's Newton matrix at its last checkpoint: where a step that fails on a
+(nearly) singular matrix would buckle.
+
+    python tools/soft_mode.py scenes/stability/hard_experiment_fine.toml runs/stability/hard_experiment_fine
+    python tools/soft_mode.py scenes/stability/hard_experiment.toml runs/stability/hard_experiment --dt 0.01
+
+Rebuilds the scene's contact problem, restores the checkpoint's state (displacements,
+multipliers, contact states, rho_T scale), sets the next shear step (``--dt``, default the
+step controller's next step) and linearises at the committed iterate: the condensed Newton
+matrix J (the multipliers eliminated node by node, the matrix the linear solver factorises; a
+stiffness, N/m, on the displacements and the approach w). Inverse iteration with a sparse LU of J
+(``--iterations``) gives the eigenvalue of smallest modulus and its vector v. Printed: that
+eigenvalue against the largest |J_ii| (a matrix near singular has a ratio near round-off), the
+share of the displacement part of v on the contact surface, and where on the surface it is
+largest (r/R and x/R from the contact centroid over the largest contact radius; the plate
+moves in +x, x > 0 is the leading side), with the contact states there. ``--npz`` writes the
+surface nodes' reference positions and |v| there for plotting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from mfemcontact.errors import InputError  # noqa: E402
+from mfemcontact.io import checkpoint as ckpt  # noqa: E402
+from mfemcontact.io.scene import load_scene, parse_override  # noqa: E402
+from mfemcontact.problems.contact_problem import Step  # noqa: E402
+from mfemcontact.runner import build_contact_problem  # noqa: E402
+
+
+def restore(scene, run: Path):
+    """The contact problem of ``scene`` at the checkpoint of ``run``: (problem, checkpoint)."""
+    path = run / ckpt.FILENAME
+    if not path.exists():
+        raise InputError("run", str(run), f"no {ckpt.FILENAME} there")
+    ck = ckpt.read(path)
+    ckpt.check_scene(ck, scene, path)
+    if ck.get("mesh") is not None:
+        raise InputError("run", str(run), "an adapted (rim-following) checkpoint: not supported here")
+    prob = build_contact_problem(scene)
+    if int(ck["n_unknowns"]) != prob.size:
+        raise InputError("run", str(run), f"checkpoint has {ck['n_unknowns']} unknowns, the scene {prob.size}")
+    prob.state = ckpt.contact_state(ck)
+    scale = float(ck.get("rho_T_scale") or 1.0)
+    if scale != 1.0:
+        prob.set_augmentation(rho_T=scale * prob.rho_T)
+    return prob, ck
+
+
+def softest_mode(J, iterations: int = 30, seed: int = 0):
+    """(eigenvalue of smallest modulus, its unit vector) of the sparse matrix J by inverse iteration."""
+    lu = spla.splu(J.tocsc())
+    v = np.random.default_rng(seed).standard_normal(J.shape[0])
+    v /= np.linalg.norm(v)
+    lam = np.nan
+    for _ in range(iterations):
+        w = lu.solve(v)
+        lam = float(v @ w)  # Rayleigh quotient of J^-1
+        v = w / np.linalg.norm(w)
+    return (1.0 / lam if lam else np.inf), v
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scene", type=Path)
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--set", action="append", default=[], help="scene overrides of the run (key=value)")
+    ap.add_argument("--dt", type=float, help="the step to linearise for, s (default: the controller's next)")
+    ap.add_argument("--iterations", type=int, default=30)
+    ap.add_argument("--top", type=int, default=10, help="surface nodes to list")
+    ap.add_argument("--npz", type=Path)
+    a = ap.parse_args(argv)
+    try:
+        scene = load_scene(a.scene).with_overrides(dict(parse_override(s) for s in a.set))
+        prob, ck = restore(scene, a.run)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    L = scene.loading
+    t = float(ck["t"])
+    dt = a.dt if a.dt is not None else float(ckpt.controller(ck).h)
+    if str(ck["phase"]) != "shear":
+        print("error: the checkpoint is not in the shear phase", file=sys.stderr)
+        return 2
+    prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
+    x = np.asarray(ck["x"], dtype=float)
+    prob.use_condensed(True)
+    R, jac = prob.linearise(x)
+    J = jac.matrix
+    lam, v = softest_mode(J, a.iterations)
+    diag = float(np.abs(J.diagonal()).max())
+    full = prob.M_full @ v  # (the condensed unknowns are those of M: true displacements, then w)
+    surf = prob.surface
+    mode = np.linalg.norm(full[surf.vdofs], axis=1)
+    share = float((mode ** 2).sum() / max((full ** 2).sum(), 1e-300))
+    state = np.asarray(prob.evaluate(x)["state"])
+    u_full = prob.M_full @ np.concatenate([x[:prob.n_u], [x[prob.block_offsets[3]]]])
+    Xc = surf.X + u_full[surf.vdofs]
+    inc = state > 0
+    centre = Xc[inc][:, :2].mean(0)
+    Rmax = float(np.hypot(*(Xc[inc][:, :2] - centre).T).max())
+    print(f"{a.run}: d = {L.shear_velocity * t * 1e3:.4f} mm, next step dt = {dt:.3g} s; {J.shape[0]} unknowns")
+    print(f"  smallest |eigenvalue| {abs(lam):.3e} (max |J_ii| {diag:.3e}, ratio {abs(lam) / diag:.2e}); "
+          f"{share:.0%} of the mode's displacement on the contact surface, w share {abs(v[-1]):.2e}; |r| = {np.abs(R).max():.2e}")
+    names = {0: "open", 1: "stick", 2: "slip", 3: "decaying"}
+    for k in np.argsort(mode)[::-1][:a.top]:
+        p = Xc[k, :2] - centre
+        st = names.get(int(state[k]), "?")
+        print(f"  node {k:7d}: |v| {mode[k] / mode.max():.3f}  r/R {np.hypot(*p) / Rmax:.2f}  x/R {p[0] / Rmax:+.2f}  {st}")
+    if a.npz:
+        np.savez(a.npz, X=surf.X, mode=mode, state=state, eigenvalue=lam)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
