@@ -61,3 +61,30 @@ def test_scaled_sphere_cap_converges_to_the_scale():
     lam = face_stretches(S, 0.8 * S, faces)
     assert lam == pytest.approx(0.8, abs=1e-12)
     assert face_centres(S, faces).shape == (len(faces), 3)
+
+
+def test_stretch_history_of_snapshots(tmp_path):
+    """tools/surface_stretch.py on synthetic snapshots: a compressed open strip ahead of the contact."""
+    from conftest import script_module
+
+    X, faces = _grid(n=16, distort=0.0)
+    X = (X - [0.5, 0.5, 0.0]) * 2e-3  # a 2 mm square centred on the contact
+    n = X.shape[0]
+    surf = tmp_path / "surface"
+    surf.mkdir()
+    np.savez(surf / "reference.npz", X_all=X, face_nodes=faces, primary=np.arange(n),
+             lump_rows=np.arange(n), lump_cols=np.arange(n), lump_vals=np.ones(n))
+    r = np.hypot(X[:, 0], X[:, 1])
+    state = np.where(r < 0.45e-3, 2, 0).astype(np.int8)
+    x = X.copy()
+    ahead = X[:, 0] > 0.5e-3 - 1e-12  # the faces beyond x = 0.5 mm compressed to 0.6 of their width
+    x[ahead, 0] = 0.5e-3 + 0.6 * (X[ahead, 0] - 0.5e-3)
+    np.savez(surf / "step_0001.npz", d=0.2e-3, state=state, x_all=x)
+    rows = script_module("tools/surface_stretch.py").stretch_history(tmp_path)
+    assert len(rows) == 1
+    row = rows[0]
+    assert row["d_mm"] == pytest.approx(0.2)
+    assert row["lam1_open"] == pytest.approx(0.6, abs=1e-12)
+    assert row["x_open"] > 0  # on the leading side
+    assert row["lam1_contact"] == pytest.approx(1.0, abs=1e-12)
+    assert row["open_area_below_crease_mm2"] > 0
