@@ -282,11 +282,16 @@ def _step_table(rows: list[dict], with_before: bool) -> str:
     return text
 
 
+def _first_clause(reason: str) -> str:
+    """A failure reason up to where the step's own attempts begin (the text says the rest)."""
+    return reason.split(": step ")[0]
+
+
 def stability() -> str:
     """The stability matrix (results/stability/table.csv)."""
     out = []
     for r in read_csv(RESULTS / "stability" / "table.csv"):
-        out.append([r["case"], r["stresses"], "yes" if r["passed"] == "True" else f"no ({r['reason']})",
+        out.append([r["case"], r["stresses"], "yes" if r["passed"] == "True" else f"no ({_first_clause(r['reason'])})",
                     r["steps"], r["cutbacks"], f"{r['newton_its']} ({r['max_its_per_step']})",
                     f"{float(r['wall_s']):.0f}", f(r["Q_over_sigmaA"], 4), f(r["min_J"]),
                     f(r["d_gross_mm"])])
