@@ -16,3 +16,16 @@ def test_softest_mode_of_a_nonsymmetric_matrix():
     value, v = script_module("tools/soft_mode.py").softest_mode(sp.csr_matrix(J), iterations=20)
     assert abs(value - 0.003) < 1e-9
     np.testing.assert_allclose(np.linalg.norm(J @ v), 0.003, rtol=1e-6)
+
+
+def test_jacobi_scaling_removes_the_units_of_the_rows():
+    """J u = lambda |diag J| u: a diagonal matrix in any units has all eigenvalues 1, and a
+    row scaled by 1e9 (another unit) leaves the scaled eigenvalues of a 2 x 2 system unchanged."""
+    tool = script_module("tools/soft_mode.py")
+    S, d = tool.jacobi_scaled(sp.diags([1e-9, 3.0, 7e6]).tocsr())
+    np.testing.assert_allclose(S.diagonal(), 1.0)
+    K = np.array([[2.0, -1.0], [-1.0, 2.0]])
+    lam = np.sort(np.linalg.eigvals(tool.jacobi_scaled(sp.csr_matrix(K))[0].toarray()).real)
+    K2 = np.diag([1e9, 1.0]) @ K
+    lam2 = np.sort(np.linalg.eigvals(tool.jacobi_scaled(sp.csr_matrix(K2))[0].toarray()).real)
+    np.testing.assert_allclose(lam2, lam, rtol=1e-12)

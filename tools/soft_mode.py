@@ -8,14 +8,16 @@
 Rebuilds the scene's contact problem, restores the checkpoint's state (displacements,
 multipliers, contact states, rho_T scale), sets the next shear step (``--dt``, default the
 step controller's next step) and linearises at the committed iterate: the condensed Newton
-matrix J (the multipliers eliminated node by node, the matrix the linear solver factorises; a
-stiffness, N/m, on the displacements and the approach w). Inverse iteration with a sparse LU of J
+matrix J (the multipliers eliminated node by node, the matrix the linear solver factorises,
+on the displacements and the approach w), Jacobi-scaled: the eigenproblem J u = lambda |diag J| u,
+whose eigenvalues do not depend on the units of the rows. Inverse iteration with a sparse LU of J
 (``--iterations``) gives the eigenvalue of smallest modulus and its vector v. Printed: that
-eigenvalue against the largest |J_ii| (a matrix near singular has a ratio near round-off), the
+eigenvalue (near round-off for a matrix near singular), the
 share of the displacement part of v on the contact surface, and where on the surface it is
 largest (r/R and x/R from the contact centroid over the largest contact radius; the plate
 moves in +x, x > 0 is the leading side), with the contact states there. ``--npz`` writes the
-surface nodes' reference positions and |v| there for plotting.
+surface nodes' reference positions and |v| there for plotting; ``--no-area-tangent`` leaves
+the load stiffness of the slip forces (t dA/du, theory.md section 5.1) out of the matrix.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -55,6 +58,15 @@ def restore(scene, run: Path):
     return prob, ck
 
 
+def jacobi_scaled(J):
+    """(D J D, D) with D = |diag J|^(-1/2): the eigenproblem J u = lambda |diag J| u, whose
+    eigenvalues do not depend on the units of the rows (forces, or the contact laws' rows)."""
+    d = np.abs(J.diagonal())
+    d = 1.0 / np.sqrt(np.where(d > 0, d, d[d > 0].min() if (d > 0).any() else 1.0))
+    D = sp.diags(d)
+    return (D @ J @ D).tocsr(), d
+
+
 def softest_mode(J, iterations: int = 30, seed: int = 0):
     """(eigenvalue of smallest modulus, its unit vector) of the sparse matrix J by inverse iteration."""
     lu = spla.splu(J.tocsc())
@@ -77,6 +89,8 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=30)
     ap.add_argument("--top", type=int, default=10, help="surface nodes to list")
     ap.add_argument("--npz", type=Path)
+    ap.add_argument("--no-area-tangent", action="store_true",
+                    help="leave the tributary-area term t dA/du out of the matrix (the load stiffness of the slip forces)")
     a = ap.parse_args(argv)
     try:
         scene = load_scene(a.scene).with_overrides(dict(parse_override(s) for s in a.set))
@@ -93,10 +107,14 @@ def main(argv=None) -> int:
     prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
     x = np.asarray(ck["x"], dtype=float)
     prob.use_condensed(True)
+    if a.no_area_tangent:
+        prob.use_area_tangent(False)
     R, jac = prob.linearise(x)
     J = jac.matrix
-    lam, v = softest_mode(J, a.iterations)
-    diag = float(np.abs(J.diagonal()).max())
+    S, dscale = jacobi_scaled(J)
+    lam, y = softest_mode(S, a.iterations)
+    v = dscale * y
+    v /= np.linalg.norm(v)
     full = prob.M_full @ v  # (the condensed unknowns are those of M: true displacements, then w)
     surf = prob.surface
     mode = np.linalg.norm(full[surf.vdofs], axis=1)
@@ -108,7 +126,7 @@ def main(argv=None) -> int:
     centre = Xc[inc][:, :2].mean(0)
     Rmax = float(np.hypot(*(Xc[inc][:, :2] - centre).T).max())
     print(f"{a.run}: d = {L.shear_velocity * t * 1e3:.4f} mm, next step dt = {dt:.3g} s; {J.shape[0]} unknowns")
-    print(f"  smallest |eigenvalue| {abs(lam):.3e} (max |J_ii| {diag:.3e}, ratio {abs(lam) / diag:.2e}); "
+    print(f"  smallest |eigenvalue| of J u = lambda |diag J| u: {abs(lam):.3e} (1 for a diagonal matrix); "
           f"{share:.0%} of the mode's displacement on the contact surface, w share {abs(v[-1]):.2e}; |r| = {np.abs(R).max():.2e}")
     names = {0: "open", 1: "stick", 2: "slip", 3: "decaying"}
     for k in np.argsort(mode)[::-1][:a.top]:
