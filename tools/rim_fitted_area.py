@@ -22,12 +22,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mfemcontact.io.output import snapshot_lump  # noqa: E402
 from mfemcontact.physics.contact_area import polygon_areas, rim_fitted_area  # noqa: E402
 
 
@@ -65,8 +65,7 @@ def main(argv=None) -> int:
         return 2
     ref = np.load(surf / "reference.npz")
     faces, prim = ref["face_nodes"], ref["primary"]
-    lump = sp.csr_matrix((ref["lump_vals"], (ref["lump_rows"], ref["lump_cols"])),
-                         shape=(prim.size, ref["X_all"].shape[0]))
+    lump = snapshot_lump(ref)
     print("d [mm]   A nodal [mm^2]  A fitted [mm^2]  fitted/nodal  rim faces  p noise at the rim")
     for f in sorted(glob.glob(str(surf / "step_*.npz")))[: args.steps]:
         z = np.load(f)

@@ -27,9 +27,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from mfemcontact.io.output import snapshot_lump  # noqa: E402
 from mfemcontact.physics.surface_stretch import CREASE_STRETCH, face_centres, face_stretches  # noqa: E402
 
 
@@ -37,8 +37,9 @@ def stretch_history(run: Path) -> list[dict]:
     ref = np.load(run / "surface" / "reference.npz")
     X, faces, prim = ref["X_all"], ref["face_nodes"], ref["primary"]
     # the lumping (primary x all nodes): a hanging node is in contact where a master is
-    lump = sp.csr_matrix((np.ones(ref["lump_rows"].size), (ref["lump_rows"], ref["lump_cols"])),
-                         shape=(prim.size, X.shape[0]))
+    lump = snapshot_lump(ref)
+    lump.data[:] = 1.0
+    a0 = np.linalg.norm(np.cross(X[faces[:, 2]] - X[faces[:, 0]], X[faces[:, 3]] - X[faces[:, 1]]), axis=1) / 2
     rows = []
     for f in sorted(glob.glob(str(run / "surface" / "step_*.npz"))):
         z = np.load(f)
@@ -57,7 +58,6 @@ def stretch_history(run: Path) -> list[dict]:
         s = (c[:, 0] - centre[0]) / R
         in_c = contact_all[faces[:, :4]].all(axis=1)
         near_open = (~contact_all[faces[:, :4]].any(axis=1)) & (r < 1.5)
-        a0 = np.linalg.norm(np.cross(X[faces[:, 2]] - X[faces[:, 0]], X[faces[:, 3]] - X[faces[:, 1]]), axis=1) / 2
         row = {"d_mm": float(z["d"]) * 1e3}
         for name, m in (("contact", in_c), ("open", near_open)):
             if m.any():

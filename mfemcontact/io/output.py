@@ -144,6 +144,16 @@ def write_run_json(out_dir: Path, scene_dict: dict, info: dict) -> None:
     (Path(out_dir) / "run.json").write_text(json.dumps(data, indent=2, default=str))
 
 
+def snapshot_lump(ref):
+    """The lumping of a surface reference written by :class:`SurfaceSnapshots` (a loaded
+    ``reference*.npz``): the CSR map (contact nodes x all surface nodes) whose row i holds
+    contact node i's own surface node and the hanging nodes it carries, with their weights."""
+    import scipy.sparse as sp
+
+    return sp.csr_matrix((ref["lump_vals"], (ref["lump_rows"], ref["lump_cols"])),
+                         shape=(len(ref["primary"]), len(ref["X_all"])))
+
+
 class SurfaceSnapshots:
     """Per-step state of the candidate contact surface, for maps and the virtual experiment.
 

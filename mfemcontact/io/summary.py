@@ -241,9 +241,9 @@ def enclosed_areas(surface) -> list[dict] | None:
     from pathlib import Path
 
     import numpy as np
-    import scipy.sparse as sp
 
     from ..physics.mechanisms import enclosed_separations, surface_adjacency
+    from .output import snapshot_lump
 
     folder = Path(surface)
     files = sorted(glob.glob(str(folder / "step_*.npz")))
@@ -251,7 +251,7 @@ def enclosed_areas(surface) -> list[dict] | None:
         return None
     with np.load(folder / "reference.npz") as ref:
         prim, faces, X = ref["primary"], ref["face_nodes"], ref["X_all"]
-        lump = sp.csr_matrix((ref["lump_vals"], (ref["lump_rows"], ref["lump_cols"])), shape=(prim.size, X.shape[0]))
+        lump = snapshot_lump(ref)
     G = surface_adjacency(faces, lump, prim.size)
     r = np.hypot(X[prim, 0], X[prim, 1])
     outer = r >= 0.98 * r.max()

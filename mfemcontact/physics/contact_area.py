@@ -6,11 +6,11 @@ and its sampling error on a mesh of spacing h is a staircase of O(h) amplitude w
 changes from mesh to mesh.  Near the edge of a smooth (non-adhesive) contact the pressure
 goes like the square root of the distance to the rim (Hertz: p^2 = p_0^2 (1 - r^2/a^2)), so
 p^2 is smooth up to the rim and its zero is the rim.  :func:`rim_fitted_area` fits p^2 by a
-plane through the contact nodes around each face that has nodes in and out of contact and
-counts the part of that face where the plane is positive; faces with all nodes in contact
+quadratic (or a plane) through the contact nodes around each face that has nodes in and out of
+contact and counts the part of that face on the positive side of the fit's zero line; faces with all nodes in contact
 count fully, faces with none not at all.  For a Hertz field sampled on a mesh the error is
-O(h^2) (the chord of the rim within a face and the curvature of p^2 over the fit), against
-the nodal sum's O(h^1.3) sampling noise (tests/test_contact_area.py).
+O(h^2) (the chord of the rim within a face), against the nodal sum's O(h) sampling noise
+(tests/test_contact_area.py).
 
 Pure numpy/scipy: arrays of in-plane positions (m), face corner indices and nodal pressures.
 """
@@ -82,7 +82,7 @@ def rim_fitted_area(xy: np.ndarray, corners: np.ndarray, faces: np.ndarray, acti
                 A += area[f] * on[f].mean()
                 out["n_fallback"] += 1
                 continue
-            c0, g = _zero_line(q[near], (xy[near] - c) / s, quadratic and near.size >= 2 * 6)
+            c0, g = _zero_line(q[near], (xy[near] - c) / s, quadratic and near.size >= 12)
             A += clipped_area((poly[f] - c) / s, c0, g) * s * s
     out["A"] = float(A)
     return out

@@ -62,12 +62,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 import shapely
 import shapely.affinity
 from shapely.geometry import Polygon
 
 from ..errors import InputError
+from ..io.output import snapshot_lump
 from .analysis import TracerAnalysis, analyse
 from .pipeline import Box, TracerRun, TracerSettings, Tracks, jump_filter, run_pipeline
 from .synthetic import ImageLevels, camera_sequence, sampled_coverage
@@ -272,8 +272,8 @@ def load_run(folder, criterion: str = "active", gap_tol: float = 1e-8, peak: str
     X_half, faces_half = ref["X_all"], np.asarray(ref["face_nodes"])
     if faces_half.shape[1] != 4:
         raise InputError("face_nodes", f"shape {faces_half.shape}", "bilinear quads (nf, 4)")
-    n_half, n_contact = len(X_half), len(ref["primary"])
-    lump = sp.csr_matrix((ref["lump_vals"], (ref["lump_rows"], ref["lump_cols"])), shape=(n_contact, n_half))
+    n_half = len(X_half)
+    lump = snapshot_lump(ref)
     weight = np.asarray(lump.sum(axis=0)).ravel()
     weight[weight == 0] = 1.0
     z_plane = float(ref["z_plane"])
