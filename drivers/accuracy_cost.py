@@ -58,7 +58,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from mfemcontact.io.summary import static_point  # noqa: E402
+from mfemcontact.io.summary import rim_in_band, rim_path, static_point  # noqa: E402
 
 #: the same settings solved with the direct path (PARDISO on the full block system), the
 #: default when they were first run; kept to show the move of the CPU-time front
@@ -153,23 +153,6 @@ def curve_error(c, ref):
     return float(np.max(np.abs(np.interp(grid, Q1, a1) - np.interp(grid, Q2, a2))))
 
 
-def rim_path(folder: Path, rows: list[dict], stick_fraction: float = 0.0, last: int | None = None) -> tuple[float, float]:
-    """Smallest and largest reference radius (m) of the nodes whose contact state changed
-    between d = 0 and the static point (or the history row ``last``): where the rim went
-    (out/surface snapshots, one per history row)."""
-    ref = np.load(folder / "surface" / "reference.npz")
-    X = ref["X_all"][ref["primary"]]
-    r = np.hypot(X[:, 0], X[:, 1])
-    changed = np.zeros(len(r), bool)
-    files = sorted((folder / "surface").glob("step_*.npz"))
-    for k in range((static_point(rows, stick_fraction) if last is None else last) + 1):
-        if rows[k]["phase"] != "shear":
-            continue
-        z = np.load(files[k])
-        changed |= z["active"].astype(bool) != z["in0"].astype(bool)
-    return (float(r[changed].min()), float(r[changed].max())) if changed.any() else (math.nan, math.nan)
-
-
 def pareto_front(points):
     """Indices of the points (cost, error) no other point beats in both."""
     return [i for i, (c, e) in enumerate(points)
@@ -219,11 +202,11 @@ def main(argv=None) -> int:
             cols = st.columns(load_scene(path))
             status = cost["status"]
             if cols["rim_band"] > 0 and status == "ok":  # the band must hold the rim's path
-                lo, hi = rim_path(folder, rows)
+                lo, hi = rim_path(folder / "surface", rows, static_point(rows))
                 b = cols["rim_band"]
                 print(f"P = {load} N, {st.label}: the rim went from {lo / aH:.3f} to {hi / aH:.3f} a_H, "
                       f"the band is [{1 - b:.2f}, {1 + b:.2f}] a_H")
-                if lo < (1 - b) * aH or hi > (1 + b) * aH:
+                if not rim_in_band(lo, hi, aH, b):
                     status = "rim leaves the band"
             done[st.label] = (dict(cost, status=status), rows, summary_row(rows, load, "neo-hookean"), cols)
         ref_label = next((k for k in REFERENCES if k in done), None)

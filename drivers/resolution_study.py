@@ -330,7 +330,8 @@ def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
 def result_row(case: Case, cost: dict, folder: Path) -> dict:
     """The table row of a finished (or failed) run."""
     from mfemcontact.io.output import read_history
-    from mfemcontact.io.summary import enclosed_areas, reference_row, release_point, stick_zone_point
+    from mfemcontact.io.summary import (enclosed_areas, reference_row, release_point, rim_in_band, rim_path,
+                                        static_point, stick_zone_point)
 
     row = dict(load_N=case.load, model=MODEL, order=case.order, h_rim_um=round(case.h * 1e6, 3),
                node_spacing_um=round(case.node_spacing * 1e6, 3), n_unknowns=cost.get("n_unknowns"),
@@ -350,10 +351,11 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
         return row
     band = case.overrides()["discretisation.rim_band"]
     if row["status"] == "ok" and band > 0 and (folder / "surface" / "reference.npz").exists():
-        # the band must hold the rim's path up to the static point (the end of a run that
-        # stopped on the stick zone before the 1 % rule was met)
-        lo, hi = rim_path(folder, rows, None if s is not None else len(rows) - 1)
-        if lo < (1 - band) * case.aH or hi > (1 + band) * case.aH:
+        # the band must hold the rim's path up to the static point (the 1 % point; the end of
+        # a run that stopped on the stick zone before the 1 % rule was met)
+        lo, hi = rim_path(folder / "surface", rows, static_point(rows, STICK_FRACTION) if s is not None
+                          else len(rows) - 1)
+        if not rim_in_band(lo, hi, case.aH, band):
             row["status"] = "rim leaves the band"
     A0 = reference_row(rows)["A"]
     if z is not None:
@@ -374,28 +376,15 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
 def _at(enc: list[dict], d: float, rows: list[dict], reference: bool = False) -> float:
     """A_enclosed of the snapshots ``enc`` (one per history row) at the reference row (the end
     of the normal loading) or interpolated linearly in d between the shear rows around d."""
-    from mfemcontact.io.summary import reference_row
+    from mfemcontact.io.summary import reference_row, shear_bracket
 
     if reference:
         return enc[rows.index(reference_row(rows))]["A_enclosed"]
-    k = [i for i, r in enumerate(rows) if r.get("phase") == "shear"]
-    for a, b in zip(k, k[1:]):
-        if rows[a]["d"] <= d <= rows[b]["d"]:
-            w = (d - rows[a]["d"]) / (rows[b]["d"] - rows[a]["d"]) if rows[b]["d"] > rows[a]["d"] else 0.0
-            return (1 - w) * enc[a]["A_enclosed"] + w * enc[b]["A_enclosed"]
-    return math.nan
-
-
-def rim_path(folder: Path, rows: list[dict], last: int | None = None) -> tuple[float, float]:
-    """Radii (m) the rim swept up to the static point (drivers/accuracy_cost.py)."""
-    import importlib.util
-
-    mod = sys.modules.get("accuracy_cost")
-    if mod is None:
-        spec = importlib.util.spec_from_file_location("accuracy_cost", ROOT / "drivers" / "accuracy_cost.py")
-        mod = sys.modules["accuracy_cost"] = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-    return mod.rim_path(folder, rows, STICK_FRACTION, last)
+    br = shear_bracket(rows, d)
+    if br is None:
+        return math.nan
+    a, b, w = br
+    return (1 - w) * enc[a]["A_enclosed"] + w * enc[b]["A_enclosed"]
 
 
 def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | None = None, run_case=None,

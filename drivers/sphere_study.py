@@ -132,11 +132,11 @@ def band_check(cases, out: Path, mesh: str) -> list[dict]:
     """Did the rim stay inside the mesh setting's rim band up to the static point (where the
     stick zone is gone)?  Per finished case with surface snapshots: the smallest and largest
     reference radius of the nodes that changed contact state, over a_H, against the band
-    1 -+ rim_band (the resolution study's check, resolution_study.rim_path); written to
-    out/band_check.csv, a case outside printed."""
+    1 -+ rim_band (:func:`mfemcontact.io.summary.rim_in_band`); written to out/band_check.csv,
+    a case outside printed."""
     import resolution_study as rs
+    from mfemcontact.io import summary
     from mfemcontact.io.output import read_history, write_table
-    from mfemcontact.io.summary import stick_zone_point
 
     rows_out = []
     for load, model in cases:
@@ -144,12 +144,10 @@ def band_check(cases, out: Path, mesh: str) -> list[dict]:
         if not ((folder / "history.csv").exists() and (folder / "surface" / "reference.npz").exists()):
             continue
         rows = read_history(folder / "history.csv")
-        z = stick_zone_point(rows)
-        last = len(rows) - 1 if z is None else next(k for k, r in enumerate(rows) if r["d"] >= z["d_hi"] - 1e-15)
-        lo, hi = rs.rim_path(folder, rows, last)
+        lo, hi = summary.rim_path(folder / "surface", rows, summary.zone_end_row(rows))
         band = rs.setting_case(load, mesh).overrides()["discretisation.rim_band"]
         aH = study_scene(load, model, mesh=mesh).hertz_radius
-        inside = bool(lo >= (1 - band) * aH and hi <= (1 + band) * aH)
+        inside = summary.rim_in_band(lo, hi, aH, band)
         rows_out.append(dict(load_N=load, model=MODELS[model], rim_lo_over_aH=lo / aH, rim_hi_over_aH=hi / aH,
                              band=band, inside=inside))
         if not inside:

@@ -242,6 +242,29 @@ def build_contact_problem(scene, mesh=None) -> ContactProblem:
                           symmetry=scene.geometry.symmetry == "half_y")
 
 
+def problem_at_checkpoint(scene, ck: dict, ck_path: Path) -> ContactProblem:
+    """The contact problem of ``scene`` at the checkpoint ``ck`` (read from ``ck_path``, already
+    checked against the scene): on the checkpoint's mesh when the run adapted it (rim following),
+    with the checkpoint's contact states.  ``InputError`` if the unknowns differ (another mesh
+    or code version).  The displacements, multipliers and the rho_T scale stay in ``ck``: they
+    belong to the stepping state."""
+    from .io import checkpoint as ckpt
+
+    if ck.get("mesh") is not None:
+        # an adapted mesh (rim following): the checkpoint's, with the exact geometry of the scene's
+        mesh = ckpt.mesh_of(str(ck["mesh"]))
+        meshing._attach(mesh, meshing.mesh_geometry(build_mesh(scene)))
+        prob = build_contact_problem(scene, mesh)
+    else:
+        prob = build_contact_problem(scene)
+    if int(ck["n_unknowns"]) != prob.size:
+        raise InputError("--resume", str(ck_path),
+                         f"the checkpoint has {ck['n_unknowns']} unknowns, this scene builds "
+                         f"{prob.size} (a different mesh or code version); start afresh")
+    prob.state = ckpt.contact_state(ck)
+    return prob
+
+
 def _say_if_compiling(progress: bool) -> None:
     """Tell the user why the first run after an install waits before its first step."""
     from .warmup import cache_is_warm
@@ -280,13 +303,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
     elif ck_path.exists():
         ck_path.unlink()  # a fresh run: an old checkpoint must not be resumed onto its history
     _say_if_compiling(progress)
-    if ck is not None and ck.get("mesh") is not None:
-        # an adapted mesh (rim following): the checkpoint's, with the exact geometry of the scene's
-        mesh = ckpt.mesh_of(str(ck["mesh"]))
-        meshing._attach(mesh, meshing.mesh_geometry(build_mesh(scene)))
-        prob = build_contact_problem(scene, mesh)
-    else:
-        prob = build_contact_problem(scene)
+    prob = build_contact_problem(scene) if ck is None else problem_at_checkpoint(scene, ck, ck_path)
     opts = newton_options(scene)
     L = scene.loading
     size = memory_check(scene, prob)  # refuses, with its estimate, a run that will not fit
@@ -307,10 +324,6 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         state = RunState(x=prob.initial_guess(), ctl=normal.controller())
         rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step)
     else:
-        if int(ck["n_unknowns"]) != prob.size:
-            raise InputError("--resume", str(ck_path),
-                             f"the checkpoint has {ck['n_unknowns']} unknowns, this scene builds "
-                             f"{prob.size} (a different mesh or code version); start afresh")
         n_rows = int(ck["n_rows"])
         try:
             truncate_history(out_dir / "history.csv", n_rows)
@@ -320,7 +333,6 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
         result.history = history_rows(out_dir / "history.csv")
         rec = ContactRecorder(scene, prob, out_dir, t_start, result, on_step, append=True)
         rec.restore(ck)
-        prob.state = ckpt.contact_state(ck)
         state = RunState(x=np.array(ck["x"], dtype=float), ctl=ckpt.controller(ck), phase=str(ck["phase"]),
                          s=float(ck["s"]), t=float(ck["t"]), stopped=bool(ck["stopped"]),
                          d_gross=None if ck["d_gross"] is None else float(ck["d_gross"]),

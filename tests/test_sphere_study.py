@@ -140,7 +140,8 @@ def test_a_killed_case_resumes_and_a_checkpoint_of_another_scene_runs_afresh(tmp
 
 def test_the_band_check_flags_a_rim_that_left_the_band(tmp_path, monkeypatch, capsys):
     import numpy as np
-    import resolution_study as rs
+
+    from mfemcontact.io import summary
 
     st = _driver()
     folder = tmp_path / "P0.27_mooneyrivlin"
@@ -153,7 +154,7 @@ def test_the_band_check_flags_a_rim_that_left_the_band(tmp_path, monkeypatch, ca
     aH = st.study_scene(0.27, "mooney-rivlin").hertz_radius
     seen = []
     for lo, inside in ((0.6, True), (0.5, False)):  # the band at 0.27 N is 1 -+ 0.45
-        monkeypatch.setattr(rs, "rim_path", lambda f, r, last, lo=lo: (seen.append(last) or (lo * aH, 1.1 * aH)))
+        monkeypatch.setattr(summary, "rim_path", lambda f, r, last, lo=lo: (seen.append(last) or (lo * aH, 1.1 * aH)))
         out = st.band_check([(0.27, "mooney-rivlin")], tmp_path, "p1x1")
         assert out[0]["inside"] is inside and out[0]["band"] == 0.45
     assert seen == [3, 3]  # the rim's path up to the row after the zone's release

@@ -36,7 +36,7 @@ from mfemcontact.errors import InputError  # noqa: E402
 from mfemcontact.io import checkpoint as ckpt  # noqa: E402
 from mfemcontact.io.scene import load_scene, parse_override  # noqa: E402
 from mfemcontact.problems.contact_problem import Step  # noqa: E402
-from mfemcontact.runner import build_contact_problem  # noqa: E402
+from mfemcontact.runner import problem_at_checkpoint  # noqa: E402
 
 
 def restore(scene, run: Path):
@@ -46,12 +46,7 @@ def restore(scene, run: Path):
         raise InputError("run", str(run), f"no {ckpt.FILENAME} there")
     ck = ckpt.read(path)
     ckpt.check_scene(ck, scene, path)
-    if ck.get("mesh") is not None:
-        raise InputError("run", str(run), "an adapted (rim-following) checkpoint: not supported here")
-    prob = build_contact_problem(scene)
-    if int(ck["n_unknowns"]) != prob.size:
-        raise InputError("run", str(run), f"checkpoint has {ck['n_unknowns']} unknowns, the scene {prob.size}")
-    prob.state = ckpt.contact_state(ck)
+    prob = problem_at_checkpoint(scene, ck, path)
     scale = float(ck.get("rho_T_scale") or 1.0)
     if scale != 1.0:
         prob.set_augmentation(rho_T=scale * prob.rho_T)

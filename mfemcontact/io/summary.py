@@ -218,12 +218,20 @@ def stick_zone_point(rows: list[dict], surface=None) -> dict | None:
         z = stick_zone_release(surface) if surface is not None else None
     if z is None:
         return None
-    d = z["d"]
-    shear = [r for r in rows if r.get("phase") == "shear"]
-    for lo, hi in zip(shear, shear[1:]):
-        if lo["d"] <= d <= hi["d"]:
-            w = (d - lo["d"]) / (hi["d"] - lo["d"]) if hi["d"] > lo["d"] else 0.0
-            return {**{c: (1 - w) * lo[c] + w * hi[c] for c in RELEASE_COLUMNS}, **z}
+    br = shear_bracket(rows, z["d"])
+    if br is None:
+        return None
+    a, b, w = br
+    return {**{c: (1 - w) * rows[a][c] + w * rows[b][c] for c in RELEASE_COLUMNS}, **z}
+
+
+def shear_bracket(rows: list[dict], d: float) -> tuple[int, int, float] | None:
+    """(a, b, w): the indices of the two consecutive shear rows around the plate travel d (m)
+    and the weight of row b in the linear interpolation in d there; None outside the shear."""
+    k = [i for i, r in enumerate(rows) if r.get("phase") == "shear"]
+    for a, b in zip(k, k[1:]):
+        if rows[a]["d"] <= d <= rows[b]["d"]:
+            return a, b, (d - rows[a]["d"]) / (rows[b]["d"] - rows[a]["d"]) if rows[b]["d"] > rows[a]["d"] else 0.0
     return None
 
 
@@ -263,3 +271,42 @@ def enclosed_areas(surface) -> list[dict] | None:
         out.append(dict(d=d, A=float(A[on].sum()), A_enclosed=float(A[on].sum() + A[hole].sum()),
                         n_enclosed=int(hole.sum())))
     return out
+
+
+def zone_end_row(rows: list[dict]) -> int:
+    """Index of the first shear row at or past the stick zone's release (:func:`stick_zone_point`,
+    its ``d_hi``): the row up to which the static point was read; the last row without a release."""
+    z = stick_zone_point(rows)
+    if z is None:
+        return len(rows) - 1
+    return next((k for k, r in enumerate(rows) if r.get("phase") == "shear" and r["d"] >= z["d_hi"] - 1e-15),
+                len(rows) - 1)
+
+
+def rim_path(surface, rows: list[dict], last: int) -> tuple[float, float]:
+    """Smallest and largest reference radius (m) of the candidate contact nodes whose contact
+    state changed in the shear up to the history row ``last``: where the rim went (``surface``:
+    the run's snapshot folder, one ``step_*.npz`` per history row, and ``reference.npz``).
+    (nan, nan) when no node changed state."""
+    from pathlib import Path
+
+    import numpy as np
+
+    surface = Path(surface)
+    ref = np.load(surface / "reference.npz")
+    X = ref["X_all"][ref["primary"]]
+    r = np.hypot(X[:, 0], X[:, 1])
+    changed = np.zeros(len(r), bool)
+    files = sorted(surface.glob("step_*.npz"))
+    for k in range(last + 1):
+        if rows[k]["phase"] != "shear":
+            continue
+        z = np.load(files[k])
+        changed |= z["active"].astype(bool) != z["in0"].astype(bool)
+    return (float(r[changed].min()), float(r[changed].max())) if changed.any() else (math.nan, math.nan)
+
+
+def rim_in_band(lo: float, hi: float, a_H: float, band: float) -> bool:
+    """Did the rim's path [lo, hi] (m, :func:`rim_path`) stay inside the refined band
+    (1 -+ band) a_H (``discretisation.rim_band``)?  A path of nan (no state changed) is inside."""
+    return not (lo < (1.0 - band) * a_H or hi > (1.0 + band) * a_H)
