@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .fem.fields import VTUSeries
-from .io.output import HistoryWriter, SurfaceSnapshots
+from .io.output import LINEAR_COST_COLUMNS, HistoryWriter, SurfaceSnapshots
 from .physics.mechanisms import MECHANISMS, contact_sizes, mechanism_split, surface_adjacency
 from .problems.contact_problem import ContactProblem
 
@@ -86,9 +86,10 @@ class ContactRecorder:
             snap.extra.update(x0_all=prob.body.X[s.all_nodes] + u0[s.all_nodes], A0=self.A0_nodes)
 
     def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int,
-               n_zone: int | None = None) -> dict:
+               n_zone: int | None = None, cost: dict | None = None) -> dict:
         """Write the history row of a committed step (``n_zone``: the stick zone's node count,
-        None where it is not followed) and its snapshot; returns the row."""
+        None where it is not followed; ``cost``: the linear solver's share of the step,
+        columns LINEAR_COST_COLUMNS) and its snapshot; returns the row."""
         prob, body = self.prob, self.prob.body
         x = body.X[prob.surface.nodes] + ev["u_full"].reshape(-1, 3)[prob.surface.nodes]
         l_par, l_perp = contact_sizes(x, self.adjacency, ev["active"], ev["areas"], self.half)
@@ -102,6 +103,7 @@ class ContactRecorder:
             row.update({k: float("nan") for k in MECHANISMS + ("global_lift",)})
         row["wall_time"] = time.perf_counter() - self.t_start
         row["n_zone"] = float("nan") if n_zone is None else int(n_zone)
+        row.update({k: (cost or {}).get(k, float("nan")) for k in LINEAR_COST_COLUMNS})
         self.writer.write(row)
         self.result.history.append(row)
         self.step += 1
@@ -154,7 +156,8 @@ class ContactRecorder:
             self.write_fields(*self._last)
 
 
-_INT_COLUMNS = ("n_contact", "n_stick", "n_slip", "newton_its", "cutbacks", "n_zone")
+_INT_COLUMNS = ("n_contact", "n_stick", "n_slip", "newton_its", "cutbacks", "n_zone", "factorisations",
+                "krylov_its")
 
 
 def history_rows(path: Path) -> list[dict]:

@@ -337,6 +337,25 @@ class Stepper:
         self.ck_time, self.ck_count = 0.0, 0
         self.before_step = prob.step  # the load of the last committed state (set by advance)
         self.floor_steps = 0  # steps whose Newton ended on contact-state cycling at the floor
+        self._cost_mark = self._linear_totals()  # the linear solver's totals at the last commit
+
+    def _linear_totals(self) -> tuple:
+        """(solver, its totals) now (``solve.totals`` of solvers.linalg.newton_linear_solve)."""
+        totals = getattr(self.solve, "totals", None)
+        return self.solve, dict(totals) if totals is not None else None
+
+    def step_cost(self) -> dict:
+        """The linear solver's share of the step since the last commit, its cut-back attempts
+        included: the history columns LINEAR_COST_COLUMNS (empty for a solver that does not
+        count; a solver replaced by an adaption counts from its start)."""
+        solve, now = self._linear_totals()
+        was_solve, then = self._cost_mark
+        self._cost_mark = (solve, now)
+        if now is None:
+            return {}
+        if then is None or was_solve is not solve:
+            then = {k: 0 for k in now}
+        return {k: now[k] - then[k] for k in now}
 
     def run(self, phase, progress: bool) -> None:
         """Step ``phase`` until it is done."""
@@ -373,7 +392,7 @@ class Stepper:
         phase.committed(st, inc, ev, self.rec)
         zone = st.stick_zone if phase.name == "shear" else None
         self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks,
-                        None if zone is None else int(zone.sum()))
+                        None if zone is None else int(zone.sum()), cost=self.step_cost())
         st.ctl.accepted(res.iterations, bool(res.floor))
         self.save()
         return inc, ev, res.iterations

@@ -83,12 +83,15 @@ def coarse_demo_scene(folder: Path, name: str, rim_element_size: float, rim_nc_l
 
 
 def assert_same_history(a: Path, b: Path, rtol: float = 1e-10, ignore: tuple = ()) -> None:
-    """Every column but wall_time equal: numbers to rtol of the column's largest magnitude
+    """Every column but the costs (wall_time, the linear solver's LINEAR_COST_COLUMNS: a
+    resumed solver factorises afresh) equal: numbers to rtol of the column's largest magnitude
     (Q_y, round-off around zero, to rtol of Q's; area fractions also to 1e-12 absolute)."""
+    from mfemcontact.io.output import LINEAR_COST_COLUMNS
+
     ra, rb = read_history(a), read_history(b)
     assert len(ra) == len(rb) > 0
     for k in ra[0]:
-        if k == "wall_time" or k in ignore:
+        if k == "wall_time" or k in LINEAR_COST_COLUMNS or k in ignore:
             continue
         x, y = [r[k] for r in ra], [r[k] for r in rb]
         if isinstance(x[0], str):

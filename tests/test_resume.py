@@ -3,7 +3,7 @@
 A tiny shear scene (the demo scene on a 3 mm / 0.4 mm mesh, 0.8 mm of travel: 4 normal and
 8 shear steps) is run uninterrupted once; a second run is killed with SIGKILL after a few
 shear rows and resumed; the resumed history must equal the uninterrupted one to 1e-10 (of
-each column's magnitude; wall_time excluded).  The subprocesses run with one numba/MKL
+each column's magnitude; wall_time and the linear-cost columns excluded).  The subprocesses run with one numba/MKL
 thread each, the same for the reference and the killed run.
 """
 

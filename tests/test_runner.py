@@ -120,6 +120,21 @@ def test_coarse_shear_run_reaches_gross_sliding_on_q_equals_sigma_a(coarse_shear
     assert info["blocks"]["lambda_T"] == 2 * info["blocks"]["lambda_N"]
 
 
+def test_history_rows_carry_the_linear_solvers_share_of_each_step(coarse_shear):
+    """linear_s, factor_s, factorisations, krylov_its per row: the first row factorises, no
+    row spends more in factorisations than in its linear solves, the linear solves take
+    less than the row's wall time, and over the run the factors are kept (fewer
+    factorisations than Newton iterations: the kept-factor solver of the condensed system)."""
+    _, res, out, _, _ = coarse_shear
+    rows = read_history(out / "history.csv")
+    assert rows[0]["factorisations"] >= 1
+    wall = [rows[0]["wall_time"]] + [b["wall_time"] - a["wall_time"] for a, b in zip(rows, rows[1:])]
+    for r, w in zip(rows, wall):
+        assert 0.0 < r["factor_s"] <= r["linear_s"] < w or (r["factorisations"] == 0 and r["factor_s"] == 0.0)
+        assert r["krylov_its"] >= r["newton_its"] - 1  # >= 1 FGMRES iteration per solve after the first
+    assert sum(r["factorisations"] for r in rows) < sum(r["newton_its"] for r in rows)
+
+
 def test_energy_balance_of_the_shear_run(coarse_shear):
     """Bottom + plate work = stored energy + dissipation, step by step and over the run."""
     _, res, _, snaps, _ = coarse_shear
@@ -244,19 +259,21 @@ def test_frictionless_contact_minimises_the_potential_energy(frictionless_indent
 
 
 def test_a_history_of_an_older_version_gets_the_new_columns_on_resume(tmp_path):
-    """A run started before a column was added (n_zone) and resumed by this version: the
-    header is extended, the old rows keep their values with the new column empty, the new
-    rows fill it."""
+    """A run started before columns were added (n_zone, then the linear-cost columns) and
+    resumed by this version: the header is extended, the old rows keep their values with the
+    new columns empty, the new rows fill them."""
     from mfemcontact.io.output import HistoryWriter
 
-    old = HISTORY_COLUMNS[:-1]
+    old = HISTORY_COLUMNS[:HISTORY_COLUMNS.index("n_zone")]
     (tmp_path / "history.csv").write_text(",".join(old) + "\n" + ",".join(str(k) for k in range(len(old))) + "\n")
     w = HistoryWriter(tmp_path, append=True)
     w.write({c: 1.5 for c in HISTORY_COLUMNS})
     w.close()
     rows = read_history(tmp_path / "history.csv")
     assert list(rows[0].keys()) == HISTORY_COLUMNS and len(rows) == 2
-    assert rows[0]["d"] == 1.0 and rows[0][HISTORY_COLUMNS[-1]] == "" and rows[1][HISTORY_COLUMNS[-1]] == 1.5
+    for c in ("n_zone", "linear_s", "krylov_its"):
+        assert rows[0][c] == "" and rows[1][c] == 1.5
+    assert rows[0]["d"] == 1.0
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "history.csv").write_text("a,b\n1,2\n")
     with pytest.raises(ValueError, match="cannot append"):

@@ -16,6 +16,11 @@ HISTORY_COLUMNS = ["t", "d", "Q", "P", "w", "A", "n_contact", "n_stick", "n_slip
                    "dil", "comp", "total", "global_lift", "wall_time", "n_zone"]
 #: n_zone: contact nodes in the stick zone of the shear (stuck at every shear step so far,
 #: followed across adaptions; NaN in the normal loading), summary.stick_zone_release
+#: the linear solver's share of each row's step, cut-back attempts included (Stepper.step_cost):
+#: seconds in the linear solves (linear_s) and of them in factorisations (factor_s), the number
+#: of factorisations and of Krylov iterations; empty for histories of older versions
+LINEAR_COST_COLUMNS = ["linear_s", "factor_s", "factorisations", "krylov_its"]
+HISTORY_COLUMNS = HISTORY_COLUMNS + LINEAR_COST_COLUMNS
 
 
 def versions() -> dict:

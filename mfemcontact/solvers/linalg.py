@@ -40,6 +40,7 @@ systems of the tests and the benchmark are in ``bench/model_systems.py``.
 
 from __future__ import annotations
 
+import time
 import warnings
 from typing import Any
 
@@ -117,6 +118,9 @@ def newton_linear_solve(problem=None, kind: str = "condensed", **opts):
     (:class:`.direct.ReusedFactorSolver`); ``solve`` then expands the reduced
     solution to the full increment, so Newton sees the same step as with ``direct``; for a
     system without contact it is the kept factorisation on the matrix itself.
+    ``solve.totals`` accumulates over the calls: ``linear_s`` (seconds in the solve, with the
+    condensation), ``factor_s`` (of it in factorisations), ``factorisations`` and
+    ``krylov_its`` (the history columns of :class:`mfemcontact.recorder.ContactRecorder`).
     """
     from .condensed import CondensedJacobian
     from .krylov import rigid_body_modes
@@ -131,12 +135,25 @@ def newton_linear_solve(problem=None, kind: str = "condensed", **opts):
         X = problem.body.true_coordinates().reshape(-1, 3)
         modes = rigid_body_modes(X)[problem.free]
 
+    totals = dict(linear_s=0.0, factor_s=0.0, factorisations=0, krylov_its=0)
+
     def solve(K, r):
-        if isinstance(K, CondensedJacobian):
-            return -K.expand(solver.solve(K.matrix, K.rhs(r)), r)
-        return solver.solve(K, r, block_offsets=offsets, near_nullspace=modes)
+        t0 = time.perf_counter()
+        n_f = getattr(solver, "factorisations", None)
+        try:
+            if isinstance(K, CondensedJacobian):
+                return -K.expand(solver.solve(K.matrix, K.rhs(r)), r)
+            return solver.solve(K, r, block_offsets=offsets, near_nullspace=modes)
+        finally:
+            st = solver.stats
+            totals["linear_s"] += time.perf_counter() - t0
+            totals["factor_s"] += float(st.setup_time)
+            totals["krylov_its"] += int(st.iterations)
+            totals["factorisations"] += (solver.factorisations - n_f if n_f is not None
+                                         else int(st.reuse != "factorization"))
 
     solve.solver = solver
+    solve.totals = totals  # accumulated over the solves: seconds, factorisations, Krylov iterations
     if hasattr(solver, "set_forcing"):  # inexact Newton (solver.newton_forcing)
         solve.set_forcing = solver.set_forcing
     return solve
