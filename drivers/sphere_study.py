@@ -27,7 +27,8 @@ histories without the ``n_zone`` column, written by older versions).
 (drivers/resolution_study.py SETTINGS: p<order>x<node spacing over the published one>; at
 0.55 and 1.65 N the published size scaled with a_H) with its static-point rules (runs end
 0.02 mm after the stick zone is gone, steps capped at 5 um near it); a killed case resumes
-from its checkpoint.
+from its checkpoint.  The neo-Hookean cases at 0.27 and 2.12 N are then the resolution study's
+runs of that setting: a finished one in runs/resolution is copied, not run again.
 
 ``--friction coulomb-orowan`` runs the same scenes with the slip limit min(f |t_N|, sigma)
 (``--friction-coefficient`` f, default 10, sigma unchanged) into
@@ -94,10 +95,34 @@ def study_scene(load: float, model: str, friction: str = "tresca", f: float | No
     return load_scene(scene_path(load, model), over or None)
 
 
+#: where drivers/resolution_study.py runs its cases (a finished one of the same scene is adopted)
+RESOLUTION_RUNS = ROOT / "runs" / "resolution"
+
+
+def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path = RESOLUTION_RUNS) -> bool:
+    """At a resolution-study mesh setting the neo-Hookean Tresca case of a load is that study's
+    run of the setting (the same scene, same overrides): when it has finished (run.json ok,
+    same scene) in ``runs``, its folder is copied to ``folder`` instead of run again.  True
+    when adopted."""
+    import shutil
+
+    import resolution_study as rs
+
+    if mesh == COARSE:
+        return False
+    src = runs / rs.setting_case(load, mesh).label
+    if not finished(src, scene):
+        return False
+    shutil.copytree(src, folder, dirs_exist_ok=True)
+    return True
+
+
 def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False,
-              friction: str = "tresca", f: float | None = None, mesh: str = COARSE) -> None:
+              friction: str = "tresca", f: float | None = None, mesh: str = COARSE,
+              runs: Path = RESOLUTION_RUNS) -> None:
     """Run the cases of this rank; a finished case (run.json ok, same scene) is skipped, a
-    killed one resumes from its checkpoint (``force``: every case afresh)."""
+    killed one resumes from its checkpoint (``force``: every case afresh); a case that is a
+    finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied."""
     import sphere_shear
     from mfemcontact.errors import InputError
 
@@ -108,6 +133,9 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
         scene = study_scene(load, model, friction, f, mesh)
         if finished(folder, scene) and not force:
             print(f"[rank {rank}] P = {load} N {model}: done already ({folder})")
+            continue
+        if not force and adopt_resolution_run(folder, scene, load, mesh, runs):
+            print(f"[rank {rank}] P = {load} N {model}: the resolution study's run, copied to {folder}")
             continue
         t0 = time.perf_counter()
         try:

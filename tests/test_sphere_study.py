@@ -138,6 +138,32 @@ def test_a_killed_case_resumes_and_a_checkpoint_of_another_scene_runs_afresh(tmp
     assert calls[-1] is False and "stop" in (tmp_path / "P0.27_neohookean" / "error.txt").read_text()
 
 
+def test_a_finished_resolution_run_of_the_same_scene_is_adopted_not_run(tmp_path, monkeypatch):
+    import json
+
+    import resolution_study as rs
+    import sphere_shear
+
+    st = _driver()
+    monkeypatch.setattr(sphere_shear, "run", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("ran")))
+    runs, out = tmp_path / "resolution", tmp_path / "sphere"
+    scene = st.study_scene(0.27, "neo-hookean", mesh="p1x1")
+    src = runs / rs.setting_case(0.27, "p1x1").label
+    src.mkdir(parents=True)
+    (src / "history.csv").write_text("t\n0\n")
+    (src / "run.json").write_text(json.dumps(dict(status="ok", scene=scene.to_dict())))
+    st.run_cases([(0.27, "neo-hookean")], out, mesh="p1x1", runs=runs)
+    dst = st.case_dir(out, 0.27, "neo-hookean")
+    assert (dst / "history.csv").read_text() == "t\n0\n" and st.finished(dst, scene)
+    # another scene (the coarse mesh), another model, or an unfinished run: run, not adopted
+    assert not st.adopt_resolution_run(tmp_path / "x", st.study_scene(0.27, "neo-hookean"), 0.27, "coarse", runs)
+    other = st.study_scene(0.27, "mooney-rivlin", mesh="p1x1")
+    assert not st.adopt_resolution_run(tmp_path / "y", other, 0.27, "p1x1", runs)
+    (src / "run.json").write_text(json.dumps(dict(status="running", scene=scene.to_dict())))
+    st.run_cases([(0.27, "neo-hookean")], tmp_path / "again", mesh="p1x1", runs=runs)
+    assert "ran" in (st.case_dir(tmp_path / "again", 0.27, "neo-hookean") / "error.txt").read_text()
+
+
 def test_the_band_check_flags_a_rim_that_left_the_band(tmp_path, monkeypatch, capsys):
     import numpy as np
 
