@@ -99,3 +99,42 @@ def test_a_step_that_ended_on_the_floor_grows_like_an_easy_one():
     assert c.h == pytest.approx(0.15)
     c.accepted(25)
     assert c.h == pytest.approx(0.15)
+
+
+def test_the_secant_start_extrapolates_and_is_taken_only_when_it_lowers_the_residual():
+    """Stepper.predicted: x + (h / h_prev) (x - x_prev), the ratio capped at 2; kept only when
+    its residual is smaller than the committed state's; never across a mesh change (shape),
+    without x_prev, for another start than the committed state or with predictor = none."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from mfemcontact.stepper import Increment, RunState, Stepper
+
+    class Linear:  # the solution moves linearly with the load: x*(s) = s * [1, 2]
+        s = 0.3
+
+        def residual(self, x):
+            return x - self.s * np.array([1.0, 2.0])
+
+    def stepper(predictor, x, x_prev, h_prev):
+        st = Stepper.__new__(Stepper)
+        st.scene = SimpleNamespace(solver=SimpleNamespace(predictor=predictor))
+        st.state = RunState(x=x, ctl=None, x_prev=x_prev, h_prev=h_prev)
+        return st
+
+    inc = Increment(step=None, size=0.1, t=0.0, d=0.0, dt=0.0, where="")
+    x, x_prev = 0.2 * np.array([1.0, 2.0]), 0.1 * np.array([1.0, 2.0])
+    st = stepper("secant", x, x_prev, 0.1)
+    assert np.allclose(st.predicted(Linear(), st.state.x, inc), [0.3, 0.6])  # exact on a linear path
+    far = Increment(step=None, size=1.0, t=0.0, d=0.0, dt=0.0, where="")
+    p = Linear()
+    p.s = 0.4
+    assert np.allclose(st.predicted(p, st.state.x, far), [0.4, 0.8])  # ratio 10 capped at 2
+    p.s = 0.2  # the committed state is already the solution: the secant is not better
+    assert st.predicted(p, st.state.x, inc) is st.state.x
+    assert stepper("none", x, x_prev, 0.1).predicted(Linear(), x, inc) is x
+    assert stepper("secant", x, None, 0.1).predicted(Linear(), x, inc) is x
+    assert stepper("secant", x, np.zeros(3), 0.1).predicted(Linear(), x, inc) is x  # another mesh
+    other = x.copy()
+    assert stepper("secant", x, x_prev, 0.1).predicted(Linear(), other, inc) is other  # e.g. the approach start
