@@ -1,0 +1,53 @@
+"""drivers/time_step_study.py: the scene of each step size and the fit over the sequence."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from conftest import script_module
+
+
+def _driver():
+    return script_module("drivers/time_step_study.py")
+
+
+def test_every_shear_step_is_dt_and_the_rest_is_the_resolution_case():
+    ts = _driver()
+    import resolution_study as rs
+
+    case = rs.setting_case(0.27, "p1x2")
+    for dt in (0.3, 0.0375):
+        over = ts.overrides(case, dt)
+        assert over["loading.dt_max"] == over["loading.dt_initial"] == dt
+        assert over["loading.dt_release"] == min(0.05, dt)
+        assert {k: v for k, v in over.items() if not k.startswith("loading.dt_")} == \
+            {k: v for k, v in case.overrides().items() if not k.startswith("loading.dt_")}
+    sc = ts.overrides(case, 0.0375)
+    from mfemcontact.io.scene import load_scene
+
+    scene = load_scene(rs.study_scene(0.27), sc)  # a valid scene (dt_min <= dt_initial <= dt_max)
+    assert scene.loading.dt_max == 0.0375
+
+
+def test_the_fit_recovers_a_first_order_step_error():
+    ts = _driver()
+    dts = [0.3, 0.15, 0.075]
+    rows = [dict(status="ok", dt_s=dt, ds_mm=0.43 + 0.1 * dt, As_over_A0=0.72 - 0.02 * dt, Qs=0.80 + 0.05 * dt)
+            for dt in dts]
+    rows.append(dict(status="missing", dt_s=0.0375))
+    out = {f["quantity"]: f for f in ts.fit(rows)}
+    assert out["Qs"]["rate"] == pytest.approx(1.0)
+    assert out["Qs"]["richardson"] == pytest.approx(0.80)
+    assert out["As_over_A0"]["study_off"] == pytest.approx(-0.02 * 0.3)
+    assert out["ds_mm"]["finest_off"] == pytest.approx(0.1 * 0.075)
+    two = ts.fit(rows[:2])  # two levels: no observed rate, extrapolated at rate 1
+    assert math.isnan(two[0]["rate"]) and two[0]["richardson"] == pytest.approx(0.43)
+
+
+def test_a_bad_step_is_one_error_line(capsys):
+    ts = _driver()
+    assert ts.main(["--dt", "0.3", "-1", "--table-only"]) == 2
+    err = capsys.readouterr().err
+    assert "--dt" in err and "(0, 1]" in err and "Traceback" not in err
