@@ -339,9 +339,7 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                          # (absent from checkpoints written before they were kept)
                          releasing=bool(ck.get("releasing") or False),
                          stick_zone=None if ck.get("stick_zone") is None else np.asarray(ck["stick_zone"], bool),
-                         rho_T_scale=float(ck.get("rho_T_scale") or 1.0),
-                         x_prev=None if ck.get("x_prev") is None else np.array(ck["x_prev"], dtype=float),
-                         h_prev=float(ck.get("h_prev") or 0.0))
+                         rho_T_scale=float(ck.get("rho_T_scale") or 1.0))
         info["resumed_at_step"] = n_rows
     write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
     adaptivity = None
@@ -359,7 +357,6 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
             stepper.run(normal, progress)
             if shear is not None:
                 state.phase, state.ctl = "shear", shear.controller()
-                state.x_prev = None  # (the secant predictor does not reach across phases)
         if shear is not None:
             stepper.run(shear, progress)
             info["d_gross_sliding"] = state.d_gross

@@ -59,8 +59,6 @@ class RunState:
     releasing: bool = False    # dt_release: steps capped from the step that released the stick nodes
     stick_zone: np.ndarray | None = None  # contact nodes stuck at every shear step so far (None: not followed)
     rho_T_scale: float = 1.0   # rho_T scale the step solves start at (friction_bound.solve; < 1 after a retry)
-    x_prev: np.ndarray | None = None  # the committed state one step before x in this phase, on this mesh
-    h_prev: float = 0.0        # the controller step (Increment.size) from x_prev to x
 
 
 def start_approach(scene, P: float) -> float | None:
@@ -299,7 +297,6 @@ class RimFollowing:
             new.step = stepper.before_step
         stepper.prob, stepper.solve = new, solve
         stepper.state.x = x
-        stepper.state.x_prev = None  # (of the old mesh)
         if "stick_zone" in out:
             stepper.state.stick_zone = np.asarray(out["stick_zone"]).reshape(-1) > 0.5
         in0 = A0 = None
@@ -376,8 +373,7 @@ class Stepper:
         inc = phase.propose(st)
         self.before_step = prob.step  # the load of the committed state the step starts from
         prob.set_step(inc.step)
-        res = friction_bound.solve(prob, self.predicted(prob, phase.start(prob, st, inc), inc), self.solve,
-                                   self.opts, start=st.rho_T_scale)
+        res = friction_bound.solve(prob, phase.start(prob, st, inc), self.solve, self.opts, start=st.rho_T_scale)
         if not res.converged:
             st.ctl.rejected(inc.where, res.reason)
             return None
@@ -386,7 +382,6 @@ class Stepper:
             return None
         self.floor_steps += bool(res.floor)
         before = prob.state.copy() if self.adaptivity is not None else None  # (commit replaces it)
-        st.x_prev, st.h_prev = st.x, inc.size
         st.x = res.x
         ev = prob.commit(st.x, inc.t)
         prob = None  # an adaption replaces self.prob: the old one must not stay alive here
@@ -401,23 +396,6 @@ class Stepper:
         st.ctl.accepted(res.iterations, bool(res.floor))
         self.save()
         return inc, ev, res.iterations
-
-    def predicted(self, prob, x0: np.ndarray, inc: Increment) -> np.ndarray:
-        """Newton's start for ``inc`` (``solver.predictor``): with ``secant``, when the phase's
-        start is the committed state x and the state x_prev of the step before it is known (same
-        phase, same mesh), the secant x + (h / h_prev) (x - x_prev) to the step's load (h / h_prev
-        at most 2), if its residual norm for the step is below that of x; else ``x0``.  In the
-        shear the state moves almost linearly with the plate between steps, so the secant
-        starts Newton closer to the step's solution; the check costs two residuals."""
-        st = self.state
-        if (self.scene.solver.predictor != "secant" or st.x_prev is None or x0 is not st.x
-                or st.x_prev.shape != st.x.shape or st.h_prev <= 0.0):
-            return x0
-        xp = st.x + min(inc.size / st.h_prev, 2.0) * (st.x - st.x_prev)
-        rp, r0 = prob.residual(xp), prob.residual(x0)
-        if np.all(np.isfinite(rp)) and np.linalg.norm(rp) < np.linalg.norm(r0):
-            return xp
-        return x0
 
     def after_commit(self, phase, inc: Increment, ev: dict, before) -> dict | None:
         """The hook between a commit and its record: returns the evaluation to record, or
@@ -446,7 +424,6 @@ class Stepper:
         data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x, **mesh,
                     phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
                     releasing=st.releasing, stick_zone=st.stick_zone, rho_T_scale=st.rho_T_scale,
-                    x_prev=st.x_prev, h_prev=st.h_prev,
                     n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,
                     **ckpt.state_entries(self.prob.state), **ckpt.controller_entries(st.ctl),
                     **rec.checkpoint_entries())

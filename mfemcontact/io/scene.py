@@ -66,7 +66,6 @@ LOCKING = ("none", "fbar")
 LINEAR_SOLVERS = ("direct", "krylov", "auto", "condensed")
 FACTOR_PRECISIONS = ("double", "single")
 NORMAL_STARTS = ("approach", "rest")
-PREDICTORS = ("secant", "none")
 ELASTIC_CONSTANTS = ("E", "nu", "mu", "kappa")
 #: mesh formats MFEM reads
 MESH_SUFFIXES = (".mesh", ".msh", ".vtk", ".vtu")
@@ -645,10 +644,6 @@ class Solver(_Section):
                               "sqrt(2) a wide; sphere_cap and gmsh bodies) | rest (the unloaded "
                               "body touching the plane at its summit)", type="str",
                               choices=NORMAL_STARTS)
-    predictor: str = _spec("none", "Newton's start of a step after the second of a phase: secant "
-                           "(the last two committed states extrapolated to the step's load, taken "
-                           "when its residual is below the committed state's) | none (the committed "
-                           "state)", type="str", choices=PREDICTORS)
     newton_max_iterations: int = _spec(25, "Newton iterations before a step counts as failed",
                                        type="int", interval="[1, inf)")
     newton_rtol: float = _spec(1e-9, "relative tolerance on the residual norm", "-",
