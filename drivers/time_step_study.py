@@ -77,8 +77,9 @@ def row(case, dt: float, folder: Path) -> dict:
 
 def fit(rows: list[dict]) -> list[dict]:
     """Per quantity over the finished rows (dt falling): the observed rate in dt, the Richardson
-    value (at the observed rate; rate 1, the order of the step, when none is observed) and the
-    finest run's distance from it."""
+    value at that rate and the finest run's (and the study step's) distance from it.  With two
+    runs the rate is taken as 1 (the order of the step); with three or more and no observed
+    rate (the differences do not shrink: not yet in the asymptotic range) the value is NaN."""
     from mfemcontact.richardson import observed_rate, richardson
 
     ok = sorted((r for r in rows if r["status"] == "ok" and "Qs" in r), key=lambda r: -r["dt_s"])
@@ -89,7 +90,10 @@ def fit(rows: list[dict]) -> list[dict]:
     for q in QUANTITIES:
         v = [r[q] for r in ok]
         rate = observed_rate(h, v)
-        lim, _ = richardson(h, v, rate if math.isfinite(rate) else 1.0)
+        if math.isfinite(rate) or len(h) == 2:
+            lim, _ = richardson(h, v, rate if math.isfinite(rate) else 1.0)
+        else:
+            lim = math.nan
         out.append(dict(quantity=q, dts=" ".join(f"{x:g}" for x in h), values=" ".join(f"{x:.5g}" for x in v),
                         rate=rate, richardson=lim, finest_off=v[-1] - lim,
                         study_off=(v[0] - lim) if h[0] == DTS[0] else math.nan))
@@ -138,6 +142,10 @@ def main(argv=None) -> int:
     if fits:
         write_table(out.with_name(f"time_step_{case.label}_fit.csv"), fits, list(fits[0]))
         for f in fits:
+            if not math.isfinite(f["richardson"]):
+                print(f"{f['quantity']:10s} over dt {f['dts']}: {f['values']}; the differences do not shrink: "
+                      "no rate, no extrapolation (not in the asymptotic range)")
+                continue
             print(f"{f['quantity']:10s} over dt {f['dts']}: {f['values']}; rate {f['rate']:.2f}, "
                   f"Richardson {f['richardson']:.5g}, the finest off by {f['finest_off']:+.2g}"
                   + (f", dt = 0.3 s off by {f['study_off']:+.2g}" if math.isfinite(f["study_off"]) else ""))

@@ -44,6 +44,9 @@ def test_the_fit_recovers_a_first_order_step_error():
     assert out["ds_mm"]["finest_off"] == pytest.approx(0.1 * 0.075)
     two = ts.fit(rows[:2])  # two levels: no observed rate, extrapolated at rate 1
     assert math.isnan(two[0]["rate"]) and two[0]["richardson"] == pytest.approx(0.43)
+    growing = [dict(status="ok", dt_s=dt, ds_mm=0.44, As_over_A0=0.73, Qs=q) for dt, q in zip(dts, (0.853, 0.851, 0.842))]
+    q = {f["quantity"]: f for f in ts.fit(growing)}["Qs"]  # differences that grow as dt falls
+    assert math.isnan(q["rate"]) and math.isnan(q["richardson"])
 
 
 def test_a_bad_step_is_one_error_line(capsys):
