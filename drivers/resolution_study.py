@@ -42,6 +42,10 @@ surface snapshots), which ignores the nodes that stick again after a separation 
 not depend on the step near the release.  The zone reading is the study rule (STUDY_READING):
 the extrapolation, the convergence plot and the certification use it; the 1 % reading is
 extrapolated and certified beside it (column ``reading`` of certification.csv).
+The shear steps are the step controller's (the scenes' dt_initial 0.15 s up to dt_max 0.3 s,
+as the Newton iterations allow), about the same at every h: the limits are those of the
+mesh at these steps.  The step's own error grows as h falls (drivers/time_step_study.py: at
+13 um 0.3 against 0.15 s moves A_s/A_0 by 2 %), so a certification needs it too.
 With the surface layer the refined volume scales as h^-2: the published resolution is
 about 150k unknowns (p = 1), twice finer about 550k (12 GB); p = 2 at twice finer (about
 1M unknowns, 40 GB estimated) does not fit in 24 GB (results/resolution/sizes.csv).
