@@ -36,16 +36,17 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "drivers"))
 
 DTS = (0.3, 0.15, 0.075, 0.0375)  # s; the study's dt_max is 0.3 s
-DT_RELEASE = 0.05  # s, the study's step near the release
 QUANTITIES = ("ds_mm", "As_over_A0", "Qs")
 COLUMNS = ["case", "load_N", "dt_s", "dt_release_s", "steps", "newton_its", "cpu_s", "ds_mm", "ds_err_mm",
            "As_over_A0", "Qs", "status"]
 
 
 def overrides(case, dt: float) -> dict:
-    """The resolution case's scene fields with every shear step at dt (s)."""
-    return {**case.overrides(), "loading.dt_max": dt, "loading.dt_initial": dt,
-            "loading.dt_release": min(DT_RELEASE, dt)}
+    """The resolution case's scene fields with every shear step at dt (s), the steps near the
+    release at the case's dt_release or dt if shorter."""
+    over = case.overrides()
+    return {**over, "loading.dt_max": dt, "loading.dt_initial": dt,
+            "loading.dt_release": min(over["loading.dt_release"], dt)}
 
 
 def folder_of(runs: Path, case, dt: float) -> Path:
@@ -57,7 +58,8 @@ def row(case, dt: float, folder: Path) -> dict:
     from mfemcontact.io.output import read_history
     from mfemcontact.io.summary import reference_row, stick_zone_point
 
-    out = dict(case=case.label, load_N=case.load, dt_s=dt, dt_release_s=min(DT_RELEASE, dt), status="missing")
+    out = dict(case=case.label, load_N=case.load, dt_s=dt, dt_release_s=overrides(case, dt)["loading.dt_release"],
+               status="missing")
     cost = json.loads((folder / "cost.json").read_text()) if (folder / "cost.json").exists() else {}
     if cost.get("status") != "ok" or not (folder / "history.csv").exists():
         if cost.get("status"):
