@@ -139,18 +139,19 @@ def newton_linear_solve(problem=None, kind: str = "condensed", **opts):
 
     def solve(K, r):
         t0 = time.perf_counter()
-        n_f = getattr(solver, "factorisations", None)
+        n_f, before = getattr(solver, "factorisations", None), solver.stats
         try:
             if isinstance(K, CondensedJacobian):
                 return -K.expand(solver.solve(K.matrix, K.rhs(r)), r)
             return solver.solve(K, r, block_offsets=offsets, near_nullspace=modes)
         finally:
-            st = solver.stats
             totals["linear_s"] += time.perf_counter() - t0
-            totals["factor_s"] += float(st.setup_time)
-            totals["krylov_its"] += int(st.iterations)
+            st = solver.stats
+            if st is not before:  # (a solve that raised before its statistics keeps the last ones)
+                totals["factor_s"] += float(st.setup_time)
+                totals["krylov_its"] += int(st.iterations)
             totals["factorisations"] += (solver.factorisations - n_f if n_f is not None
-                                         else int(st.reuse != "factorization"))
+                                         else int(st is not before and st.reuse != "factorization"))
 
     solve.solver = solver
     solve.totals = totals  # accumulated over the solves: seconds, factorisations, Krylov iterations
