@@ -62,7 +62,7 @@ import gc
 import json
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,7 +71,8 @@ sys.path.insert(0, str(ROOT))
 COLUMNS = ["load_N", "model", "order", "h_rim_um", "node_spacing_um", "n_unknowns", "n_contact_nodes",
            "As_over_A0", "Qs", "ds", "lpar_over_lperp_s", "lift", "lay", "dil", "comp", "global_lift", "steps",
            "newton_its", "wall_s", "cpu_s", "peak_MB", "status", "ds_err", "case", "depth_layers",
-           "bulk_levels", "ds_zone", "ds_zone_err", "As_over_A0_zone", "Qs_zone", "As_enclosed_over_A0_zone", "note"]
+           "bulk_levels", "ds_zone", "ds_zone_err", "As_over_A0_zone", "Qs_zone", "As_enclosed_over_A0_zone",
+           "shear_dt_s", "step_travel", "note"]
 #: p = 1 rim element sizes (m): twice coarser than, equal to, twice finer than the published ones
 P1_SIZES = {0.27: (26e-6, 13e-6, 6.5e-6), 2.12: (50e-6, 25e-6, 12.5e-6)}
 BAND = {0.27: 0.45, 0.55: 0.45}  # rim_band half-width / a_H; 0.35 at the other loads
@@ -80,6 +81,13 @@ MAX_NC_LEVELS = 6       # hanging-node levels: base contact region at h 2^L ~ a_
 DEPTH_LAYERS = 2        # rim_depth_layers: each level about two of its elements deep
 BULK_LEVELS = 2         # rim_bulk_levels: the bulk under the contact at h 2^(L-2) ~ a_H / 8
 DT_RELEASE = 0.05       # s: step cap near gross sliding (V dt = 5 um at 0.1 mm/s)
+#: the shear-step rule (``--step-travel``): every shear step moves the plate by this fraction of
+#: the rim element size h, V dt = STEP_TRAVEL h: 0.075 s at 26 um, 0.0375 s at 13 um, 0.01875 s
+#: at 6.5 um (0.27 N; 0.144 / 0.072 / 0.036 s at 50 / 25 / 12.5 um, 2.12 N).  The step's error
+#: goes with V dt / h (drivers/time_step_study.py, theory.md section 4.2): at a fixed travel per
+#: element it stays the same as h falls, and at this one A(d) before the detachment zone is
+#: within 0.1 % of the limit in dt at 26 um
+STEP_TRAVEL = 0.075 * 1e-4 / 26e-6
 #: m of travel after gross sliding, then stop: the study reads the static point and nothing
 #: after it (the scenes go on for 0.1 mm, 20 capped steps more; a run may be resumed with
 #: another end, mfemcontact.io.checkpoint.RUN_END_FIELDS)
@@ -122,7 +130,9 @@ def study_scene(load: float) -> Path:
 @dataclass(frozen=True)
 class Case:
     """One run: load (N), element order, rim element size h (m), Hertz radius a_H (m), and the
-    layers of rim-size elements under the surface (``rim_depth_layers``)."""
+    layers of rim-size elements under the surface (``rim_depth_layers``), the bulk levels, and
+    ``dt`` (s): every shear step fixed at dt (0: the step controller's steps, the scenes'
+    dt_initial 0.15 s up to dt_max 0.3 s)."""
 
     load: float
     order: int
@@ -130,12 +140,18 @@ class Case:
     aH: float
     depth: int = DEPTH_LAYERS
     bulk: int = BULK_LEVELS
+    dt: float = 0.0
 
     @property
     def label(self) -> str:
         tail = ("" if self.depth == DEPTH_LAYERS else f"_d{self.depth}") + \
-            ("" if self.bulk == BULK_LEVELS else f"_b{self.bulk}")
+            ("" if self.bulk == BULK_LEVELS else f"_b{self.bulk}") + (f"_dt{self.dt:g}" if self.dt else "")
         return f"P{self.load:g}_p{self.order}_h{self.h * 1e6:g}um{tail}"
+
+    def step_travel(self, velocity: float = 1e-4) -> float:
+        """V dt / h of the shear steps (plate travel per step in rim elements); NaN for the
+        controller's steps.  velocity: V, m/s (the study scenes' 0.1 mm/s)."""
+        return velocity * self.dt / self.h if self.dt else math.nan
 
     @property
     def node_spacing(self) -> float:
@@ -160,26 +176,41 @@ class Case:
                 "discretisation.locking": "fbar" if self.order == 1 else "none"}
         if DT_RELEASE:
             over["loading.dt_release"] = DT_RELEASE
+        if self.dt:  # every shear step dt; near the release the cap or dt if shorter
+            over.update({"loading.dt_max": self.dt, "loading.dt_initial": self.dt,
+                         "loading.dt_release": min(DT_RELEASE or self.dt, self.dt)})
         over["loading.static_stick_fraction"] = STICK_FRACTION
         over["loading.gross_sliding"] = GROSS_SLIDING
         over["loading.stop_after_gross_sliding"] = STOP_AFTER
         return over
 
     def key(self) -> tuple:
-        return (round(self.load, 6), MODEL, self.order, round(self.h * 1e6, 3), self.depth, self.bulk)
+        return (round(self.load, 6), MODEL, self.order, round(self.h * 1e6, 3), self.depth, self.bulk,
+                round(self.dt, 6))
 
 
-def cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS) -> list[Case]:
-    """p = 1 at the three sizes, p = 2 at twice each, per load (coarse to fine)."""
+def rule_dt(h: float, travel: float | None, velocity: float) -> float:
+    """The fixed shear step (s) of rim element size h (m) at ``travel`` = V dt / h (6
+    significant digits, as in the case label); 0 (the controller) for ``travel`` None."""
+    return float(f"{travel * h / velocity:.6g}") if travel else 0.0
+
+
+def cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS, travel: float | None = None) -> list[Case]:
+    """p = 1 at the three sizes, p = 2 at twice each, per load (coarse to fine); ``travel``:
+    every shear step at V dt = travel h (:data:`STEP_TRAVEL`, :func:`rule_dt`; the same travel
+    per node spacing at p = 2 is twice h's), None: the step controller's steps."""
     from mfemcontact.io.scene import load_scene
 
     out = []
     a_ref = load_scene(study_scene(0.27)).hertz_radius
     for load in loads:
-        aH = load_scene(study_scene(load)).hertz_radius
+        scene = load_scene(study_scene(load))
+        aH, V = scene.hertz_radius, scene.loading.shear_velocity
         sizes = P1_SIZES.get(load) or tuple(h * aH / a_ref for h in P1_SIZES[0.27])
         for order in (1, 2):
-            out += [Case(load, order, round(h * order * 1e8) * 1e-8, aH, depth, bulk) for h in sizes]
+            for h in sizes:
+                he = round(h * order * 1e8) * 1e-8
+                out.append(Case(load, order, he, aH, depth, bulk, rule_dt(he / order, travel, V)))
     return out
 
 
@@ -188,12 +219,14 @@ def cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS) -> list[Cas
 SETTINGS = {f"p{o}x{f:g}": (o, f) for o in (1, 2) for f in (2.0, 1.0, 0.5) if not (o == 2 and f == 0.5)}
 
 
-def setting_case(load: float, setting: str, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS) -> Case:
+def setting_case(load: float, setting: str, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS,
+                 travel: float | None = None) -> Case:
     """The case of ``load`` at a named setting (SETTINGS): node spacing ``f`` times the
     published one of that load (P1_SIZES; at another load scaled with a_H from 0.27 N, as in
-    :func:`cases`), element size ``order`` times the spacing."""
+    :func:`cases`), element size ``order`` times the spacing; ``travel`` as in :func:`cases`."""
     order, f = SETTINGS[setting]
-    three = sorted((c for c in cases([load], depth, bulk) if c.order == order), key=lambda c: c.node_spacing)
+    three = sorted((c for c in cases([load], depth, bulk, travel) if c.order == order),
+                   key=lambda c: c.node_spacing)
     return three[{0.5: 0, 1.0: 1, 2.0: 2}[f]]  # twice finer, published, twice coarser
 
 
@@ -204,9 +237,24 @@ def _int_or(value, default: int) -> int:
 
 
 def row_key(r: dict) -> tuple:
-    # rows from before the bulk levels have none (0)
+    # rows from before the bulk levels have none (0); rows without a fixed shear step, 0
     return (round(float(r["load_N"]), 6), str(r["model"]), int(float(r["order"])), round(float(r["h_rim_um"]), 3),
-            _int_or(r.get("depth_layers"), DEPTH_LAYERS), _int_or(r.get("bulk_levels"), 0))
+            _int_or(r.get("depth_layers"), DEPTH_LAYERS), _int_or(r.get("bulk_levels"), 0), _step_of(r))
+
+
+def _step_of(r: dict) -> float:
+    """The fixed shear step of a table row, s (0: the controller's)."""
+    v = r.get("shear_dt_s")
+    missing = v in (None, "") or (isinstance(v, float) and math.isnan(v))
+    return 0.0 if missing else round(float(v), 6)
+
+
+def step_rule(r: dict) -> float:
+    """The step rule of a table row: its V dt / h rounded to 3 digits (the rows of one
+    ``--step-travel`` sequence share it), 0.0 for the controller's steps."""
+    v = r.get("step_travel")
+    missing = v in (None, "") or (isinstance(v, float) and math.isnan(v))
+    return 0.0 if missing or not _step_of(r) else round(float(v), 3)
 
 
 def read_table(path: Path) -> list[dict]:
@@ -261,7 +309,8 @@ def size_table(todo: list[Case], max_build: int, runs: Path | None = None) -> di
     predicted: then :func:`predicted`.  The coarser siblings of a selected case are sized
     (not printed) first.  Built sizes are kept in runs/<case>/size.json."""
     sizes = {}
-    chosen = {c.label for c in todo}
+    mesh = {c.label: replace(c, dt=0.0).label for c in todo}  # the step does not change the size
+    chosen = set(mesh.values())
     chain = sorted({s for c in todo for s in cases([c.load], c.depth, c.bulk) if s.order == c.order and s.h >= c.h - 1e-12},
                    key=lambda c: (c.load, c.order, -c.h))
     for c in chain:
@@ -278,6 +327,8 @@ def size_table(todo: list[Case], max_build: int, runs: Path | None = None) -> di
                 cache.write_text(json.dumps(sizes[c.label], indent=1))
         if c.label in chosen:
             print_size(c, sizes[c.label])
+    for label, m in mesh.items():
+        sizes[label] = sizes[m]
     return sizes
 
 
@@ -342,6 +393,10 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
                steps=cost.get("n_steps"), newton_its=cost.get("newton_its"), wall_s=cost.get("wall_s"),
                cpu_s=cost.get("cpu_s"), peak_MB=cost.get("peak_MB"), status=cost.get("status"), case=case.label,
                depth_layers=case.depth, bulk_levels=case.bulk)
+    if case.dt:
+        V = json.loads((folder / "run.json").read_text())["scene"]["loading"]["shear_velocity"] \
+            if (folder / "run.json").exists() else 1e-4
+        row.update(shear_dt_s=case.dt, step_travel=case.step_travel(V))
     run_json = folder / "run.json"
     if run_json.exists():
         row["n_contact_nodes"] = json.loads(run_json.read_text()).get("n_contact_nodes")
@@ -443,15 +498,22 @@ def main(argv=None) -> int:
                          "of the depth grading, labelled _d<N>, not in the convergence plot)")
     ap.add_argument("--bulk-levels", type=int, default=BULK_LEVELS,
                     help=f"rim_bulk_levels of the cases (default {BULK_LEVELS}; others labelled _b<N>)")
+    ap.add_argument("--step-travel", type=float, nargs="?", const=STEP_TRAVEL, default=None, metavar="C",
+                    help="every shear step at V dt = C h (labels _dt<dt>; without C: the study rule "
+                         f"STEP_TRAVEL = {STEP_TRAVEL:.4g}); default: the step controller's steps")
     ap.add_argument("--size-json", help=argparse.SUPPRESS)  # internal: size one case into this file
     ap.add_argument("--max-build", type=int, default=600_000,
                     help="do not build a case whose twice-coarser sibling has more unknowns (predict it)")
     ap.add_argument("--runs", default=str(ROOT / "runs" / "resolution"))
     ap.add_argument("--out", default=str(ROOT / "results" / "resolution"))
     args = ap.parse_args(argv)
-    todo = [c for c in cases(args.loads, args.depth_layers, args.bulk_levels) if not args.cases or c.label in args.cases]
+    if args.step_travel is not None and not 0.0 < args.step_travel <= 5.0:
+        print(f"error: --step-travel: V dt / h in (0, 5] (given {args.step_travel:g})", file=sys.stderr)
+        return 2
+    every = cases(args.loads, args.depth_layers, args.bulk_levels, args.step_travel)
+    todo = [c for c in every if not args.cases or c.label in args.cases]
     if args.cases and len(todo) < len(args.cases):
-        known = ", ".join(c.label for c in cases(args.loads, args.depth_layers, args.bulk_levels))
+        known = ", ".join(c.label for c in every)
         print(f"error: --cases: unknown label among {args.cases}; allowed: {known}", file=sys.stderr)
         return 2
     if args.force and not args.cases:
@@ -496,32 +558,51 @@ def main(argv=None) -> int:
         from mfemcontact.io.output import write_table
 
         cert = []
-        for reading in READINGS:  # the study rule first
-            part, lines = certification(rows, reading)
-            cert += part
-            print(f"static point read as {reading!r}" + (" (the study rule):" if reading == STUDY_READING else ":"))
-            for line in lines:
-                print("  " + line)
+        for rule in step_rules(rows):
+            for reading in READINGS:  # the study rule first
+                part, lines = certification(rows, reading, rule)
+                cert += part
+                print(f"{rule_name(rule)}, static point read as {reading!r}"
+                      + (" (the study rule):" if reading == STUDY_READING else ":"))
+                for line in lines:
+                    print("  " + line)
         cost_plot([c for c in cert if c["reading"] == STUDY_READING and c.get("case") != "limit"],
                   out / "cost.png")
         print(f"wrote {out / 'cost.png'}")
         write_table(out / "certification.csv", cert,
                     ["reading", "load_N", "quantity", "case", "order", "spacing_over_published", "cpu_s", "within",
                      "worst_As_over_A0", "worst_Qs", "worst_ds", "limit_lo", "limit_hi", "sequences",
-                     "sequences_meet"])
+                     "sequences_meet", "step_travel"])
         print(f"wrote {out / 'certification.csv'}")
     return 0
 
 
-def extrapolations(rows: list[dict], reading: str = STUDY_READING) -> list[dict]:
+def sequence_rows(rows: list[dict], rule: float = 0.0) -> list[dict]:
+    """The finished rows of the convergence sequences: the study's depth and bulk grading, and
+    the shear-step rule ``rule`` (:func:`step_rule`: 0.0 the controller's steps, else V dt / h)."""
+    return [r for r in rows if r.get("status") == "ok" and row_key(r)[4:6] == (DEPTH_LAYERS, BULK_LEVELS)
+            and step_rule(r) == rule]
+
+
+def step_rules(rows: list[dict]) -> list[float]:
+    """The shear-step rules of the table's finished rows (0.0, the controller's, first)."""
+    return sorted({step_rule(r) for r in rows if r.get("status") == "ok"})
+
+
+def rule_name(rule: float) -> str:
+    return "controller steps" if not rule else f"V dt = {rule:g} h"
+
+
+def extrapolations(rows: list[dict], reading: str = STUDY_READING, rule: float = 0.0) -> list[dict]:
     """Per (load, order, quantity): the sequence against node spacing, observed rate, Richardson limit,
-    of the static point read by ``reading`` (READINGS).
+    of the static point read by ``reading`` (READINGS), over the rows of the shear-step rule
+    ``rule`` (:func:`sequence_rows`).
 
     With two levels only the rate is not observed: the limit is given for rate 1 and 2."""
     from mfemcontact.richardson import oscillation, richardson
 
     out = []
-    ok = [r for r in rows if r.get("status") == "ok" and row_key(r)[4:] == (DEPTH_LAYERS, BULK_LEVELS)]
+    ok = sequence_rows(rows, rule)
     for load in sorted({float(r["load_N"]) for r in ok}):
         for order in sorted({int(float(r["order"])) for r in ok if float(r["load_N"]) == load}):
             rr = sorted((r for r in ok if float(r["load_N"]) == load and int(float(r["order"])) == order),
@@ -534,7 +615,7 @@ def extrapolations(rows: list[dict], reading: str = STUDY_READING) -> list[dict]
                 h, v = [a for a, _ in pairs], [b for _, b in pairs]
                 lim, rate = richardson(h, v) if len(h) >= 3 else (math.nan, math.nan)
                 rec = dict(load_N=load, order=order, quantity=q, h=h, values=v, rate=rate, limit=lim,
-                           reading=reading)
+                           reading=reading, step_travel=rule)
                 osc = oscillation(h, v)
                 if osc is not None:  # oscillating: the range of the finest three
                     rec["oscillation"] = osc
@@ -567,16 +648,17 @@ def limit_interval(e: dict) -> tuple[float, float] | None:
     return None
 
 
-def certification(rows: list[dict], reading: str = STUDY_READING) -> tuple[list[dict], list[str]]:
+def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 0.0) -> tuple[list[dict], list[str]]:
     """Per (load, quantity): the limit interval (p = 1 and p = 2 sequences intersected when both
     have one; "p = 1 and p = 2 disagree" when they do not meet) and, per setting (order and node
     spacing relative to the published rim size of the load), whether the run is within 1 % of
     every value in that interval (A_s/A_0, Q_s) and within 0.01 mm (d_s).  Returns (rows of
     results/resolution/certification.csv, printed lines).  The certified setting is the
     cheapest one within at every load (summed CPU time).  All values are the static point read by
-    ``reading`` (READINGS; the study rule is STUDY_READING), which every row carries."""
-    ext = extrapolations(rows, reading)
-    ok = [r for r in rows if r.get("status") == "ok" and row_key(r)[4:] == (DEPTH_LAYERS, BULK_LEVELS)]
+    ``reading`` (READINGS; the study rule is STUDY_READING), which every row carries, over the
+    runs of one shear-step rule ``rule`` (:func:`sequence_rows`): limits and settings of that rule."""
+    ext = extrapolations(rows, reading, rule)
+    ok = sequence_rows(rows, rule)
     out, lines, limits = [], [], {}
     for load in sorted({e["load_N"] for e in ext}):
         for q in ("As_over_A0", "Qs", "ds"):
@@ -593,7 +675,7 @@ def certification(rows: list[dict], reading: str = STUDY_READING) -> tuple[list[
             lines.append(f"P = {load:g} N, {q}: limit in [{lo:.5g}, {hi:.5g}] from {src}"
                          + ("" if agree else " (p = 1 and p = 2 do not meet: their hull)"))
             out.append(dict(load_N=load, quantity=q, case="limit", limit_lo=lo, limit_hi=hi,
-                            sequences=src, sequences_meet=agree, reading=reading))
+                            sequences=src, sequences_meet=agree, reading=reading, step_travel=rule))
     settings = {}
     for r in ok:
         load, order = float(r["load_N"]), int(float(r["order"]))
@@ -615,7 +697,7 @@ def certification(rows: list[dict], reading: str = STUDY_READING) -> tuple[list[
                 within &= dev <= CERTIFY_ABS[q]
             worst[q] = dev
         out.append(dict(load_N=load, case=r["case"], order=order, spacing_over_published=ratio,
-                        cpu_s=r.get("cpu_s"), within=within, reading=reading,
+                        cpu_s=r.get("cpu_s"), within=within, reading=reading, step_travel=rule,
                         **{f"worst_{q}": v for q, v in worst.items()}))
         settings.setdefault((order, ratio), {})[load] = (within, float(r.get("cpu_s") or math.nan), worst)
     loads = sorted({float(r["load_N"]) for r in ok if float(r["load_N"]) in P1_SIZES})
@@ -632,7 +714,7 @@ def certification(rows: list[dict], reading: str = STUDY_READING) -> tuple[list[
                      + ("within" if good else "not within"))
         if good and (best is None or cost < best[1]):
             best = ((order, ratio), cost)
-    lines.append("certified setting: " + (f"p = {best[0][0]}, node spacing {best[0][1]:g} x the published rim size"
+    lines.append(f"certified setting ({rule_name(rule)}): " + (f"p = {best[0][0]}, node spacing {best[0][1]:g} x the published rim size"
                                          if best else "none yet (no setting within 1 % / 0.01 mm at every load)"))
     return out, lines
 
@@ -646,9 +728,10 @@ def plot(rows: list[dict], path: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ext = extrapolations(rows)
+    rules = step_rules(rows)
+    ext = [e for rule in rules for e in extrapolations(rows, rule=rule)]
     other = [r for r in READINGS if r != STUDY_READING]
-    ext_other = [e for r in other for e in extrapolations(rows, r)]
+    ext_other = [e for r in other for rule in rules for e in extrapolations(rows, r, rule)]
     loads = sorted({e["load_N"] for e in ext})
     lines = []
     if not loads:
@@ -658,20 +741,21 @@ def plot(rows: list[dict], path: Path) -> list[str]:
         for i, q in enumerate(("As_over_A0", "Qs")):
             ax = axes[i, j]
             for e in (e for e in ext if e["load_N"] == load and e["quantity"] == q):
-                color = f"C{e['order'] - 1}"
-                ax.plot(e["h"], e["values"], "o-", color=color, label=f"p = {e['order']}")
+                color, name = _series(e, rules)
+                ax.plot(e["h"], e["values"], "o-", color=color, label=name)
                 if math.isfinite(e["limit"]):
                     ax.axhline(e["limit"], color=color, ls="--", lw=0.8,
-                               label=f"p = {e['order']} Richardson {e['limit']:.4g} (rate {e['rate']:.2f})")
+                               label=f"{name} Richardson {e['limit']:.4g} (rate {e['rate']:.2f})")
                 elif "oscillation" in e:
                     ax.axhspan(*limit_interval(e), color=color, alpha=0.15,
-                               label=f"p = {e['order']}: oscillating, finest +- half its range")
+                               label=f"{name}: oscillating, finest +- half its range")
                 elif "limit_rate_1_2" in e:
                     ax.axhspan(*sorted(e["limit_rate_1_2"]), color=color, alpha=0.15,
-                               label=f"p = {e['order']}: limit for rate 1..2")
+                               label=f"{name}: limit for rate 1..2")
             for e in (e for e in ext_other if e["load_N"] == load and e["quantity"] == q):
-                ax.plot(e["h"], e["values"], "o:", mfc="none", lw=0.8, color=f"C{e['order'] - 1}",
-                        label=f"p = {e['order']}, read as {e['reading']}")
+                color, name = _series(e, rules)
+                ax.plot(e["h"], e["values"], "o:", mfc="none", lw=0.8, color=color,
+                        label=f"{name}, read as {e['reading']}")
             ax.set_xscale("log")
             ax.invert_xaxis()
             ax.set_xlabel("node spacing at the rim [um]")
@@ -689,9 +773,17 @@ def plot(rows: list[dict], path: Path) -> list[str]:
                     *limit_interval(e)) if "oscillation" in e else
                 (f"no observed rate; limit {e['limit_rate_1_2'][0]:.5g} (rate 1) .. {e['limit_rate_1_2'][1]:.5g} "
                  "(rate 2)" if "limit_rate_1_2" in e else "one level"))
-        lines.append(f"[{e['reading']}] P = {e['load_N']:g} N, p = {e['order']}, {e['quantity']} at spacing "
+        lines.append(f"[{e['reading']}, {rule_name(e['step_travel'])}] P = {e['load_N']:g} N, p = {e['order']}, "
+                     f"{e['quantity']} at spacing "
                      f"{', '.join(f'{h:g}' for h in e['h'])} um: {vals}; {tail}")
     return lines
+
+
+def _series(e: dict, rules: list[float]) -> tuple[str, str]:
+    """Colour and legend name of an extrapolation's sequence: order and shear-step rule."""
+    k = rules.index(e["step_travel"]) if e["step_travel"] in rules else 0
+    name = f"p = {e['order']}" + (f", {rule_name(e['step_travel'])}" if e["step_travel"] else "")
+    return f"C{(e['order'] - 1) + 2 * k}", name
 
 
 def cost_plot(cert: list[dict], path: Path) -> None:

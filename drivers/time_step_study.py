@@ -41,16 +41,22 @@ COLUMNS = ["case", "load_N", "dt_s", "dt_release_s", "steps", "newton_its", "cpu
            "As_over_A0", "Qs", "status"]
 
 
+def at_step(case, dt: float):
+    """The resolution case with every shear step fixed at dt (s): resolution_study.Case.dt."""
+    from dataclasses import replace
+
+    return replace(case, dt=dt)
+
+
 def overrides(case, dt: float) -> dict:
     """The resolution case's scene fields with every shear step at dt (s), the steps near the
-    release at the case's dt_release or dt if shorter."""
-    over = case.overrides()
-    return {**over, "loading.dt_max": dt, "loading.dt_initial": dt,
-            "loading.dt_release": min(over["loading.dt_release"], dt)}
+    release at the case's dt_release or dt if shorter (resolution_study.Case.overrides)."""
+    return at_step(case, dt).overrides()
 
 
 def folder_of(runs: Path, case, dt: float) -> Path:
-    return runs / f"{case.label}_dt{dt:g}"
+    """runs/<label of the case at dt> (``..._dt<dt>``, as resolution_study --step-travel names its runs)."""
+    return runs / at_step(case, dt).label
 
 
 def row(case, dt: float, folder: Path) -> dict:

@@ -241,8 +241,8 @@ def test_convergence_plot_from_a_table(tmp_path):
     p1 = next(e for e in ext if e["load_N"] == 0.27 and e["order"] == 1 and e["quantity"] == "As_over_A0")
     # the study reading is the stick zone's (0.01 below the 1 % reading here), the other beside it
     assert p1["rate"] == pytest.approx(1.0) and p1["limit"] == pytest.approx(0.74)
-    assert any(line.startswith("[zone]") and "Richardson 0.74" in line for line in lines)
-    assert any(line.startswith("[stick_1pct]") and "Richardson 0.75" in line for line in lines)
+    assert any(line.startswith("[zone, controller steps]") and "Richardson 0.74" in line for line in lines)
+    assert any(line.startswith("[stick_1pct, controller steps]") and "Richardson 0.75" in line for line in lines)
     # a row without a stick-zone reading (no snapshots) drops out of the study reading only
     rows[0].update(As_over_A0_zone="", Qs_zone="", ds_zone="")
     e0 = next(e for e in rs.extrapolations(rows) if e["load_N"] == 0.27 and e["order"] == 1
@@ -331,7 +331,7 @@ def test_certified_setting_is_the_cheapest_within_one_percent_of_the_limit_at_ev
     cert, lines = rs.certification(rows)
     limits = [c for c in cert if c["case"] == "limit" and c["quantity"] == "As_over_A0"]
     assert all(c["limit_lo"] < 0.7 < c["limit_hi"] and c["limit_hi"] - c["limit_lo"] < 1e-3 for c in limits)
-    assert lines[-1] == "certified setting: p = 1, node spacing 1 x the published rim size"
+    assert lines[-1] == "certified setting (controller steps): p = 1, node spacing 1 x the published rim size"
     coarse = [c for c in cert if c.get("spacing_over_published") == 2.0]
     assert coarse and not any(c["within"] for c in coarse)
     # a p = 2 sequence that does not meet p = 1's limit is flagged, and widens the interval
@@ -392,3 +392,34 @@ def test_force_runs_a_finished_case_again_once_and_replaces_its_row(tmp_path, ca
     rs.run_study(todo, table, runs, run_case=fake, force=True)  # the forced run has finished
     assert len(fake.calls) == 2
     assert rs.main(["--force"]) == 2 and "--cases" in capsys.readouterr().err
+
+
+def test_the_step_rule_fixes_every_shear_step_at_a_travel_per_rim_element_and_is_its_own_sequence(tmp_path):
+    rs = _driver()
+    ruled = {round(c.h * 1e6, 3): c for c in rs.cases([0.27], travel=rs.STEP_TRAVEL) if c.order == 1}
+    assert [ruled[h].dt for h in (26, 13, 6.5)] == [0.075, 0.0375, 0.01875]
+    c = ruled[13]
+    assert c.label == "P0.27_p1_h13um_dt0.0375" and c.step_travel() == pytest.approx(rs.STEP_TRAVEL)
+    over = c.overrides()
+    assert over["loading.dt_max"] == over["loading.dt_initial"] == 0.0375 and over["loading.dt_release"] == 0.0375
+    plain = rs.setting_case(0.27, "p1x1")
+    assert {k: v for k, v in over.items() if not k.startswith("loading.dt_")} == \
+        {k: v for k, v in plain.overrides().items() if not k.startswith("loading.dt_")}
+    assert c.key() != plain.key() and plain.dt == 0 and "loading.dt_max" not in plain.overrides()
+    ts = script_module("drivers/time_step_study.py")  # the time-step study names its runs the same way
+    assert ts.folder_of(tmp_path, plain, 0.0375).name == c.label
+    # the two rules are two sequences: the fixed-step rows do not enter the controller's fit
+    rows = []
+    for travel in (None, rs.STEP_TRAVEL):
+        for h, q in ((26.0, 0.76), (13.0, 0.73), (6.5, 0.715)):
+            dt = rs.rule_dt(h * 1e-6, travel, 1e-4)
+            rows.append(dict(load_N=0.27, model=rs.MODEL, order=1, h_rim_um=h, node_spacing_um=h, status="ok",
+                             As_over_A0=q, Qs=0.8, ds=4.4e-4, As_over_A0_zone=q + (0.01 if travel else 0.0),
+                             Qs_zone=0.8, ds_zone=4.4e-4, depth_layers=2, bulk_levels=2, case=f"c{h}{travel}",
+                             shear_dt_s=dt or "", step_travel=1e-4 * dt / (h * 1e-6) if dt else ""))
+    assert rs.step_rules(rows) == [0.0, round(rs.STEP_TRAVEL, 3)]
+    for rule, lim in ((0.0, 0.70), (round(rs.STEP_TRAVEL, 3), 0.71)):
+        e = next(e for e in rs.extrapolations(rows, rule=rule) if e["quantity"] == "As_over_A0")
+        assert len(e["h"]) == 3 and e["limit"] == pytest.approx(lim) and e["step_travel"] == rule
+    assert len({rs.row_key(r) for r in rows}) == 6
+    assert rs.main(["--step-travel", "-1", "--table-only"]) == 2
