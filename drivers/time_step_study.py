@@ -19,7 +19,8 @@ separated node's traction decay by sigma dt / tau per step (tau = 0.2 s): a step
 Per dt: the static point where the stick zone is gone (summary.stick_zone_point, the study
 reading) with d_s, A_s/A_0, Q_s, steps, Newton iterations, CPU; then per quantity the observed
 rate in dt and the Richardson value (mfemcontact.richardson) over the sequence.  Runs go to
-runs/time_step/<case>_dt<dt> (child processes, killed ones resume, finished ones are read);
+runs/resolution/<case>_dt<dt> (child processes, killed ones resume, finished ones are read; the
+resolution study's ``--step-travel`` cases of the same label are these runs);
 the table to results/resolution/time_step_<case>.csv.
 """
 
@@ -83,6 +84,16 @@ def row(case, dt: float, folder: Path) -> dict:
     return out
 
 
+def merged(path: Path, rows: list[dict]) -> list[dict]:
+    """The table at ``path`` with ``rows`` in place of its rows of the same dt (the steps of an
+    earlier call stay), dt falling."""
+    from mfemcontact.io.output import read_history
+
+    new = {round(r["dt_s"], 9) for r in rows}
+    old = [r for r in read_history(path) if round(float(r["dt_s"]), 9) not in new] if Path(path).exists() else []
+    return sorted(old + rows, key=lambda r: -float(r["dt_s"]))
+
+
 def fit(rows: list[dict]) -> list[dict]:
     """Per quantity over the finished rows (dt falling): the observed rate in dt, the Richardson
     value at that rate and the finest run's (and the study step's) distance from it.  With two
@@ -118,7 +129,7 @@ def main(argv=None) -> int:
     ap.add_argument("--load", type=float, default=0.27)
     ap.add_argument("--setting", default="p1x2", choices=sorted(rs.SETTINGS))
     ap.add_argument("--dt", type=float, nargs="+", default=list(DTS), help="shear steps, s (default %(default)s)")
-    ap.add_argument("--runs", default=str(ROOT / "runs" / "time_step"))
+    ap.add_argument("--runs", default=str(ROOT / "runs" / "resolution"))
     ap.add_argument("--table-only", action="store_true")
     args = ap.parse_args(argv)
     if any(not (0.0 < dt <= 1.0) for dt in args.dt):
@@ -145,6 +156,7 @@ def main(argv=None) -> int:
                                     f"Q_s {r['Qs']:.4f} N, {r['steps']} steps, {r['newton_its']} its, "
                                     f"{r['cpu_s']:.0f} CPU s" if "Qs" in r else r["status"]), flush=True)
     out = ROOT / "results" / "resolution" / f"time_step_{case.label}.csv"
+    rows = merged(out, rows)
     write_table(out, rows, COLUMNS)
     fits = fit(rows)
     if fits:

@@ -54,3 +54,15 @@ def test_a_bad_step_is_one_error_line(capsys):
     assert ts.main(["--dt", "0.3", "-1", "--table-only"]) == 2
     err = capsys.readouterr().err
     assert "--dt" in err and "(0, 1]" in err and "Traceback" not in err
+
+
+def test_a_call_with_some_steps_keeps_the_rows_of_the_others(tmp_path):
+    ts = _driver()
+    from mfemcontact.io.output import write_table
+
+    path = tmp_path / "t.csv"
+    write_table(path, [dict(case="c", dt_s=0.3, status="ok", Qs=0.85), dict(case="c", dt_s=0.075, status="missing")],
+                ts.COLUMNS)
+    rows = ts.merged(path, [dict(case="c", dt_s=0.075, status="ok", Qs=0.84), dict(case="c", dt_s=0.15, status="ok", Qs=0.845)])
+    assert [float(r["dt_s"]) for r in rows] == [0.3, 0.15, 0.075]
+    assert [r["status"] for r in rows] == ["ok"] * 3 and float(rows[-1]["Qs"]) == 0.84
