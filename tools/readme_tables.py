@@ -407,17 +407,25 @@ def resolution() -> str:
     """The runs of the resolution study (results/resolution/table.csv), coarse to fine."""
     rows = sorted(read_csv(RESULTS / "resolution" / "table.csv"),
                   key=lambda r: (float(r["load_N"]), int(float(r["order"])), -float(r["node_spacing_um"]),
-                                 r.get("bulk_levels") or "0", r.get("depth_layers") or "2"))
+                                 r.get("bulk_levels") or "0", r.get("depth_layers") or "2",
+                                 -float(r.get("shear_dt_s") or 1.0)))
     out = []
     for r in rows:
         ok = r["status"] == "ok"
-        out.append([r["load_N"], r["order"], g(r["h_rim_um"]), _depth(r), thousands(r["n_unknowns"]),
+        step = f"{float(r['shear_dt_s']):.3g} s" if r.get("shear_dt_s") else "controller"
+        out.append([r["load_N"], r["order"], g(r["h_rim_um"]), _depth(r), step, thousands(r["n_unknowns"]),
                     thousands(r["n_contact_nodes"]), f"{r['steps']} / {r['newton_its']}",
                     thousands(r["cpu_s"]), thousands(r["peak_MB"]),
-                    f(r["As_over_A0"], 4) if ok else "-", f(r["Qs"], 3) if ok else "-",
-                    f(1e3 * float(r["ds"]), 3) if ok else "-", r["status"]])
-    return table(["P [N]", "p", "rim h [um]", "depth layers / bulk levels", "unknowns", "contact nodes",
-                  "steps / Newton its", "CPU [s]", "peak [MB]", "A_s/A_0", "Q_s [N]", "d_s [mm]", "status"], out)
+                    _cell(r, "As_over_A0_zone", 4, ok), _cell(r, "Qs_zone", 3, ok),
+                    _cell(r, "ds_zone", 3, ok, 1e3), _cell(r, "As_over_A0", 4, ok), r["status"]])
+    return table(["P [N]", "p", "rim h [um]", "depth layers / bulk levels", "shear step", "unknowns", "contact nodes",
+                  "steps / Newton its", "CPU [s]", "peak [MB]", "A_s/A_0 (zone)", "Q_s [N] (zone)",
+                  "d_s [mm] (zone)", "A_s/A_0 (1 %)", "status"], out)
+
+
+def _cell(r: dict, column: str, digits: int, ok: bool, scale: float = 1.0) -> str:
+    """A table cell of a resolution row: "-" for a failed run or an empty reading."""
+    return f(scale * float(r[column]), digits) if ok and r.get(column) not in (None, "") else "-"
 
 
 def resolution_sizes() -> str:
