@@ -5,6 +5,7 @@ Sample runs:
     python drivers/resolution_study.py --loads 0.27 --max-unknowns 300000
     python drivers/resolution_study.py --cases P0.27_p1_h26um P0.27_p2_h52um
     python drivers/resolution_study.py --table-only              # plot and extrapolation from the table
+    python drivers/resolution_study.py --loads 0.27 --step-travel # every shear step V dt = 0.288 h
 
 The neo-Hookean study scenes at 0.27 N and 2.12 N, p = 1 with rim elements twice
 coarser than, equal to and twice finer than the published ones (26 / 13 / 6.5 um at
@@ -42,10 +43,14 @@ surface snapshots), which ignores the nodes that stick again after a separation 
 not depend on the step near the release.  The zone reading is the study rule (STUDY_READING):
 the extrapolation, the convergence plot and the certification use it; the 1 % reading is
 extrapolated and certified beside it (column ``reading`` of certification.csv).
-The shear steps are the step controller's (the scenes' dt_initial 0.15 s up to dt_max 0.3 s,
-as the Newton iterations allow), about the same at every h: the limits are those of the
-mesh at these steps.  The step's own error grows as h falls (drivers/time_step_study.py: at
-13 um 0.3 against 0.15 s moves A_s/A_0 by 2 %), so a certification needs it too.
+The shear steps are by default the step controller's (the scenes' dt_initial 0.15 s up to
+dt_max 0.3 s, as the Newton iterations allow), about the same at every h: the limits are those
+of the mesh at these steps.  The step's own error grows as h falls (drivers/time_step_study.py:
+at 13 um 0.3 against 0.15 s moves A_s/A_0 by 2 %; it goes with V dt / h).  ``--step-travel``
+fixes every shear step at V dt = STEP_TRAVEL h (0.075 s at 26 um, 0.0375 s at 13 um; labels
+``_dt<dt>``, columns ``shear_dt_s``, ``step_travel``): its sequence is a sequence of its own
+(extrapolation, plot and certification per step rule), whose step error stays the same as h
+falls; the time-step study's runs at the same dt are the same cases (same folders).
 With the surface layer the refined volume scales as h^-2: the published resolution is
 about 150k unknowns (p = 1), twice finer about 550k (12 GB); p = 2 at twice finer (about
 1M unknowns, 40 GB estimated) does not fit in 24 GB (results/resolution/sizes.csv).
