@@ -563,9 +563,10 @@ def main(argv=None) -> int:
         from mfemcontact.io.output import write_table
 
         cert = []
+        spreads = step_spreads(out)
         for rule in step_rules(rows):
             for reading in READINGS:  # the study rule first
-                part, lines = certification(rows, reading, rule)
+                part, lines = certification(rows, reading, rule, spreads)
                 cert += part
                 print(f"{rule_name(rule)}, static point read as {reading!r}"
                       + (" (the study rule):" if reading == STUDY_READING else ":"))
@@ -577,7 +578,7 @@ def main(argv=None) -> int:
         write_table(out / "certification.csv", cert,
                     ["reading", "load_N", "quantity", "case", "order", "spacing_over_published", "cpu_s", "within",
                      "worst_As_over_A0", "worst_Qs", "worst_ds", "limit_lo", "limit_hi", "sequences",
-                     "sequences_meet", "step_travel"])
+                     "sequences_meet", "step_travel", "step_spread"])
         print(f"wrote {out / 'certification.csv'}")
     return 0
 
@@ -633,6 +634,40 @@ def extrapolations(rows: list[dict], reading: str = STUDY_READING, rule: float =
 #: the certified setting (issue "the study at the published resolution"): within these of the limit
 CERTIFY_REL = {"As_over_A0": 0.01, "Qs": 0.01}
 CERTIFY_ABS = {"ds": 1e-5}  # m
+#: the time-step runs whose spread enters the uncertainty: V dt / h at most this (a longer step
+#: carries an error of its own, 1-2 % at V dt / h = 1.2-2.3, theory.md section 4.2)
+SPREAD_TRAVEL = 1.2
+SPREAD_QUANTITIES = {"As_over_A0": "As_over_A0", "Qs": "Qs", "ds": "ds_mm"}  # table column: time-step column
+
+
+def step_spreads(out: Path, velocity: float = 1e-4) -> dict:
+    """{load: {quantity: half-range, "case": label, "h_um": h, "n": runs}}: the spread of the
+    static point (the zone reading) over the shear step at the finest mesh of each load with a
+    time-step study (results/resolution/time_step_<case>.csv, drivers/time_step_study.py): half
+    the range over its runs with V dt / h <= SPREAD_TRAVEL (at least two), relative to their
+    mean for A_s/A_0 and Q_s, in m for d_s.  velocity: V, m/s."""
+    import glob
+    import re
+
+    from mfemcontact.io.output import read_history
+
+    best = {}
+    for path in glob.glob(str(Path(out) / "time_step_*.csv")):
+        m = re.fullmatch(r"time_step_P([\d.]+)_p(\d)_h([\d.]+)um\.csv", Path(path).name)
+        if m is None:  # the _fit tables, other variants
+            continue
+        load, h = float(m.group(1)), float(m.group(3)) * 1e-6
+        ok = [r for r in read_history(path) if r.get("status") == "ok"
+              and velocity * float(r["dt_s"]) / h <= SPREAD_TRAVEL + 1e-9]
+        if len(ok) < 2 or (load in best and best[load]["h_um"] <= h * 1e6):
+            continue
+        rec = {"case": Path(path).stem[len("time_step_"):], "h_um": h * 1e6, "n": len(ok)}
+        for q, col in SPREAD_QUANTITIES.items():
+            v = [float(r[col]) * (1e-3 if q == "ds" else 1.0) for r in ok]
+            half = 0.5 * (max(v) - min(v))
+            rec[q] = half if q in CERTIFY_ABS else half / (sum(v) / len(v))
+        best[load] = rec
+    return best
 
 
 def limit_interval(e: dict) -> tuple[float, float] | None:
@@ -653,7 +688,8 @@ def limit_interval(e: dict) -> tuple[float, float] | None:
     return None
 
 
-def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 0.0) -> tuple[list[dict], list[str]]:
+def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 0.0,
+                  spreads: dict | None = None) -> tuple[list[dict], list[str]]:
     """Per (load, quantity): the limit interval (p = 1 and p = 2 sequences intersected when both
     have one; "p = 1 and p = 2 disagree" when they do not meet) and, per setting (order and node
     spacing relative to the published rim size of the load), whether the run is within 1 % of
@@ -661,7 +697,11 @@ def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 
     results/resolution/certification.csv, printed lines).  The certified setting is the
     cheapest one within at every load (summed CPU time).  All values are the static point read by
     ``reading`` (READINGS; the study rule is STUDY_READING), which every row carries, over the
-    runs of one shear-step rule ``rule`` (:func:`sequence_rows`): limits and settings of that rule."""
+    runs of one shear-step rule ``rule`` (:func:`sequence_rows`): limits and settings of that rule.
+    ``spreads`` (:func:`step_spreads`, the study reading only): each limit interval is widened by
+    the static point's spread over the shear step at the finest mesh of the load that has a
+    time-step study (relative for A_s/A_0 and Q_s, absolute for d_s): the part of the reading
+    that neither the mesh sequence nor a smaller step removes at that mesh."""
     ext = extrapolations(rows, reading, rule)
     ok = sequence_rows(rows, rule)
     out, lines, limits = [], [], {}
@@ -675,12 +715,21 @@ def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 
             agree = lo <= hi
             if not agree:  # the sequences do not meet: the hull, flagged
                 lo, hi = min(v[0] for v in iv.values()), max(v[1] for v in iv.values())
-            limits[(load, q)] = (lo, hi)
             src = " and ".join(f"p = {k}" for k in sorted(iv))
+            spread = (spreads or {}).get(load, {}).get(q) if reading == STUDY_READING else None
+            note = ""
+            if spread:
+                u = spread if q in CERTIFY_ABS else spread * 0.5 * (lo + hi)
+                note = (f", widened by the step spread +-{spread * 1e3:.4f} mm" if q in CERTIFY_ABS else
+                        f", widened by the step spread +-{100 * spread:.2f} %") + \
+                    f" ({spreads[load]['n']} steps at {spreads[load]['h_um']:g} um)"
+                lo, hi = lo - u, hi + u
+            limits[(load, q)] = (lo, hi)
             lines.append(f"P = {load:g} N, {q}: limit in [{lo:.5g}, {hi:.5g}] from {src}"
-                         + ("" if agree else " (p = 1 and p = 2 do not meet: their hull)"))
+                         + ("" if agree else " (p = 1 and p = 2 do not meet: their hull)") + note)
             out.append(dict(load_N=load, quantity=q, case="limit", limit_lo=lo, limit_hi=hi,
-                            sequences=src, sequences_meet=agree, reading=reading, step_travel=rule))
+                            sequences=src, sequences_meet=agree, reading=reading, step_travel=rule,
+                            step_spread=spread if spread else ""))
     settings = {}
     for r in ok:
         load, order = float(r["load_N"]), int(float(r["order"]))

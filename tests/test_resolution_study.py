@@ -423,3 +423,33 @@ def test_the_step_rule_fixes_every_shear_step_at_a_travel_per_rim_element_and_is
         assert len(e["h"]) == 3 and e["limit"] == pytest.approx(lim) and e["step_travel"] == rule
     assert len({rs.row_key(r) for r in rows}) == 6
     assert rs.main(["--step-travel", "-1", "--table-only"]) == 2
+
+
+def test_the_spread_over_the_step_at_the_finest_studied_mesh_widens_the_limit(tmp_path):
+    rs = _driver()
+    from mfemcontact.io.output import write_table
+
+    cols = ["case", "load_N", "dt_s", "status", "ds_mm", "As_over_A0", "Qs"]
+    for h, vals in ((26, [(0.3, 0.73, 0.85), (0.075, 0.74, 0.84)]), (13, [(0.3, 0.70, 0.90), (0.075, 0.725, 0.816),
+                                                                         (0.0375, 0.727, 0.814)])):
+        write_table(tmp_path / f"time_step_P0.27_p1_h{h}um.csv",
+                    [dict(case=f"P0.27_p1_h{h}um", load_N=0.27, dt_s=dt, status="ok", ds_mm=0.43, As_over_A0=a, Qs=q)
+                     for dt, a, q in vals], cols)
+    write_table(tmp_path / "time_step_P0.27_p1_h13um_fit.csv", [dict(quantity="Qs")], ["quantity"])
+    sp = rs.step_spreads(tmp_path)[0.27]
+    # the finest mesh; its 0.3 s run (V dt / h = 2.3 > SPREAD_TRAVEL) is left out
+    assert sp["h_um"] == 13 and sp["n"] == 2
+    assert sp["As_over_A0"] == pytest.approx(0.001 / 0.726) and sp["ds"] == 0.0
+    rows = []
+    for h in (26.0, 13.0, 6.5):  # rate 1 to 0.72: limit interval [0.72 - 0.0025, 0.72 + 0.0025]
+        rows.append(dict(load_N=0.27, model=rs.MODEL, order=1, h_rim_um=h, node_spacing_um=h, status="ok",
+                         As_over_A0_zone=0.72 + 0.0025 * h / 6.5, Qs_zone=0.8, ds_zone=4.3e-4, cpu_s=1.0,
+                         case=f"c{h}", depth_layers=2, bulk_levels=2))
+    plain = next(c for c in rs.certification(rows)[0] if c["case"] == "limit" and c["quantity"] == "As_over_A0")
+    wide, lines = rs.certification(rows, spreads={0.27: sp})
+    wide = next(c for c in wide if c["case"] == "limit" and c["quantity"] == "As_over_A0")
+    u = sp["As_over_A0"] * 0.5 * (plain["limit_lo"] + plain["limit_hi"])
+    assert wide["limit_lo"] == pytest.approx(plain["limit_lo"] - u) and wide["limit_hi"] == pytest.approx(plain["limit_hi"] + u)
+    assert any("widened by the step spread" in line and "13 um" in line for line in lines)
+    other = rs.certification(rows, "stick_1pct", spreads={0.27: sp})[0]  # only the study reading is widened
+    assert all(not c.get("step_spread") for c in other)
