@@ -37,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "drivers"))
 
 DTS = (0.3, 0.15, 0.075, 0.0375)  # s; the study's dt_max is 0.3 s
+MIN_RATE = 0.5  # an observed rate in dt below this is not taken (the step is first order)
 QUANTITIES = ("ds_mm", "As_over_A0", "Qs")
 COLUMNS = ["case", "load_N", "dt_s", "dt_release_s", "steps", "newton_its", "cpu_s", "ds_mm", "ds_err_mm",
            "As_over_A0", "Qs", "status"]
@@ -98,7 +99,8 @@ def fit(rows: list[dict]) -> list[dict]:
     """Per quantity over the finished rows (dt falling): the observed rate in dt, the Richardson
     value at that rate and the finest run's (and the study step's) distance from it.  With two
     runs the rate is taken as 1 (the order of the step); with three or more and no observed
-    rate (the differences do not shrink: not yet in the asymptotic range) the value is NaN."""
+    rate (the differences do not shrink, or the rate is below MIN_RATE: not yet in the
+    asymptotic range) the value is NaN."""
     from mfemcontact.richardson import observed_rate, richardson
 
     ok = sorted((r for r in rows if r["status"] == "ok" and "Qs" in r), key=lambda r: -r["dt_s"])
@@ -109,6 +111,8 @@ def fit(rows: list[dict]) -> list[dict]:
     for q in QUANTITIES:
         v = [r[q] for r in ok]
         rate = observed_rate(h, v)
+        if math.isfinite(rate) and rate < MIN_RATE:  # a rate this low extrapolates far: not asymptotic
+            rate = math.nan
         if math.isfinite(rate) or len(h) == 2:
             lim, _ = richardson(h, v, rate if math.isfinite(rate) else 1.0)
         else:

@@ -33,6 +33,14 @@ def test_rate_and_limit_of_a_known_sequence():
     assert rate == pytest.approx(1.7, abs=1e-10) and lim == pytest.approx(0.8, abs=1e-12)
 
 
+def test_rate_and_limit_of_a_sequence_with_unequal_refinement_ratios():
+    h = np.array([0.3, 0.075, 0.0375])  # ratios 4 and 2 (the time-step study's steps)
+    q = 0.5 + 0.2 * h ** 1.3
+    assert observed_rate(h, q) == pytest.approx(1.3, rel=1e-8)
+    assert richardson(h, q)[0] == pytest.approx(0.5, abs=1e-10)
+    assert math.isnan(observed_rate(h, [0.5, 0.6, 0.55]))
+
+
 def test_two_levels_need_the_rate_and_an_oscillating_sequence_has_none():
     h = np.array([2.0, 1.0])
     q = 1.0 - 0.2 * h ** 2

@@ -47,6 +47,10 @@ def test_the_fit_recovers_a_first_order_step_error():
     growing = [dict(status="ok", dt_s=dt, ds_mm=0.44, As_over_A0=0.73, Qs=q) for dt, q in zip(dts, (0.853, 0.851, 0.842))]
     q = {f["quantity"]: f for f in ts.fit(growing)}["Qs"]  # differences that grow as dt falls
     assert math.isnan(q["rate"]) and math.isnan(q["richardson"])
+    slow = [dict(status="ok", dt_s=dt, ds_mm=0.44, As_over_A0=a, Qs=0.8) for dt, a in zip((0.3, 0.075, 0.0375),
+                                                                                          (0.7103, 0.7279, 0.7349))]
+    a = {f["quantity"]: f for f in ts.fit(slow)}["As_over_A0"]  # rate 0.21: not asymptotic
+    assert math.isnan(a["rate"]) and math.isnan(a["richardson"])
 
 
 def test_a_bad_step_is_one_error_line(capsys):
