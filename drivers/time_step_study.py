@@ -40,7 +40,7 @@ DTS = (0.3, 0.15, 0.075, 0.0375)  # s; the study's dt_max is 0.3 s
 MIN_RATE = 0.5  # an observed rate in dt below this is not taken (the step is first order)
 QUANTITIES = ("ds_mm", "As_over_A0", "Qs")
 COLUMNS = ["case", "load_N", "dt_s", "dt_release_s", "steps", "newton_its", "cpu_s", "ds_mm", "ds_err_mm",
-           "As_over_A0", "Qs", "status"]
+           "As_over_A0", "Qs", "status", "source"]
 
 
 def at_step(case, dt: float):
@@ -83,6 +83,22 @@ def row(case, dt: float, folder: Path) -> dict:
     A0 = reference_row(rows)["A"]
     out.update(ds_mm=z["d"] * 1e3, ds_err_mm=z["d_err"] * 1e3, As_over_A0=z["A"] / A0, Qs=z["Q"])
     return out
+
+
+def steps_were(folder: Path, dt: float, dt_release: float) -> bool:
+    """Were all shear steps of the finished run in ``folder`` up to the step after the stick
+    zone is gone dt or, near the release, dt_release (s)?  Then it is the run at dt: the
+    resolution study's run of a case whose step controller never changed the step."""
+    from mfemcontact.io.output import read_history
+
+    cost = folder / "cost.json"
+    if not (cost.exists() and json.loads(cost.read_text()).get("status") == "ok" and (folder / "history.csv").exists()):
+        return False
+    shear = [r for r in read_history(folder / "history.csv") if r.get("phase") == "shear"]
+    end = next((k for k, r in enumerate(shear) if r.get("n_zone") == 0), None)
+    if end is None:
+        return False
+    return all(any(abs(r["dt"] - x) <= 1e-9 * x for x in (dt, dt_release)) for r in shear[:end + 1])
 
 
 def merged(path: Path, rows: list[dict]) -> list[dict]:
@@ -147,6 +163,9 @@ def main(argv=None) -> int:
     for dt in sorted(args.dt, reverse=True):
         folder = folder_of(runs, case, dt)
         r = row(case, dt, folder)
+        plain = runs / case.label  # the resolution run, if the controller kept every step at dt
+        if r["status"] == "missing" and steps_were(plain, dt, overrides(case, dt)["loading.dt_release"]):
+            r = dict(row(case, dt, plain), source=f"{plain.name} (the resolution run: every shear step {dt:g} s)")
         if r["status"] == "missing" and not args.table_only:
             print(f"dt = {dt:g} s: running into {folder}", flush=True)
             try:

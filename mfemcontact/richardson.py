@@ -24,6 +24,8 @@ def observed_rate(h, q) -> float:
     dq = np.diff(q)
     if np.any(dq == 0) or np.any(np.sign(dq) != np.sign(dq[0])):
         return math.nan
+    if np.any(np.diff(np.abs(dq)) >= 0):  # every difference smaller than the one before
+        return math.nan
     ratios = h[:-1] / h[1:]
     if np.ptp(ratios) > 1e-9 * ratios.max():  # refinement ratios that differ: the finest three
         return _rate_of_three(h[-3:], q[-3:])

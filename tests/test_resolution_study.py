@@ -39,6 +39,8 @@ def test_rate_and_limit_of_a_sequence_with_unequal_refinement_ratios():
     assert observed_rate(h, q) == pytest.approx(1.3, rel=1e-8)
     assert richardson(h, q)[0] == pytest.approx(0.5, abs=1e-10)
     assert math.isnan(observed_rate(h, [0.5, 0.6, 0.55]))
+    # four levels whose last difference grows again: no rate (the time-step study at 13 um)
+    assert math.isnan(observed_rate([0.3, 0.15, 0.075, 0.0375], [0.7103, 0.7250, 0.7279, 0.7349]))
 
 
 def test_two_levels_need_the_rate_and_an_oscillating_sequence_has_none():

@@ -70,3 +70,24 @@ def test_a_call_with_some_steps_keeps_the_rows_of_the_others(tmp_path):
     rows = ts.merged(path, [dict(case="c", dt_s=0.075, status="ok", Qs=0.84), dict(case="c", dt_s=0.15, status="ok", Qs=0.845)])
     assert [float(r["dt_s"]) for r in rows] == [0.3, 0.15, 0.075]
     assert [r["status"] for r in rows] == ["ok"] * 3 and float(rows[-1]["Qs"]) == 0.84
+
+
+def test_a_resolution_run_whose_steps_were_all_dt_is_the_run_at_dt(tmp_path):
+    ts = _driver()
+    import json
+
+    from mfemcontact.io.output import HISTORY_COLUMNS, write_table
+
+    def run(dts, zone):
+        folder = tmp_path / f"r{len(list(tmp_path.iterdir()))}"
+        folder.mkdir()
+        rows = [dict(phase="normal", dt=0.0, n_zone=float("nan"))] + \
+            [dict(phase="shear", dt=dt, n_zone=z) for dt, z in zip(dts, zone)]
+        write_table(folder / "history.csv", rows, HISTORY_COLUMNS)
+        (folder / "cost.json").write_text(json.dumps({"status": "ok"}))
+        return folder
+
+    assert ts.steps_were(run([0.15, 0.15, 0.05, 0.05, 0.2], [9, 5, 2, 0, 0]), 0.15, 0.05)  # after the release: any
+    assert not ts.steps_were(run([0.15, 0.225, 0.05, 0.05], [9, 5, 2, 0]), 0.15, 0.05)  # the controller grew it
+    assert not ts.steps_were(run([0.15, 0.15], [9, 5]), 0.15, 0.05)  # no release
+    assert not ts.steps_were(tmp_path / "none", 0.15, 0.05)
