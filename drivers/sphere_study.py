@@ -29,6 +29,8 @@ histories without the ``n_zone`` column, written by older versions).
 0.02 mm after the stick zone is gone, steps capped at 5 um near it); a killed case resumes
 from its checkpoint.  The neo-Hookean cases at 0.27 and 2.12 N are then the resolution study's
 runs of that setting: a finished one in runs/resolution is copied, not run again.
+``--step-travel`` adds the resolution study's step rule (every shear step V dt = 0.288 h,
+e.g. 0.0375 s at 13 um; folders and summary suffixed ``_t0.288``).
 
 ``--friction coulomb-orowan`` runs the same scenes with the slip limit min(f |t_N|, sigma)
 (``--friction-coefficient`` f, default 10, sigma unchanged) into
@@ -70,24 +72,26 @@ def finished(folder: Path, scene) -> bool:
     return info.get("status") == "ok" and same_scene(info.get("scene", {}), scene)
 
 
-def mesh_overrides(load: float, mesh: str = COARSE) -> dict:
+def mesh_overrides(load: float, mesh: str = COARSE, travel: float | None = None) -> dict:
     """The scene fields of the mesh setting ``mesh``: none for the scenes' own coarse mesh
     (rim a_H/8), else the resolution study's settings (resolution_study.SETTINGS: p1x1 = p = 1
     at the published rim size of the load, scaled with a_H between 0.27 and 2.12 N; p1x2 twice
-    coarser, ...), with its static-point rules (the stick zone, steps capped near it)."""
+    coarser, ...), with its static-point rules (the stick zone, steps capped near it) and, with
+    ``travel``, its step rule (every shear step V dt = travel h, resolution_study.cases)."""
     if mesh == COARSE:
         return {}
     import resolution_study as rs
 
-    return rs.setting_case(load, mesh).overrides()
+    return rs.setting_case(load, mesh, travel=travel).overrides()
 
 
-def study_scene(load: float, model: str, friction: str = "tresca", f: float | None = None, mesh: str = COARSE):
+def study_scene(load: float, model: str, friction: str = "tresca", f: float | None = None, mesh: str = COARSE,
+                travel: float | None = None):
     """The study scene of a case, with another friction law (and coefficient f) and another
-    mesh setting if asked."""
+    mesh setting (and step rule) if asked."""
     from mfemcontact.io.scene import load_scene
 
-    over = dict(mesh_overrides(load, mesh))
+    over = dict(mesh_overrides(load, mesh, travel))
     if friction != "tresca":
         over["effects.friction"] = friction
         if f is not None:
@@ -99,7 +103,8 @@ def study_scene(load: float, model: str, friction: str = "tresca", f: float | No
 RESOLUTION_RUNS = ROOT / "runs" / "resolution"
 
 
-def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path = RESOLUTION_RUNS) -> bool:
+def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path = RESOLUTION_RUNS,
+                         travel: float | None = None) -> bool:
     """At a resolution-study mesh setting the neo-Hookean Tresca case of a load is that study's
     run of the setting (the same scene, same overrides): when it has finished (run.json ok,
     same scene) in ``runs``, its folder is copied to ``folder`` instead of run again.  True
@@ -110,7 +115,7 @@ def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path
 
     if mesh == COARSE:
         return False
-    src = runs / rs.setting_case(load, mesh).label
+    src = runs / rs.setting_case(load, mesh, travel=travel).label
     if not finished(src, scene):
         return False
     shutil.copytree(src, folder, dirs_exist_ok=True)
@@ -119,7 +124,7 @@ def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path
 
 def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False,
               friction: str = "tresca", f: float | None = None, mesh: str = COARSE,
-              runs: Path = RESOLUTION_RUNS) -> None:
+              runs: Path = RESOLUTION_RUNS, travel: float | None = None) -> None:
     """Run the cases of this rank; a finished case (run.json ok, same scene) is skipped, a
     killed one resumes from its checkpoint (``force``: every case afresh); a case that is a
     finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied."""
@@ -130,11 +135,11 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
         if k % size != rank:
             continue
         folder = case_dir(out, load, model)
-        scene = study_scene(load, model, friction, f, mesh)
+        scene = study_scene(load, model, friction, f, mesh, travel)
         if finished(folder, scene) and not force:
             print(f"[rank {rank}] P = {load} N {model}: done already ({folder})")
             continue
-        if not force and adopt_resolution_run(folder, scene, load, mesh, runs):
+        if not force and adopt_resolution_run(folder, scene, load, mesh, runs, travel):
             print(f"[rank {rank}] P = {load} N {model}: the resolution study's run, copied to {folder}")
             continue
         t0 = time.perf_counter()
@@ -342,15 +347,23 @@ def main(argv=None) -> int:
                     help="static point: where the stick zone is gone (the study rule, needs histories "
                          "with n_zone) or the first step with no sticking node")
     ap.add_argument("--force", action="store_true", help="re-run finished cases")
+    ap.add_argument("--step-travel", type=float, nargs="?", const=rs.STEP_TRAVEL, default=None, metavar="C",
+                    help="with a resolution-study --mesh: every shear step at V dt = C h (without C the "
+                         f"study rule, {rs.STEP_TRAVEL:.4g}); folders and summary get the suffix _t<C>")
     ap.add_argument("--mesh", default=STUDY_MESH, choices=[COARSE] + sorted(rs.SETTINGS),
                     help=f"mesh setting: the scenes' own (coarse, rim a_H/8) or one of the resolution "
                          f"study's (p<order>x<node spacing / published>, e.g. p1x1: p = 1 at the "
                          f"published rim size); default {STUDY_MESH} (the study's); another setting's "
                          f"folders and summary get the suffix _<mesh>")
     args = ap.parse_args(argv)
+    if args.step_travel is not None and (args.mesh == COARSE or not 0.0 < args.step_travel <= 5.0):
+        print(f"error: --step-travel: V dt / h in (0, 5] with a resolution-study --mesh (given "
+              f"{args.step_travel:g}, --mesh {args.mesh})", file=sys.stderr)
+        return 2
     cases = [(load, model) for load in args.loads for model in args.models]
     tag = "" if args.friction == "tresca" else "_" + args.friction.replace("-", "_")
-    mtag = "" if args.mesh == STUDY_MESH else f"_{args.mesh}"
+    mtag = ("" if args.mesh == STUDY_MESH else f"_{args.mesh}") + \
+        ("" if args.step_travel is None else f"_t{args.step_travel:.3g}")
     tag += mtag
     args.out = args.out or str(ROOT / "results" / f"sphere{tag}")
     args.summary = args.summary or str(ROOT / "results" / f"summary{tag}.csv")
@@ -359,12 +372,13 @@ def main(argv=None) -> int:
 
     try:
         if f is not None:
-            study_scene(cases[0][0], cases[0][1], args.friction, f, args.mesh)  # validates f
+            study_scene(cases[0][0], cases[0][1], args.friction, f, args.mesh, args.step_travel)  # validates f
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"cases: {len(cases)}; friction = {args.friction}" + (f" (f = {f:g})" if f is not None else "")
-          + f"; mesh = {args.mesh}; out = {args.out}; summary = {args.summary}")
+          + f"; mesh = {args.mesh}" + ("" if args.step_travel is None else f", every shear step V dt = "
+                                         f"{args.step_travel:.3g} h") + f"; out = {args.out}; summary = {args.summary}")
     out = Path(args.out)
     rank, size, comm = 0, 1, None
     try:
@@ -375,7 +389,7 @@ def main(argv=None) -> int:
     except ImportError:
         pass
     if not args.summary_only:
-        run_cases(cases, out, rank, size, args.force, args.friction, f, args.mesh)
+        run_cases(cases, out, rank, size, args.force, args.friction, f, args.mesh, travel=args.step_travel)
     if comm is not None:
         comm.Barrier()
     if rank == 0:

@@ -186,3 +186,26 @@ def test_the_band_check_flags_a_rim_that_left_the_band(tmp_path, monkeypatch, ca
     assert seen == [3, 3]  # the rim's path up to the row after the zone's release
     assert "left the band" in capsys.readouterr().out
     assert read_history(tmp_path / "band_check.csv")[0]["rim_lo_over_aH"] == pytest.approx(0.5)
+
+
+def test_the_step_rule_is_the_resolution_studys_and_adopts_its_run(tmp_path, capsys):
+    import json
+
+    st = _driver()
+    import resolution_study as rs
+
+    over = st.mesh_overrides(0.27, "p1x1", rs.STEP_TRAVEL)
+    assert over == rs.setting_case(0.27, "p1x1", travel=rs.STEP_TRAVEL).overrides()
+    assert over["loading.dt_max"] == over["loading.dt_initial"] == 0.0375
+    assert "loading.dt_max" not in st.mesh_overrides(0.27, "p1x1")
+    scene = st.study_scene(0.27, "neo-hookean", mesh="p1x1", travel=rs.STEP_TRAVEL)
+    runs = tmp_path / "runs"
+    src = runs / "P0.27_p1_h13um_dt0.0375"
+    src.mkdir(parents=True)
+    (src / "run.json").write_text(json.dumps(dict(status="ok", scene=scene.to_dict())))
+    assert st.adopt_resolution_run(tmp_path / "a", scene, 0.27, "p1x1", runs, rs.STEP_TRAVEL)
+    assert not st.adopt_resolution_run(tmp_path / "b", st.study_scene(0.27, "neo-hookean", mesh="p1x1"), 0.27,
+                                       "p1x1", runs)  # the controller's steps: another run
+    assert st.main(["--step-travel", "--mesh", "coarse", "--summary-only"]) == 2
+    err = capsys.readouterr().err
+    assert "--step-travel" in err and "Traceback" not in err
