@@ -235,10 +235,14 @@ def setting_case(load: float, setting: str, depth: int = DEPTH_LAYERS, bulk: int
     return three[{0.5: 0, 1.0: 1, 2.0: 2}[f]]  # twice finer, published, twice coarser
 
 
+def _blank(value) -> bool:
+    """Is a table cell empty or missing (None, "", NaN)?"""
+    return value in (None, "") or (isinstance(value, float) and math.isnan(value))
+
+
 def _int_or(value, default: int) -> int:
     """A table cell as an int; an empty or missing cell is ``default``."""
-    missing = value in (None, "") or (isinstance(value, float) and math.isnan(value))
-    return default if missing else int(float(value))
+    return default if _blank(value) else int(float(value))
 
 
 def row_key(r: dict) -> tuple:
@@ -250,16 +254,14 @@ def row_key(r: dict) -> tuple:
 def _step_of(r: dict) -> float:
     """The fixed shear step of a table row, s (0: the controller's)."""
     v = r.get("shear_dt_s")
-    missing = v in (None, "") or (isinstance(v, float) and math.isnan(v))
-    return 0.0 if missing else round(float(v), 6)
+    return 0.0 if _blank(v) else round(float(v), 6)
 
 
 def step_rule(r: dict) -> float:
     """The step rule of a table row: its V dt / h rounded to 3 digits (the rows of one
     ``--step-travel`` sequence share it), 0.0 for the controller's steps."""
     v = r.get("step_travel")
-    missing = v in (None, "") or (isinstance(v, float) and math.isnan(v))
-    return 0.0 if missing or not _step_of(r) else round(float(v), 3)
+    return 0.0 if _blank(v) or not _step_of(r) else round(float(v), 3)
 
 
 def read_table(path: Path) -> list[dict]:
@@ -398,13 +400,13 @@ def result_row(case: Case, cost: dict, folder: Path) -> dict:
                steps=cost.get("n_steps"), newton_its=cost.get("newton_its"), wall_s=cost.get("wall_s"),
                cpu_s=cost.get("cpu_s"), peak_MB=cost.get("peak_MB"), status=cost.get("status"), case=case.label,
                depth_layers=case.depth, bulk_levels=case.bulk)
-    if case.dt:
-        V = json.loads((folder / "run.json").read_text())["scene"]["loading"]["shear_velocity"] \
-            if (folder / "run.json").exists() else 1e-4
-        row.update(shear_dt_s=case.dt, step_travel=case.step_travel(V))
     run_json = folder / "run.json"
-    if run_json.exists():
-        row["n_contact_nodes"] = json.loads(run_json.read_text()).get("n_contact_nodes")
+    info = json.loads(run_json.read_text()) if run_json.exists() else {}
+    if info:
+        row["n_contact_nodes"] = info.get("n_contact_nodes")
+    if case.dt:
+        V = info["scene"]["loading"]["shear_velocity"] if info else 1e-4
+        row.update(shear_dt_s=case.dt, step_travel=case.step_travel(V))
     hist = folder / "history.csv"
     rows = read_history(hist) if hist.exists() else []
     s = release_point(rows, STICK_FRACTION) if rows else None
