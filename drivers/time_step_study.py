@@ -90,15 +90,16 @@ def steps_were(folder: Path, dt: float, dt_release: float) -> bool:
     zone is gone dt or, near the release, dt_release (s)?  Then it is the run at dt: the
     resolution study's run of a case whose step controller never changed the step."""
     from mfemcontact.io.output import read_history
+    from mfemcontact.io.summary import stick_zone_point, zone_end_row
 
     cost = folder / "cost.json"
     if not (cost.exists() and json.loads(cost.read_text()).get("status") == "ok" and (folder / "history.csv").exists()):
         return False
-    shear = [r for r in read_history(folder / "history.csv") if r.get("phase") == "shear"]
-    end = next((k for k, r in enumerate(shear) if r.get("n_zone") == 0), None)
-    if end is None:
+    rows = read_history(folder / "history.csv")
+    if stick_zone_point(rows) is None:  # no release
         return False
-    return all(any(abs(r["dt"] - x) <= 1e-9 * x for x in (dt, dt_release)) for r in shear[:end + 1])
+    shear = [r for r in rows[:zone_end_row(rows) + 1] if r.get("phase") == "shear"]
+    return all(any(abs(r["dt"] - x) <= 1e-9 * x for x in (dt, dt_release)) for r in shear)
 
 
 def merged(path: Path, rows: list[dict]) -> list[dict]:

@@ -81,8 +81,11 @@ def test_a_resolution_run_whose_steps_were_all_dt_is_the_run_at_dt(tmp_path):
     def run(dts, zone):
         folder = tmp_path / f"r{len(list(tmp_path.iterdir()))}"
         folder.mkdir()
-        rows = [dict(phase="normal", dt=0.0, n_zone=float("nan"))] + \
-            [dict(phase="shear", dt=dt, n_zone=z) for dt, z in zip(dts, zone)]
+        from mfemcontact.io.summary import RELEASE_COLUMNS
+
+        base = {c: 1.0 for c in RELEASE_COLUMNS}
+        rows = [dict(base, phase="normal", dt=0.0, d=0.0, n_zone=float("nan"))] + \
+            [dict(base, phase="shear", dt=dt, d=1e-5 * (k + 1), n_zone=z) for k, (dt, z) in enumerate(zip(dts, zone))]
         write_table(folder / "history.csv", rows, HISTORY_COLUMNS)
         (folder / "cost.json").write_text(json.dumps({"status": "ok"}))
         return folder
