@@ -93,6 +93,7 @@ DT_RELEASE = 0.05       # s: step cap near gross sliding (V dt = 5 um at 0.1 mm/
 #: element it stays the same as h falls, and at this one A(d) before the detachment zone is
 #: within 0.1 % of the limit in dt at 26 um
 STEP_TRAVEL = 0.075 * 1e-4 / 26e-6
+MAX_TRAVEL = 5.0  # the largest --step-travel accepted (V dt / h)
 #: m of travel after gross sliding, then stop: the study reads the static point and nothing
 #: after it (the scenes go on for 0.1 mm, 20 capped steps more; a run may be resumed with
 #: another end, mfemcontact.io.checkpoint.RUN_END_FIELDS)
@@ -514,8 +515,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", default=str(ROOT / "runs" / "resolution"))
     ap.add_argument("--out", default=str(ROOT / "results" / "resolution"))
     args = ap.parse_args(argv)
-    if args.step_travel is not None and not 0.0 < args.step_travel <= 5.0:
-        print(f"error: --step-travel: V dt / h in (0, 5] (given {args.step_travel:g})", file=sys.stderr)
+    if args.step_travel is not None and not 0.0 < args.step_travel <= MAX_TRAVEL:
+        print(f"error: --step-travel: V dt / h in (0, {MAX_TRAVEL:g}] (given {args.step_travel:g})", file=sys.stderr)
         return 2
     every = cases(args.loads, args.depth_layers, args.bulk_levels, args.step_travel)
     todo = [c for c in every if not args.cases or c.label in args.cases]

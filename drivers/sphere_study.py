@@ -356,8 +356,8 @@ def main(argv=None) -> int:
                          f"published rim size); default {STUDY_MESH} (the study's); another setting's "
                          f"folders and summary get the suffix _<mesh>")
     args = ap.parse_args(argv)
-    if args.step_travel is not None and (args.mesh == COARSE or not 0.0 < args.step_travel <= 5.0):
-        print(f"error: --step-travel: V dt / h in (0, 5] with a resolution-study --mesh (given "
+    if args.step_travel is not None and (args.mesh == COARSE or not 0.0 < args.step_travel <= rs.MAX_TRAVEL):
+        print(f"error: --step-travel: V dt / h in (0, {rs.MAX_TRAVEL:g}] with a resolution-study --mesh (given "
               f"{args.step_travel:g}, --mesh {args.mesh})", file=sys.stderr)
         return 2
     cases = [(load, model) for load in args.loads for model in args.models]
