@@ -580,7 +580,8 @@ def main(argv=None) -> int:
         print(f"wrote {out / 'cost.png'}")
         write_table(out / "certification.csv", cert,
                     ["reading", "load_N", "quantity", "case", "order", "spacing_over_published", "cpu_s", "within",
-                     "worst_As_over_A0", "worst_Qs", "worst_ds", "limit_lo", "limit_hi", "sequences",
+                     "dev_As_over_A0", "dev_Qs", "dev_ds", "within_bound", "worst_As_over_A0", "worst_Qs",
+                     "worst_ds", "limit_lo", "limit_hi", "sequences",
                      "sequences_meet", "step_travel", "step_spread"])
         print(f"wrote {out / 'certification.csv'}")
     return 0
@@ -695,10 +696,14 @@ def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 
                   spreads: dict | None = None) -> tuple[list[dict], list[str]]:
     """Per (load, quantity): the limit interval (p = 1 and p = 2 sequences intersected when both
     have one; "p = 1 and p = 2 disagree" when they do not meet) and, per setting (order and node
-    spacing relative to the published rim size of the load), whether the run is within 1 % of
-    every value in that interval (A_s/A_0, Q_s) and within 0.01 mm (d_s).  Returns (rows of
-    results/resolution/certification.csv, printed lines).  The certified setting is the
-    cheapest one within at every load (summed CPU time).  All values are the static point read by
+    spacing relative to the published rim size of the load), its deviation from the extrapolated
+    value, the centre of that interval (``dev_*``), and whether it is within 1 % of it (A_s/A_0,
+    Q_s) and within 0.01 mm (d_s): ``within``, the issue's criterion.  The half width of the
+    interval is the stated uncertainty of the extrapolated value; ``worst_*`` is the deviation
+    from the farthest value of the interval and ``within_bound`` the criterion on it (the
+    setting's error bound: deviation plus uncertainty), which no setting meets when the interval
+    itself is wider than 2 %.  Returns (rows of results/resolution/certification.csv, printed
+    lines).  The certified setting is the cheapest one within at every load (summed CPU time).  All values are the static point read by
     ``reading`` (READINGS; the study rule is STUDY_READING), which every row carries, over the
     runs of one shear-step rule ``rule`` (:func:`sequence_rows`): limits and settings of that rule.
     ``spreads`` (:func:`step_spreads`, the study reading only): each limit interval is widened by
@@ -739,40 +744,46 @@ def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 
         if load not in P1_SIZES:
             continue
         ratio = round(float(r["node_spacing_um"]) * 1e-6 / P1_SIZES[load][1], 3)
-        within, worst = True, {}
+        within, bound, dev, worst = True, True, {}, {}
         for q in ("As_over_A0", "Qs", "ds"):
             if (load, q) not in limits:
-                within = False
+                within = bound = False
                 continue
             lo, hi = limits[(load, q)]
-            v = reading_value(r, q, reading)
+            v, c = reading_value(r, q, reading), 0.5 * (lo + hi)
             if q in CERTIFY_REL:
-                dev = max(abs(v / lo - 1), abs(v / hi - 1))
-                within &= dev <= CERTIFY_REL[q]
+                dev[q], worst[q], tol = abs(v / c - 1), max(abs(v / lo - 1), abs(v / hi - 1)), CERTIFY_REL[q]
             else:
-                dev = max(abs(v - lo), abs(v - hi))
-                within &= dev <= CERTIFY_ABS[q]
-            worst[q] = dev
+                dev[q], worst[q], tol = abs(v - c), max(abs(v - lo), abs(v - hi)), CERTIFY_ABS[q]
+            within &= dev[q] <= tol  # NaN (no reading) is not within
+            bound &= worst[q] <= tol
         out.append(dict(load_N=load, case=r["case"], order=order, spacing_over_published=ratio,
-                        cpu_s=r.get("cpu_s"), within=within, reading=reading, step_travel=rule,
+                        cpu_s=r.get("cpu_s"), within=within, within_bound=bound, reading=reading,
+                        step_travel=rule, **{f"dev_{q}": v for q, v in dev.items()},
                         **{f"worst_{q}": v for q, v in worst.items()}))
-        settings.setdefault((order, ratio), {})[load] = (within, float(r.get("cpu_s") or math.nan), worst)
+        settings.setdefault((order, ratio), {})[load] = (within, float(r.get("cpu_s") or math.nan), dev,
+                                                         bound)
     loads = sorted({float(r["load_N"]) for r in ok if float(r["load_N"]) in P1_SIZES})
     best = None
     for (order, ratio), per in sorted(settings.items()):
         full = all(L in per for L in loads)
         good = full and all(per[L][0] for L in loads)
+        bound = full and all(per[L][3] for L in loads)
         cost = sum(per[L][1] for L in per)
-        desc = ", ".join(f"{L:g} N: A_s/A_0 {100 * per[L][2].get('As_over_A0', math.nan):.1f} %, "
-                         f"Q_s {100 * per[L][2].get('Qs', math.nan):.1f} %, "
-                         f"d_s {1e3 * per[L][2].get('ds', math.nan):.3f} mm" for L in sorted(per))
-        lines.append(f"setting p = {order}, node spacing {ratio:g} x published: worst deviation from the limit "
-                     f"({desc}){'' if full else ' (not run at every load)'}: "
-                     + ("within" if good else "not within"))
+        desc = ", ".join(f"{L:g} N: A_s/A_0 {100 * per[L][2].get('As_over_A0', math.nan):.2f} %, "
+                         f"Q_s {100 * per[L][2].get('Qs', math.nan):.2f} %, "
+                         f"d_s {1e3 * per[L][2].get('ds', math.nan):.4f} mm" for L in sorted(per))
+        lines.append(f"setting p = {order}, node spacing {ratio:g} x published: deviation from the extrapolated "
+                     f"value ({desc}){'' if full else ' (not run at every load)'}: "
+                     + ("within" if good else "not within")
+                     + ("; within of every value of the limit interval too" if bound else ""))
         if good and (best is None or cost < best[1]):
-            best = ((order, ratio), cost)
-    lines.append(f"certified setting ({rule_name(rule)}): " + (f"p = {best[0][0]}, node spacing {best[0][1]:g} x the published rim size"
-                                         if best else "none yet (no setting within 1 % / 0.01 mm at every load)"))
+            best = ((order, ratio), cost, bound)
+    lines.append(f"certified setting ({rule_name(rule)}): "
+                 + (f"p = {best[0][0]}, node spacing {best[0][1]:g} x the published rim size"
+                    + ("" if best[2] else " (within 1 % of the extrapolated value, not of every value its "
+                                           "uncertainty allows: worst_* columns)")
+                    if best else "none yet (no setting within 1 % / 0.01 mm at every load)"))
     return out, lines
 
 

@@ -332,10 +332,10 @@ def test_certified_setting_is_the_cheapest_within_one_percent_of_the_limit_at_ev
     rs = _driver()
     rows = []
     for load, sizes in ((0.27, (26.0, 13.0, 6.5)), (2.12, (50.0, 25.0, 12.5))):
-        for h in sizes:  # q = q_inf + C h^2 (rate 2): 2 x published is 1.03 % off, published 0.26 %
+        for h in sizes:  # q = q_inf + C h^2 (rate 2): 2 x published is 1.08 % off, published 0.27 %
             x = h / sizes[1]
             rows.append(dict(load_N=load, model=rs.MODEL, order=1, h_rim_um=h, node_spacing_um=h, status="ok",
-                             As_over_A0=0.7 * (1 + 0.0024 * x * x), Qs=0.8 * (1 + 0.0024 * x * x), ds=4.6e-4,
+                             As_over_A0=0.7 * (1 + 0.0027 * x * x), Qs=0.8 * (1 + 0.0027 * x * x), ds=4.6e-4,
                              cpu_s=100.0 / x ** 3, case=f"P{load:g}_p1_h{h:g}um", depth_layers=2, bulk_levels=2))
             rows[-1].update(As_over_A0_zone=rows[-1]["As_over_A0"], Qs_zone=rows[-1]["Qs"], ds_zone=4.4e-4)
     cert, lines = rs.certification(rows)
@@ -463,3 +463,18 @@ def test_the_spread_over_the_step_at_the_finest_studied_mesh_widens_the_limit(tm
     assert any("widened by the step spread" in line and "13 um" in line for line in lines)
     other = rs.certification(rows, "stick_1pct", spreads={0.27: sp})[0]  # only the study reading is widened
     assert all(not c.get("step_spread") for c in other)
+
+
+def test_a_setting_at_the_centre_of_a_wide_limit_interval_is_within_but_not_within_its_bound():
+    rs = _driver()
+    rows = [dict(load_N=0.27, model=rs.MODEL, order=1, h_rim_um=h, node_spacing_um=h, status="ok",
+                 As_over_A0_zone=a, Qs_zone=0.8, ds_zone=4.3e-4, cpu_s=100.0 / h, case=f"P0.27_p1_h{h:g}um",
+                 depth_layers=2, bulk_levels=2)
+            for h, a in ((26.0, 0.73), (13.0, 0.70), (6.5, 0.72))]  # oscillating: 0.72 +- 0.015 (+-2.1 %)
+    cert, lines = rs.certification(rows)
+    fine = next(c for c in cert if c["case"] == "P0.27_p1_h6.5um")
+    assert fine["dev_As_over_A0"] == pytest.approx(0.0, abs=1e-12) and fine["within"]
+    assert fine["worst_As_over_A0"] == pytest.approx(0.015 / 0.705) and not fine["within_bound"]
+    assert not any(c["within"] for c in cert if c["case"] in ("P0.27_p1_h26um", "P0.27_p1_h13um"))
+    assert lines[-1].startswith("certified setting (controller steps): p = 1, node spacing 0.5 x")
+    assert "not of every value its uncertainty allows" in lines[-1]
