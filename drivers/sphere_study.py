@@ -211,11 +211,21 @@ def write_summary(cases, out: Path, summary: Path, reading: str = "zone") -> lis
 
     rows = []
     for load, model in cases:
-        h = case_dir(out, load, model) / "history.csv"
-        if h.exists():
-            rows.append(read_summary_row(h, load, model, reading))
+        if reportable(case_dir(out, load, model)):
+            rows.append(read_summary_row(case_dir(out, load, model) / "history.csv", load, model, reading))
     write_table(summary, rows, SUMMARY_COLUMNS)
     return rows
+
+
+def reportable(folder: Path) -> bool:
+    """A case enters the summary, the band check and the figures when it has a history and its
+    run.json (if any: hand-made histories have none) says ok; a running, killed or failed case
+    is left out with a line saying so, since its static point may not be reached yet."""
+    info = folder / "run.json"
+    status = json.loads(info.read_text()).get("status") if info.exists() else "ok"
+    if status != "ok":
+        print(f"{folder.name}: run.json says {status!r}, left out of the summary and the figures")
+    return status == "ok" and (folder / "history.csv").exists()
 
 
 def study_figures(cases, out: Path, rows: list[dict], sigma: float) -> list[Path]:
@@ -400,9 +410,10 @@ def main(argv=None) -> int:
         except InputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        done = [(r["load_N"], model) for r in rows for model in MODELS if MODELS[model] == r["model"]]
         if args.mesh != COARSE:
-            band_check(cases, out, args.mesh)
-        figs = study_figures(cases, out, rows, 0.41e6)
+            band_check(done, out, args.mesh)
+        figs = study_figures(done, out, rows, 0.41e6)
         print(f"{len(rows)} rows -> {args.summary} (static point: {args.reading}); "
               f"figures: {', '.join(str(p) for p in figs)}")
         if f is not None:

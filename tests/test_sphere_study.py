@@ -209,3 +209,19 @@ def test_the_step_rule_is_the_resolution_studys_and_adopts_its_run(tmp_path, cap
     assert st.main(["--step-travel", "--mesh", "coarse", "--summary-only"]) == 2
     err = capsys.readouterr().err
     assert "--step-travel" in err and "Traceback" not in err
+
+
+def test_a_case_still_running_is_left_out_of_the_summary_and_the_figures(tmp_path, capsys):
+    import json
+
+    st = _driver()
+    _history(st.case_dir(tmp_path, 0.27, "neo-hookean"), 0.80, 1.00, 0.48e-3)
+    _history(st.case_dir(tmp_path, 0.27, "linear"), 0.95, 1.10, 0.60e-3)
+    (st.case_dir(tmp_path, 0.27, "linear") / "run.json").write_text(json.dumps({"status": "running"}))
+    (st.case_dir(tmp_path, 0.27, "neo-hookean") / "run.json").write_text(json.dumps({"status": "ok"}))
+    args = ["--summary-only", "--loads", "0.27", "--models", "neo-hookean", "linear", "--out", str(tmp_path),
+            "--summary", str(tmp_path / "summary.csv")]
+    assert st.main(args) == 0
+    rows = read_history(tmp_path / "summary.csv")
+    assert [r["model"] for r in rows] == ["neohookean"]
+    assert "P0.27_linear: run.json says 'running', left out" in capsys.readouterr().out
