@@ -219,7 +219,9 @@ def test_kept_factorisation_is_reused_and_refreshed(rng):
     x = S.solve(A, rng.standard_normal(n))
     assert S.stats.iterations > 4 or S.factorisations == 2
     S.solve(A, rng.standard_normal(n))
-    assert S.factorisations == 2
+    # a refresh for this solve: the try converged above 4 iterations, or it failed at
+    # try_iterations (refactorised at once, and the backoff factorises this solve too)
+    assert S.factorisations == 2 + S.failed_tries
     # a loose solve (inexact Newton) is judged by the iterations its rate needs for rtol:
     # 2 iterations to 1e-2 at a rate that needs 10 to 1e-10 call for a refresh
     A2 = A.copy()
@@ -228,4 +230,41 @@ def test_kept_factorisation_is_reused_and_refreshed(rng):
     S.solve(A2, rng.standard_normal(n))
     assert S.stats.extra["rtol"] == 1e-2 and S.stats.residual <= 1e-2
     assert np.linalg.norm(A2 @ S.solve(A2, b) - b) <= 1e-9 * np.linalg.norm(b)  # forcing was once
-    assert S.factorisations == 3
+    assert S.factorisations == 3 + S.failed_tries
+
+
+def test_after_a_failed_try_on_kept_factors_the_next_solves_factorise_first(rng):
+    """Matrices that change too much between solves for the kept factors (the shear's stick/slip
+    changes): without the backoff every solve pays a failed FGMRES try before it refactorises;
+    with it the tries after a failure are skipped for 1, 2, 4, ... solves, and a try that
+    converges again ends the backoff.  Every answer meets the tolerance either way."""
+    from mfemcontact.solvers.direct import ReusedFactorSolver
+
+    n = 300
+    base = sp.random(n, n, density=0.03, random_state=2, format="csr")
+    base = (base + base.T).tocsr() + 3.0 * sp.identity(n, format="csr")
+    base.sort_indices()
+    mats = []
+    for k in range(12):
+        A = base.copy()
+        A.data = A.data * (1.0 + 2.0 * rng.uniform(size=A.nnz))
+        mats.append(A)
+    rhs = [rng.standard_normal(n) for _ in mats]
+    counts = {}
+    for backoff in (False, True):
+        S = ReusedFactorSolver(refresh_iterations=2, max_iterations=4, backoff=backoff)
+        for A, b in zip(mats, rhs):
+            x = S.solve(A, b)
+            assert np.linalg.norm(A @ x - b) <= 1e-9 * np.linalg.norm(b)
+        counts[backoff] = (S.failed_tries, S.factorisations)
+    assert counts[False] == (11, 12)  # every solve after the first: a failed try, then a factorisation
+    assert counts[True] == (4, 12)  # tries at solves 2, 4, 7 and 12 only; the same factorisations
+    # a try that converges ends the backoff: the same matrix again is solved on the kept factors
+    S = ReusedFactorSolver(refresh_iterations=2, max_iterations=4)
+    S.solve(mats[0], rhs[0])
+    S.solve(mats[1], rhs[1])  # fails, refactorises; the next solve factorises first
+    S.solve(mats[1], rhs[2])
+    assert S.factorisations == 3 and S.failed_tries == 1
+    S.solve(mats[1], rhs[3])  # same matrix as the factors: converges on them
+    S.solve(mats[1], rhs[4])
+    assert S.factorisations == 3 and S.failed_tries == 1

@@ -298,8 +298,16 @@ class ReusedFactorSolver:
 
     - when FGMRES needed more than ``refresh_iterations`` iterations (the factors are
       refreshed for the next solve; this one has converged), or
-    - when it did not converge in ``max_iterations`` (default 2.5 x ``refresh_iterations``;
-      refactorise and solve again).
+    - when it did not converge in ``try_iterations`` (default 1.25 x ``refresh_iterations``:
+      a try that needs more would be followed by a refresh anyway; refactorise and solve
+      again, to ``max_iterations``, default 2.5 x ``refresh_iterations``).  With ``backoff``
+      (default) the next solves then
+      factorise before they solve, without a try on the kept factors: 1 solve after the first
+      failure, doubling with every failure in a row up to ``max_backoff``, none again after a
+      try that converged.  In the shear, where the stick/slip states change the matrix at every
+      Newton iteration, a try on factors one iteration old fails more often than not; without
+      the backoff every such iteration paid that failed try and a factorisation
+      (``bench/factor_reuse.py --shear``).
 
     A new pattern starts afresh (new analysis).  ``precision="single"`` (default)
     factorises in float32: half the memory and factorisation time; if FGMRES does not
@@ -311,18 +319,26 @@ class ReusedFactorSolver:
     kind = "reuse"
 
     def __init__(self, rtol: float = 1e-10, refresh_iterations: int = 20, max_iterations: int | None = None,
-                 precision: str = "single", kdim: int = 50, threads: int | None = None, **_ignored):
+                 precision: str = "single", kdim: int = 50, threads: int | None = None, backoff: bool = True,
+                 max_backoff: int = 8, try_iterations: int | None = None, **_ignored):
         self.rtol = float(rtol)
         self.refresh_iterations = int(refresh_iterations)
         # default: 2.5 x the refresh threshold (docs/linear_solvers.md)
         self.max_iterations = int(max_iterations) if max_iterations else int(2.5 * self.refresh_iterations)
+        self.try_iterations = min(int(try_iterations) if try_iterations else
+                                  int(math.ceil(1.25 * self.refresh_iterations)), self.max_iterations)
         self.precision = precision
         self.kdim = int(kdim)
         self.threads = threads
         self._factor = None
         self._pattern = None
         self._refresh = False
+        self.backoff = bool(backoff)
+        self.max_backoff = int(max_backoff)
+        self._skip = 0  # solves left that factorise first (after a failed try on kept factors)
+        self._skip_next = 1  # the skip after the next failure (doubles per failure in a row)
         self.factorisations = 0
+        self.failed_tries = 0  # tries on kept factors that did not converge in try_iterations
         self.forcing = None  # inexact Newton: this solve's relative tolerance (set_forcing), once
         self.stats = SolveStats(kind=self.kind, backend="pardiso+fgmres")
 
@@ -383,14 +399,23 @@ class ReusedFactorSolver:
             self._new_factor(A)
         t_setup = 0.0
         refactored = False
-        if not self._factor.analysed or self._refresh:
+        if not self._factor.analysed or self._refresh or self._skip > 0:
             t_setup += self._factorise(A)
             refactored = True
             self._refresh = False
+            self._skip = max(self._skip - 1, 0)
         rtol = self.rtol if self.forcing is None else max(self.rtol, self.forcing)
         self.forcing = None
-        x, its, conv = self._fgmres(A, b, self.max_iterations, rtol)
+        x, its, conv = self._fgmres(A, b, self.max_iterations if refactored else self.try_iterations, rtol)
         total_its = its
+        if not refactored:  # a try on kept factors
+            if conv:
+                self._skip_next = 1
+            else:
+                self.failed_tries += 1
+                if self.backoff:
+                    self._skip = self._skip_next
+                    self._skip_next = min(2 * self._skip_next, self.max_backoff)
         for fallback in ("refactorise", "double precision"):
             if conv:
                 break
@@ -420,6 +445,7 @@ class ReusedFactorSolver:
             reuse="factorization" if not refactored else ("symbolic" if same else "none"),
             memory_mb=self._factor.memory_mb,
             extra={"refactorised": refactored, "factorisations": self.factorisations, "rtol": rtol,
+                   "failed_tries": self.failed_tries,
                    "perturbed_pivots": self._factor.perturbed_pivots, "precision": self.precision})
         if not conv or not np.all(np.isfinite(x)):
             raise LinearSolverError(f"FGMRES with a fresh factorisation did not converge in {its} "
