@@ -198,21 +198,24 @@ def main(argv=None) -> int:
         base = base or row["total_s"]
         rows.append(row)
         print(row, flush=True)
-    for prec in ("single", "double"):
-        for thr in (5, 10, 20, 30):
-            S = ReusedFactorSolver(precision=prec, refresh_iterations=thr, max_iterations=int(2.5 * thr))
-            t = time.perf_counter()
-            its = []
-            for A, b in seq:
-                S.solve(A, b)
-                its.append(S.stats.iterations)
-            row = dict(strategy="kept", precision=S.precision, refresh_iterations=thr,
-                       total_s=time.perf_counter() - t, factorisations=S.factorisations, fgmres_its=sum(its),
-                       factor_MB=S.stats.memory_mb, per_system=" ".join(map(str, its)))
-            S.release()
-            rows.append(row)
-            print(f"{prec} refresh {thr}: {row['total_s']:.1f} s ({row['total_s'] / base:.2f} x fresh double), "
-                  f"{row['factorisations']} factorisations, {row['fgmres_its']} FGMRES iterations", flush=True)
+    runs = [(prec, thr, True) for prec in ("single", "double") for thr in (5, 10, 20, 30)]
+    runs.insert(3, ("single", 20, False))  # the rule before the backoff beside the default
+    for prec, thr, backoff in runs:
+        opts = {} if backoff else dict(backoff=False, try_iterations=int(2.5 * thr))
+        S = ReusedFactorSolver(precision=prec, refresh_iterations=thr, max_iterations=int(2.5 * thr), **opts)
+        t = time.perf_counter()
+        its = []
+        for A, b in seq:
+            S.solve(A, b)
+            its.append(S.stats.iterations)
+        row = dict(strategy="kept" if backoff else "kept, no backoff, tries to 2.5 x threshold",
+                   precision=S.precision, refresh_iterations=thr,
+                   total_s=time.perf_counter() - t, factorisations=S.factorisations, fgmres_its=sum(its),
+                   factor_MB=S.stats.memory_mb, per_system=" ".join(map(str, its)))
+        S.release()
+        rows.append(row)
+        print(f"{row['strategy']} {prec} refresh {thr}: {row['total_s']:.1f} s ({row['total_s'] / base:.2f} x fresh double), "
+              f"{row['factorisations']} factorisations, {row['fgmres_its']} FGMRES iterations", flush=True)
     cols = list(dict.fromkeys(k for r in rows for k in r))
     print(f"wrote {write_table(Path(args.out), rows, cols)}")
     return 0
