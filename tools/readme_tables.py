@@ -148,6 +148,29 @@ def study() -> str:
                   "global lift"], rows)
 
 
+def _summary_of(mesh: str) -> Path:
+    """The study summary of a mesh setting: its own file (results/summary_<mesh>.csv) while it
+    is not the study default, else results/summary.csv."""
+    own = RESULTS / f"summary_{mesh}.csv"
+    return own if own.exists() else RESULTS / "summary.csv"
+
+
+def study_published() -> str:
+    """The study cases at the published rim size (p1x1) beside the coarse mesh's."""
+    coarse = {(r["load_N"], r["model"]): r for r in read_csv(_summary_of("coarse"))}
+    rows = []
+    for r in read_csv(_summary_of("p1x1")):
+        c = coarse.get((r["load_N"], r["model"]))
+        if c is None:
+            continue
+        rows.append([r["load_N"], r["model"], f(1e6 * float(c["A0"]), 2), f(1e6 * float(r["A0"]), 2),
+                     f(c["As_over_A0"]), f(r["As_over_A0"]), f(c["Qs"]), f(r["Qs"]),
+                     f(1e3 * float(c["ds"])), f(1e3 * float(r["ds"])), signed(c["lift"]), signed(r["lift"])])
+    return table(["P [N]", "model", "A_0 coarse [mm^2]", "A_0 published", "A_s/A_0 coarse", "A_s/A_0 published",
+                  "Q_s coarse [N]", "Q_s published", "d_s coarse [mm]", "d_s published", "lifting coarse",
+                  "lifting published"], rows)
+
+
 def coulomb_orowan() -> str:
     """Coulomb-Orowan against Tresca at the study loads (results/sphere_coulomb_orowan/comparison.csv)."""
     out = []
@@ -478,7 +501,8 @@ def amr() -> str:
 BLOCKS = {
     "amr": amr,
     "resolution": resolution, "resolution_sizes": resolution_sizes,
-    "demo": demo, "study_cost": study_cost, "study": study, "mesh_independence": mesh_independence,
+    "demo": demo, "study_cost": study_cost, "study": study, "study_published": study_published,
+    "mesh_independence": mesh_independence,
     "coulomb_orowan": coulomb_orowan,
     "accuracy_cost": accuracy_cost, "step_bench": step_bench, "stability": stability,
     "line_search": line_search, "linear_solvers": linear_solvers, "assembly": assembly,
@@ -493,6 +517,7 @@ SOURCES = {
     "demo": ["results/demo/run.json", "results/demo/history.csv"],
     "study_cost": [f"results/sphere/{c}/run.json" for c in STUDY_CASES],
     "study": ["results/summary.csv"],
+    "study_published": [str(_summary_of(m).relative_to(ROOT)) for m in ("coarse", "p1x1")],
     "mesh_independence": ["results/mesh_independence/table.csv"],
     "coulomb_orowan": ["results/sphere_coulomb_orowan/comparison.csv"],
     "accuracy_cost": ["results/accuracy_cost/table.csv", "results/accuracy_cost/table_direct.csv"],
