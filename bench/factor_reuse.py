@@ -41,48 +41,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def record(factor: int, order: int = 1):
-    from mfemcontact.solvers import newton
-    from mfemcontact.problems.contact_problem import Step
-    from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
-    from mfemcontact.io.scene import load_scene
-
-    scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
-    scene = scene.replace(discretisation__rim_element_size=scene.hertz_radius / factor,
-                          discretisation__order=order, solver__linear_solver="condensed")
-    prob = build_contact_problem(scene)
-    solve = linear_solver(scene, prob)
-    seq = []
-
-    def rec(K, r):
-        seq.append((K.matrix.copy(), K.rhs(r)))
-        return solve(K, r)
-
-    x = prob.initial_guess()
-    P, V = scene.loading.normal_load, scene.loading.shear_velocity
-    steps = [Step(P=s * P, dt=0.0, frictional=False) for s in (0.25, 0.5, 0.75, 1.0)]
-    steps += [Step(P=P, dt=0.2, plate=(V * 0.2 * (k + 1), 0.0)) for k in range(2)]
-    for st in steps:
-        prob.set_step(st)
-        res = newton.solve(prob, x, rec, newton_options(scene))
-        if not res.converged:
-            raise RuntimeError(res.reason)
-        x = res.x
-        prob.commit(x, st.dt)
-    return seq
-
-
-def record_shear(mesh: str = "p1x2", warm: int = 12, steps: int = 4, dt: float = 0.15):
-    """The condensed Newton systems (matrix, rhs) of ``steps`` shear steps of ``dt`` after
-    ``warm`` unrecorded ones, 0.27 N neo-Hookean on the resolution-study mesh ``mesh``."""
-    sys.path.insert(0, str(ROOT / "drivers"))
-    from sphere_study import study_scene
-
-    from mfemcontact.problems.contact_problem import Step
+def _record(scene, plan) -> list:
+    """Solve the steps of ``plan`` ((Step, keep) pairs) with the scene's linear solver; the
+    condensed Newton systems (matrix, rhs) of the steps marked keep."""
     from mfemcontact.runner import build_contact_problem, linear_solver, newton_options
     from mfemcontact.solvers import newton
 
-    scene = study_scene(0.27, "neo-hookean", mesh=mesh)
     prob = build_contact_problem(scene)
     solve = linear_solver(scene, prob)
     seq, on = [], [False]
@@ -93,9 +57,6 @@ def record_shear(mesh: str = "p1x2", warm: int = 12, steps: int = 4, dt: float =
         return solve(K, r)
 
     x = prob.initial_guess()
-    P, V = scene.loading.normal_load, scene.loading.shear_velocity
-    plan = [(Step(P=s * P, dt=0.0, frictional=False), False) for s in (0.2, 0.4, 0.6, 0.8, 1.0)]
-    plan += [(Step(P=P, dt=dt, plate=(V * dt * (k + 1), 0.0)), k >= warm) for k in range(warm + steps)]
     for st, keep in plan:
         on[0] = keep
         prob.set_step(st)
@@ -104,7 +65,36 @@ def record_shear(mesh: str = "p1x2", warm: int = 12, steps: int = 4, dt: float =
             raise RuntimeError(res.reason)
         x = res.x
         prob.commit(x, st.dt)
-    return scene, seq
+    return seq
+
+
+def record(factor: int, order: int = 1):
+    """All systems of the 2.12 N normal loading (4 steps) and two shear steps of 0.2 s, rim a_H / factor."""
+    from mfemcontact.io.scene import load_scene
+    from mfemcontact.problems.contact_problem import Step
+
+    scene = load_scene(ROOT / "scenes" / "sphere_shear_P2.12_neohookean.toml")
+    scene = scene.replace(discretisation__rim_element_size=scene.hertz_radius / factor,
+                          discretisation__order=order, solver__linear_solver="condensed")
+    P, V = scene.loading.normal_load, scene.loading.shear_velocity
+    plan = [(Step(P=s * P, dt=0.0, frictional=False), True) for s in (0.25, 0.5, 0.75, 1.0)]
+    plan += [(Step(P=P, dt=0.2, plate=(V * 0.2 * (k + 1), 0.0)), True) for k in range(2)]
+    return _record(scene, plan)
+
+
+def record_shear(mesh: str = "p1x2", warm: int = 12, steps: int = 4, dt: float = 0.15):
+    """The condensed Newton systems (matrix, rhs) of ``steps`` shear steps of ``dt`` after
+    ``warm`` unrecorded ones, 0.27 N neo-Hookean on the resolution-study mesh ``mesh``."""
+    sys.path.insert(0, str(ROOT / "drivers"))
+    from sphere_study import study_scene
+
+    from mfemcontact.problems.contact_problem import Step
+
+    scene = study_scene(0.27, "neo-hookean", mesh=mesh)
+    P, V = scene.loading.normal_load, scene.loading.shear_velocity
+    plan = [(Step(P=s * P, dt=0.0, frictional=False), False) for s in (0.2, 0.4, 0.6, 0.8, 1.0)]
+    plan += [(Step(P=P, dt=dt, plate=(V * dt * (k + 1), 0.0)), k >= warm) for k in range(warm + steps)]
+    return _record(scene, plan)
 
 
 def shear_main(args) -> int:
@@ -119,7 +109,7 @@ def shear_main(args) -> int:
         n = int(z["n"])
         seq = [(sp.csr_matrix((d, z["indices"], z["indptr"]), shape=(n, n)), b) for d, b in zip(z["data"], z["rhs"])]
     else:
-        _, seq = record_shear(args.mesh, args.warm, args.steps)
+        seq = record_shear(args.mesh, args.warm, args.steps)
         if cache is not None:
             np.savez(cache, n=seq[0][0].shape[0], indptr=seq[0][0].indptr, indices=seq[0][0].indices,
                      data=np.array([A.data for A, _ in seq]), rhs=np.array([b for _, b in seq]))
