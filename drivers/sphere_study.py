@@ -127,18 +127,24 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
               runs: Path = RESOLUTION_RUNS, travel: float | None = None) -> None:
     """Run the cases of this rank; a finished case (run.json ok, same scene) is skipped, a
     killed one resumes from its checkpoint (``force``: every case afresh); a case that is a
-    finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied."""
+    finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied.
+    The unfinished cases are dealt round-robin over the ranks (every rank finds the same ones
+    at the start), so a restart spreads what is left evenly."""
     import sphere_shear
     from mfemcontact.errors import InputError
 
-    for k, (load, model) in enumerate(cases):
+    todo = []
+    for load, model in cases:
+        scene = study_scene(load, model, friction, f, mesh, travel)
+        if finished(case_dir(out, load, model), scene) and not force:
+            if rank == 0:
+                print(f"P = {load} N {model}: done already ({case_dir(out, load, model)})")
+        else:
+            todo.append((load, model, scene))
+    for k, (load, model, scene) in enumerate(todo):
         if k % size != rank:
             continue
         folder = case_dir(out, load, model)
-        scene = study_scene(load, model, friction, f, mesh, travel)
-        if finished(folder, scene) and not force:
-            print(f"[rank {rank}] P = {load} N {model}: done already ({folder})")
-            continue
         if not force and adopt_resolution_run(folder, scene, load, mesh, runs, travel):
             print(f"[rank {rank}] P = {load} N {model}: the resolution study's run, copied to {folder}")
             continue

@@ -225,3 +225,27 @@ def test_a_case_still_running_is_left_out_of_the_summary_and_the_figures(tmp_pat
     rows = read_history(tmp_path / "summary.csv")
     assert [r["model"] for r in rows] == ["neohookean"]
     assert "P0.27_linear: run.json says 'running', left out" in capsys.readouterr().out
+
+
+def test_the_unfinished_cases_are_dealt_over_the_ranks(tmp_path, monkeypatch):
+    """With the first of three cases finished, two ranks get one unfinished case each and the
+    second rank the last one, not the finished one's turn."""
+    import json
+
+    import sphere_shear
+
+    st = _driver()
+    cases = [(0.27, "neo-hookean"), (0.27, "linear"), (0.55, "neo-hookean")]
+    done = st.case_dir(tmp_path, *cases[0])
+    done.mkdir(parents=True)
+    (done / "run.json").write_text(json.dumps({"status": "ok", "scene": st.study_scene(*cases[0]).to_dict()}))
+    assert st.finished(done, st.study_scene(*cases[0]))
+    ran = {0: [], 1: []}
+    for rank in (0, 1):
+        def fake_run(scene, folder, progress=True, resume=False, rank=rank):
+            ran[rank].append(folder.name)
+            raise RuntimeError("stop")
+
+        monkeypatch.setattr(sphere_shear, "run", fake_run)
+        st.run_cases(cases, tmp_path, rank=rank, size=2)
+    assert ran == {0: ["P0.27_linear"], 1: ["P0.55_neohookean"]}
