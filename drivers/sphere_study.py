@@ -223,6 +223,16 @@ def write_summary(cases, out: Path, summary: Path, reading: str = "zone") -> lis
     return rows
 
 
+def reported(cases, out: Path) -> list[tuple[float, str]]:
+    """The cases a summary covers: those asked for, and the other study cases (LOADS x MODELS)
+    with a folder in ``out``, so that running a few cases does not drop the others' rows from
+    the table; in load, then model order."""
+    order = {m: k for k, m in enumerate(MODELS)}
+    more = [(load, model) for load in LOADS for model in MODELS
+            if (load, model) not in cases and (case_dir(out, load, model) / "history.csv").exists()]
+    return sorted(set(cases) | set(more), key=lambda c: (c[0], order.get(c[1], len(order))))
+
+
 def reportable(folder: Path) -> bool:
     """A case enters the summary, the band check and the figures when it has a history and its
     run.json (if any: hand-made histories have none) says ok; a running, killed or failed case
@@ -410,7 +420,7 @@ def main(argv=None) -> int:
         comm.Barrier()
     if rank == 0:
         try:
-            rows = write_summary(cases, out, Path(args.summary), args.reading)
+            rows = write_summary(reported(cases, out), out, Path(args.summary), args.reading)
             comp, paths = ([], []) if f is None else compare_laws(cases, out, ROOT / "results" / f"sphere{mtag}", f,
                                                                   args.reading)
         except InputError as exc:

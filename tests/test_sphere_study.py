@@ -249,3 +249,14 @@ def test_the_unfinished_cases_are_dealt_over_the_ranks(tmp_path, monkeypatch):
         monkeypatch.setattr(sphere_shear, "run", fake_run)
         st.run_cases(cases, tmp_path, rank=rank, size=2)
     assert ran == {0: ["P0.27_linear"], 1: ["P0.55_neohookean"]}
+
+
+def test_a_run_of_some_cases_keeps_the_other_finished_cases_in_the_summary(tmp_path):
+    st = _driver()
+    _history(st.case_dir(tmp_path, 0.27, "neo-hookean"), 0.80, 1.00, 0.48e-3)
+    _history(st.case_dir(tmp_path, 2.12, "linear"), 0.95, 4.6, 1.2e-3)
+    args = ["--summary-only", "--loads", "2.12", "--models", "linear", "--out", str(tmp_path),
+            "--summary", str(tmp_path / "summary.csv")]
+    assert st.main(args) == 0
+    rows = read_history(tmp_path / "summary.csv")
+    assert [(r["load_N"], r["model"]) for r in rows] == [(0.27, "neohookean"), (2.12, "linear")]
