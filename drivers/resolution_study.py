@@ -703,9 +703,10 @@ def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 
     from the farthest value of the interval and ``within_bound`` the criterion on it (the
     setting's error bound: deviation plus uncertainty), which no setting meets when the interval
     itself is wider than 2 %.  Returns (rows of results/resolution/certification.csv, printed
-    lines).  The certified setting is the cheapest one within at every load (summed CPU time).  All values are the static point read by
-    ``reading`` (READINGS; the study rule is STUDY_READING), which every row carries, over the
-    runs of one shear-step rule ``rule`` (:func:`sequence_rows`): limits and settings of that rule.
+    lines).  The certified setting is the cheapest one within at every load (summed CPU time).
+    All values are the static point read by ``reading`` (READINGS; the study rule is
+    STUDY_READING), which every row carries, over the runs of one shear-step rule ``rule``
+    (:func:`sequence_rows`): limits and settings of that rule.
     ``spreads`` (:func:`step_spreads`, the study reading only): each limit interval is widened by
     the static point's spread over the shear step at the finest mesh of the load that has a
     time-step study (relative for A_s/A_0 and Q_s, absolute for d_s): the part of the reading

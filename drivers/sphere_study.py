@@ -426,7 +426,8 @@ def main(argv=None) -> int:
         except InputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        done = [(r["load_N"], model) for r in rows for model in MODELS if MODELS[model] == r["model"]]
+        key = {name: model for model, name in MODELS.items()}  # summary rows name the model by MODELS' value
+        done = [(r["load_N"], key[r["model"]]) for r in rows]
         if args.mesh != COARSE:
             band_check(done, out, args.mesh)
         figs = study_figures(done, out, rows, 0.41e6)
