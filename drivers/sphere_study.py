@@ -129,10 +129,10 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
     killed one resumes from its checkpoint (``force``: every case afresh); a case that is a
     finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied.
     The unfinished cases are dealt round-robin over the ranks (every rank finds the same ones
-    at the start), so a restart spreads what is left evenly."""
-    import sphere_shear
-    from mfemcontact.errors import InputError
-
+    at the start), so a restart spreads what is left evenly.  Each case is claimed first
+    (:func:`claim`): a case another process is running, or has finished meanwhile, is skipped,
+    so a second invocation beside a running study (e.g. ``--loads 2.12 --models linear``)
+    takes over its last case instead of running it twice."""
     todo = []
     for load, model in cases:
         scene = study_scene(load, model, friction, f, mesh, travel)
@@ -145,26 +145,61 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
         if k % size != rank:
             continue
         folder = case_dir(out, load, model)
-        if not force and adopt_resolution_run(folder, scene, load, mesh, runs, travel):
-            print(f"[rank {rank}] P = {load} N {model}: the resolution study's run, copied to {folder}")
+        lock = claim(folder)
+        if lock is None:
+            print(f"[rank {rank}] P = {load} N {model}: another process is running it, skipped", flush=True)
             continue
-        t0 = time.perf_counter()
         try:
-            try:
-                res, row = sphere_shear.run(scene, folder, progress=False, resume=not force)
-            except InputError as exc:  # a checkpoint of another scene (the scene file changed)
-                if "different scene" not in str(exc):
-                    raise
-                print(f"[rank {rank}] P = {load} N {model}: its checkpoint is of another scene, "
-                      "run afresh", flush=True)
-                res, row = sphere_shear.run(scene, folder, progress=False)
-            print(f"[rank {rank}] P = {load} N {model}: {res.status}, {len(res.history)} steps, "
-                  f"{res.info['n_unknowns']} unknowns, {time.perf_counter() - t0:.0f} s, "
-                  f"As/A0 = {row['As_over_A0']:.4f}, ds = {row['ds'] * 1e3:.3f} mm", flush=True)
-        except Exception as exc:  # a failing case is recorded and does not stop the others
-            folder.mkdir(parents=True, exist_ok=True)
-            (folder / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
-            print(f"[rank {rank}] P = {load} N {model}: FAILED {exc}", flush=True)
+            if not force and finished(folder, scene):
+                print(f"[rank {rank}] P = {load} N {model}: finished by another process, skipped", flush=True)
+                continue
+            if not force and adopt_resolution_run(folder, scene, load, mesh, runs, travel):
+                print(f"[rank {rank}] P = {load} N {model}: the resolution study's run, copied to {folder}")
+                continue
+            run_case(load, model, scene, folder, rank, force)
+        finally:
+            lock.release()
+
+
+def claim(folder: Path):
+    """A lock on the case folder (``folder/.running.lock``, :mod:`filelock`) while this process
+    runs the case, or None if another process holds it.  The lock goes with its process, also
+    a killed one, so several invocations on one study (another mpirun, a single case started
+    beside it) never run a case twice and a stale lock never blocks."""
+    from filelock import FileLock, Timeout
+
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(folder / ".running.lock")
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        return None
+    return lock
+
+
+def run_case(load: float, model: str, scene, folder: Path, rank: int, force: bool) -> None:
+    """One case: resumed from its checkpoint (afresh with ``force`` or a checkpoint of another
+    scene); a failure is recorded in ``folder/error.txt`` and does not stop the others."""
+    import sphere_shear
+    from mfemcontact.errors import InputError
+
+    t0 = time.perf_counter()
+    try:
+        try:
+            res, row = sphere_shear.run(scene, folder, progress=False, resume=not force)
+        except InputError as exc:  # a checkpoint of another scene (the scene file changed)
+            if "different scene" not in str(exc):
+                raise
+            print(f"[rank {rank}] P = {load} N {model}: its checkpoint is of another scene, "
+                  "run afresh", flush=True)
+            res, row = sphere_shear.run(scene, folder, progress=False)
+        print(f"[rank {rank}] P = {load} N {model}: {res.status}, {len(res.history)} steps, "
+              f"{res.info['n_unknowns']} unknowns, {time.perf_counter() - t0:.0f} s, "
+              f"As/A0 = {row['As_over_A0']:.4f}, ds = {row['ds'] * 1e3:.3f} mm", flush=True)
+    except Exception as exc:  # a failing case is recorded and does not stop the others
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
+        print(f"[rank {rank}] P = {load} N {model}: FAILED {exc}", flush=True)
 
 
 def band_check(cases, out: Path, mesh: str) -> list[dict]:

@@ -260,3 +260,40 @@ def test_a_run_of_some_cases_keeps_the_other_finished_cases_in_the_summary(tmp_p
     assert st.main(args) == 0
     rows = read_history(tmp_path / "summary.csv")
     assert [(r["load_N"], r["model"]) for r in rows] == [(0.27, "neohookean"), (2.12, "linear")]
+
+
+def test_a_case_another_process_runs_or_has_finished_is_not_run_twice(tmp_path, monkeypatch, capsys):
+    """A second invocation beside a running study: the case whose folder lock another process
+    holds is skipped, one that another process finished after this one's start is skipped, the
+    rest run; the lock is released after each case."""
+    import json
+
+    import sphere_shear
+    from filelock import FileLock
+
+    st = _driver()
+    cases = [(0.27, "neo-hookean"), (0.27, "linear"), (0.55, "neo-hookean")]
+    held = st.case_dir(tmp_path, *cases[0])
+    other = st.claim(held)  # another process's claim (a second lock on the file conflicts)
+    assert other is not None and st.claim(held) is None
+    ran = []
+
+    def fake_run(scene, folder, progress=True, resume=False):
+        ran.append(folder.name)
+        if folder.name == "P0.27_linear":  # meanwhile, another process finishes the third case
+            done = st.case_dir(tmp_path, *cases[2])
+            done.mkdir(parents=True, exist_ok=True)
+            (done / "run.json").write_text(json.dumps({"status": "ok", "scene": st.study_scene(*cases[2]).to_dict()}))
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(sphere_shear, "run", fake_run)
+    st.run_cases(cases, tmp_path)
+    assert ran == ["P0.27_linear"]
+    out = capsys.readouterr().out
+    assert "P = 0.27 N neo-hookean: another process is running it, skipped" in out
+    assert "P = 0.55 N neo-hookean: finished by another process, skipped" in out
+    lock = FileLock(st.case_dir(tmp_path, *cases[1]) / ".running.lock")
+    lock.acquire(timeout=0)  # released after its case
+    lock.release()
+    other.release()
+    assert st.claim(held) is not None  # free again once its holder lets go
