@@ -19,7 +19,9 @@ Boundary conditions (half model y >= 0):
                  ^^^^^^^^^^^^^^^^^^^^^^   bottom: clamped, rigid translation w in z,
                           P                sum of reactions = P (force control)
 
-Writes into --out (default results/sphere/P<load>_<model>): history.csv (one row per
+The scene files carry the coarse mesh (rim a_H/8); the study's certified mesh is
+drivers/sphere_study.py's (``--mesh``), which alone writes results/sphere.  Writes into
+--out (default runs/sphere_shear/P<load>_<model>): history.csv (one row per
 converged step, incl. the mechanism split), run.json, surface/ snapshots, and the
 figures Q_A_vs_d.png, A_vs_Q.png, mechanisms.png, contact_maps.png,
 surface_dilation.png, stress_slices.png; stress fields to ParaView (fields.pvd) at the
@@ -110,7 +112,7 @@ def main(argv=None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    out = Path(args.out) if args.out else ROOT / "results" / "sphere" / scene.name.replace("sphere_shear_", "")
+    out = Path(args.out) if args.out else ROOT / "runs" / "sphere_shear" / scene.name.replace("sphere_shear_", "")
     print(format_options(scene))
     try:  # a run refused before it solves (memory estimate, a checkpoint of another scene)
         res, row = run(scene, out, progress=not args.no_progress,

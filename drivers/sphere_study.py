@@ -1,18 +1,24 @@
 """The sphere/plane shear study: 4 loads x 3 models, summary table and figures.
 
 Sample runs:
-    python drivers/sphere_study.py                      # all twelve, results/sphere + results/summary.csv
+    python drivers/sphere_study.py                      # all twelve at the certified setting (p1x1):
+                                                        # results/sphere + results/summary.csv
     python drivers/sphere_study.py --loads 0.27 2.12 --models neo-hookean
     python drivers/sphere_study.py --summary-only       # rebuild table and figures from finished runs
-    python drivers/sphere_study.py --summary-only --reading first_slip   # runs of before the stick zone
     mpirun -n 2 python drivers/sphere_study.py          # one case per rank (needs mpi4py)
+    python drivers/sphere_study.py --loads 2.12 --models linear   # beside a running study: takes
+                                                        # that case over (each case is locked)
+    python drivers/sphere_study.py --mesh coarse        # the scenes' own mesh (rim a_H/8), minutes:
+                                                        # results/sphere_coarse, results/summary_coarse.csv
+    python drivers/sphere_study.py --mesh coarse --summary-only --reading first_slip
+                                                        # its runs predate the stick-zone count
     python drivers/sphere_study.py --friction coulomb-orowan --models neo-hookean
                                                         # the published appendix's law, f = 10
-    python drivers/sphere_study.py --mesh p1x1          # at the published rim size (resolution study):
-                                                        # results/sphere_p1x1, results/summary_p1x1.csv
 
 Each case is drivers/sphere_shear.py on scenes/sphere_shear_P<load>_<model>.toml (see
-that driver for the boundary conditions); its folder results/sphere/P<load>_<model>
+that driver for the boundary conditions) with the mesh setting of ``--mesh`` (default
+:data:`STUDY_MESH`, p1x1: p = 1 at the published rim size, the setting the resolution study
+certified); its folder results/sphere/P<load>_<model>
 holds history.csv and the per-case figures.  A case whose run.json says "ok" is not
 run again.  Writes results/summary.csv (columns: load_N, model, A0, As, Qs,
 As_over_A0, ds, lpar_over_lperp_s, lift, lay, dil, comp, total, global_lift; SI units,
@@ -23,9 +29,9 @@ figures results/sphere/{A_vs_Q_all,area_ratio_vs_load,mechanisms_at_ds}.png.
 two steps; ``first_slip`` on the first step with no sticking node (the only reading of
 histories without the ``n_zone`` column, written by older versions).
 
-``--mesh`` runs the cases on one of the resolution study's mesh settings
+``--mesh`` is ``coarse`` (the scenes' own mesh) or one of the resolution study's mesh settings
 (drivers/resolution_study.py SETTINGS: p<order>x<node spacing over the published one>; at
-0.55 and 1.65 N the published size scaled with a_H) with its static-point rules (runs end
+0.55 and 1.65 N the published size scaled with a_H), with that study's static-point rules (runs end
 0.02 mm after the stick zone is gone, steps capped at 5 um near it); a killed case resumes
 from its checkpoint.  The neo-Hookean cases at 0.27 and 2.12 N are then the resolution study's
 runs of that setting: a finished one in runs/resolution is copied, not run again.
@@ -34,8 +40,9 @@ e.g. 0.0375 s at 13 um; folders and summary suffixed ``_t0.288``).
 
 ``--friction coulomb-orowan`` runs the same scenes with the slip limit min(f |t_N|, sigma)
 (``--friction-coefficient`` f, default 10, sigma unchanged) into
-results/sphere_coulomb_orowan (summary results/summary_coulomb_orowan.csv) and compares them
-with the finished Tresca runs of results/sphere: comparison.csv (A_s/A_0, Q_s, d_s of both
+results/sphere_coulomb_orowan (summary results/summary_coulomb_orowan.csv; with ``--mesh coarse``
+results/sphere_coulomb_orowan_coarse) and compares them with the finished Tresca runs of the same
+mesh setting (results/sphere, results/sphere_coarse): comparison.csv (A_s/A_0, Q_s, d_s of both
 laws per case and their differences) and A_vs_Q_vs_tresca.png (A(Q) of both, per load).
 """
 
@@ -51,10 +58,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from sphere_shear import LOADS, MODELS, ROOT, scene_path  # noqa: E402
 
 COARSE = "coarse"  # the scenes' own mesh (rim a_H/8)
-#: the mesh setting of the study (results/sphere, results/summary.csv); another setting writes
-#: to results/sphere_<mesh>, results/summary_<mesh>.csv.  It becomes the certified setting of
-#: the resolution study (results/resolution/certification.csv) once one is certified
-STUDY_MESH = COARSE
+#: the mesh setting of the study (results/sphere, results/summary.csv): the cheapest setting the
+#: resolution study certified (results/resolution/certification.csv: within 1 % / 0.01 mm of the
+#: extrapolated values at 0.27 and 2.12 N); another setting writes to results/sphere_<mesh>,
+#: results/summary_<mesh>.csv (the coarse mesh's runs: results/sphere_coarse)
+STUDY_MESH = "p1x1"
 
 
 def case_dir(out: Path, load: float, model: str) -> Path:
@@ -451,8 +459,10 @@ def main(argv=None) -> int:
         pass
     if not args.summary_only:
         run_cases(cases, out, rank, size, args.force, args.friction, f, args.mesh, travel=args.step_travel)
-    if comm is not None:
-        comm.Barrier()
+    if comm is not None:  # a rank done early sleeps (MPI's blocking barrier spins on a core)
+        from mfemcontact.sweep import wait_for_all
+
+        wait_for_all(comm)
     if rank == 0:
         try:
             rows = write_summary(reported(cases, out), out, Path(args.summary), args.reading)

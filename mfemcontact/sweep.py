@@ -317,7 +317,7 @@ def thread_defaults(ranks_on_node: int) -> dict:
     return {var: os.environ[var] for var in THREAD_VARIABLES}
 
 
-def _wait_for_all(comm, interval: float = 0.2) -> None:
+def wait_for_all(comm, interval: float = 0.2) -> None:
     """A barrier that sleeps: a rank done early must not busy-poll a core that the ranks
     still computing need (MPI's blocking collectives spin)."""
     req = comm.Ibarrier()
@@ -391,7 +391,7 @@ def _sweep(args, comm, log) -> int:
         log(f"{cases[i].name}: {r['status']} ({r['action']}, {r['steps']} steps, "
             f"{time.perf_counter() - t0:.1f} s)" + (f": {r['message']}" if r["message"] else ""))
     if size > 1:
-        _wait_for_all(comm)
+        wait_for_all(comm)
         parts = comm.gather(rows, root=0)
         if rank == 0:
             rows = {k: v for part in parts for k, v in part.items()}

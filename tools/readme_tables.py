@@ -123,10 +123,10 @@ STUDY_CASES = [f"P{p}_{m}" for p in ("0.27", "0.55", "1.65", "2.12")
                for m in ("neohookean", "mooneyrivlin", "linear")]
 
 
-def study_cost() -> str:
-    """Size and cost of the twelve study runs (results/sphere/<case>/run.json, history.csv)."""
-    infos = [run_json(RESULTS / "sphere" / c) for c in STUDY_CASES]
-    hists = [history(RESULTS / "sphere" / c) for c in STUDY_CASES]
+def study_cost(folder: str = "sphere") -> str:
+    """Size and cost of the twelve study runs (results/<folder>/<case>/run.json, history.csv)."""
+    infos = [run_json(RESULTS / folder / c) for c in STUDY_CASES]
+    hists = [history(RESULTS / folder / c) for c in STUDY_CASES]
     its = [int(r["newton_its"]) for h in hists for r in h]
     return (f"{span([i['n_unknowns'] for i in infos], thousands)} unknowns, "
             f"{span([i['n_contact_nodes'] for i in infos], str)} candidate contact nodes; the cases took "
@@ -135,10 +135,15 @@ def study_cost() -> str:
             f"{span(its, str)} Newton iterations per step; `run.json`, `history.csv` of each case).\n")
 
 
-def study() -> str:
-    """The 4 loads x 3 models (results/summary.csv)."""
+def study_cost_coarse() -> str:
+    """The same for the coarse mesh's runs (results/sphere_coarse)."""
+    return study_cost("sphere_coarse")
+
+
+def study(name: str = "summary.csv") -> str:
+    """The 4 loads x 3 models at the study's certified setting (results/summary.csv)."""
     rows = []
-    for r in read_csv(RESULTS / "summary.csv"):
+    for r in read_csv(RESULTS / name):
         rows.append([r["load_N"], r["model"], f(1e6 * float(r["A0"]), 2), f(r["As_over_A0"]),
                      f(1e3 * float(r["ds"])), f(r["Qs"]), f(r["lpar_over_lperp_s"]),
                      signed(r["lift"]), signed(r["lay"]), signed(r["dil"]), signed(r["comp"]),
@@ -148,18 +153,17 @@ def study() -> str:
                   "global lift"], rows)
 
 
-def _summary_of(mesh: str) -> Path:
-    """The study summary of a mesh setting: its own file (results/summary_<mesh>.csv) while it
-    is not the study default, else results/summary.csv."""
-    own = RESULTS / f"summary_{mesh}.csv"
-    return own if own.exists() else RESULTS / "summary.csv"
+def study_coarse() -> str:
+    """The same on the coarse mesh (rim a_H/8; results/summary_coarse.csv)."""
+    return study("summary_coarse.csv")
 
 
 def study_published() -> str:
-    """The study cases at the published rim size (p1x1) beside the coarse mesh's."""
-    coarse = {(r["load_N"], r["model"]): r for r in read_csv(_summary_of("coarse"))}
+    """The study at the certified setting (p1x1) beside the coarse mesh's: what the resolution
+    changed (results/summary.csv, results/summary_coarse.csv)."""
+    coarse = {(r["load_N"], r["model"]): r for r in read_csv(RESULTS / "summary_coarse.csv")}
     rows = []
-    for r in read_csv(_summary_of("p1x1")):
+    for r in read_csv(RESULTS / "summary.csv"):
         c = coarse.get((r["load_N"], r["model"]))
         if c is None:
             continue
@@ -172,9 +176,10 @@ def study_published() -> str:
 
 
 def coulomb_orowan() -> str:
-    """Coulomb-Orowan against Tresca at the study loads (results/sphere_coulomb_orowan/comparison.csv)."""
+    """Coulomb-Orowan against Tresca at the study loads, coarse mesh
+    (results/sphere_coulomb_orowan_coarse/comparison.csv)."""
     out = []
-    for r in read_csv(RESULTS / "sphere_coulomb_orowan" / "comparison.csv"):
+    for r in read_csv(RESULTS / "sphere_coulomb_orowan_coarse" / "comparison.csv"):
         out.append([r["load_N"], r["model"], f(r["As_over_A0_tresca"]), f(r["As_over_A0_co"]),
                     signed(r["dAs_over_A0"]), f(r["Qs_tresca"]), f(r["Qs_co"]),
                     f"{100 * float(r['dQs_rel']):+.1f} %", f(1e3 * float(r["ds_tresca"])),
@@ -501,7 +506,8 @@ def amr() -> str:
 BLOCKS = {
     "amr": amr,
     "resolution": resolution, "resolution_sizes": resolution_sizes,
-    "demo": demo, "study_cost": study_cost, "study": study, "study_published": study_published,
+    "demo": demo, "study_cost": study_cost, "study_cost_coarse": study_cost_coarse, "study": study,
+    "study_coarse": study_coarse, "study_published": study_published,
     "mesh_independence": mesh_independence,
     "coulomb_orowan": coulomb_orowan,
     "accuracy_cost": accuracy_cost, "step_bench": step_bench, "stability": stability,
@@ -516,10 +522,12 @@ SOURCES = {
     "resolution_sizes": ["results/resolution/sizes.csv"],
     "demo": ["results/demo/run.json", "results/demo/history.csv"],
     "study_cost": [f"results/sphere/{c}/run.json" for c in STUDY_CASES],
+    "study_cost_coarse": [f"results/sphere_coarse/{c}/run.json" for c in STUDY_CASES],
     "study": ["results/summary.csv"],
-    "study_published": [str(_summary_of(m).relative_to(ROOT)) for m in ("coarse", "p1x1")],
+    "study_coarse": ["results/summary_coarse.csv"],
+    "study_published": ["results/summary.csv", "results/summary_coarse.csv"],
     "mesh_independence": ["results/mesh_independence/table.csv"],
-    "coulomb_orowan": ["results/sphere_coulomb_orowan/comparison.csv"],
+    "coulomb_orowan": ["results/sphere_coulomb_orowan_coarse/comparison.csv"],
     "accuracy_cost": ["results/accuracy_cost/table.csv", "results/accuracy_cost/table_direct.csv"],
     "step_bench": ["results/bench/step.csv", "results/bench/step_before.csv"],
     "stability": ["results/stability/table.csv"],
