@@ -129,7 +129,7 @@ def study_cost(folder: str = "sphere") -> str:
     hists = [history(RESULTS / folder / c) for c in STUDY_CASES]
     its = [int(r["newton_its"]) for h in hists for r in h]
     return (f"{span([i['n_unknowns'] for i in infos], thousands)} unknowns, "
-            f"{span([i['n_contact_nodes'] for i in infos], str)} candidate contact nodes; the cases took "
+            f"{span([i['n_contact_nodes'] for i in infos], thousands)} candidate contact nodes; the cases took "
             f"{span([i['wall_time'] / 60 for i in infos], lambda v: f'{v:.0f}', 'min')} wall time on the 2 "
             f"shared cores ({span([len(h) for h in hists], str)} steps, "
             f"{span(its, str)} Newton iterations per step; `run.json`, `history.csv` of each case).\n")
