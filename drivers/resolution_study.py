@@ -226,14 +226,21 @@ SETTINGS = {f"p{o}x{f:g}": (o, f) for o in (1, 2) for f in (2.0, 1.0, 0.5) if no
 
 
 def setting_case(load: float, setting: str, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS,
-                 travel: float | None = None) -> Case:
+                 travel: float | None = None, dt: float = 0.0) -> Case:
     """The case of ``load`` at a named setting (SETTINGS): node spacing ``f`` times the
     published one of that load (P1_SIZES; at another load scaled with a_H from 0.27 N, as in
-    :func:`cases`), element size ``order`` times the spacing; ``travel`` as in :func:`cases`."""
+    :func:`cases`), element size ``order`` times the spacing; ``travel`` as in :func:`cases`,
+    or ``dt`` (s): every shear step fixed at dt at every load (the time-step study's runs,
+    drivers/time_step_study.py, are these cases)."""
+    from dataclasses import replace
+
+    if dt and travel is not None:
+        raise ValueError("setting_case: a step rule (travel) or a fixed step (dt), not both")
     order, f = SETTINGS[setting]
     three = sorted((c for c in cases([load], depth, bulk, travel) if c.order == order),
                    key=lambda c: c.node_spacing)
-    return three[{0.5: 0, 1.0: 1, 2.0: 2}[f]]  # twice finer, published, twice coarser
+    case = three[{0.5: 0, 1.0: 1, 2.0: 2}[f]]  # twice finer, published, twice coarser
+    return replace(case, dt=dt) if dt else case
 
 
 def _blank(value) -> bool:

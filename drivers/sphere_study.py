@@ -14,6 +14,8 @@ Sample runs:
                                                         # its runs predate the stick-zone count
     python drivers/sphere_study.py --friction coulomb-orowan --models neo-hookean
                                                         # the published appendix's law, f = 10
+    mpirun -n 2 python drivers/sphere_study.py --dt 0.15 --loads 2.12 1.65 0.55 0.27
+                                                        # every shear step 0.15 s: results/sphere_dt0.15
 
 Each case is drivers/sphere_shear.py on scenes/sphere_shear_P<load>_<model>.toml (see
 that driver for the boundary conditions) with the mesh setting of ``--mesh`` (default
@@ -36,7 +38,11 @@ histories without the ``n_zone`` column, written by older versions).
 from its checkpoint.  The neo-Hookean cases at 0.27 and 2.12 N are then the resolution study's
 runs of that setting: a finished one in runs/resolution is copied, not run again.
 ``--step-travel`` adds the resolution study's step rule (every shear step V dt = 0.288 h,
-e.g. 0.0375 s at 13 um; folders and summary suffixed ``_t0.288``).
+e.g. 0.0375 s at 13 um; folders and summary suffixed ``_t0.288``); ``--dt S`` fixes every
+shear step at S seconds at every load instead (suffix ``_dt<S>``; the neo-Hookean cases are
+then drivers/time_step_study.py's runs of that step, adopted when finished).  The controller's
+steps depend on the Newton iteration counts (0.15 s at 0.27 N, 0.3 s at 2.12 N in the p1x1
+study), and at 2.12 N 0.3 against 0.15 s steps move Q_s by 0.31 % (README, the study section).
 
 ``--friction coulomb-orowan`` runs the same scenes with the slip limit min(f |t_N|, sigma)
 (``--friction-coefficient`` f, default 10, sigma unchanged) into
@@ -63,6 +69,7 @@ COARSE = "coarse"  # the scenes' own mesh (rim a_H/8)
 #: extrapolated values at 0.27 and 2.12 N); another setting writes to results/sphere_<mesh>,
 #: results/summary_<mesh>.csv (the coarse mesh's runs: results/sphere_coarse)
 STUDY_MESH = "p1x1"
+MAX_DT = 0.6  # s: the longest fixed shear step --dt accepts (60 um of travel)
 
 
 def case_dir(out: Path, load: float, model: str) -> Path:
@@ -80,26 +87,27 @@ def finished(folder: Path, scene) -> bool:
     return info.get("status") == "ok" and same_scene(info.get("scene", {}), scene)
 
 
-def mesh_overrides(load: float, mesh: str = COARSE, travel: float | None = None) -> dict:
+def mesh_overrides(load: float, mesh: str = COARSE, travel: float | None = None, dt: float = 0.0) -> dict:
     """The scene fields of the mesh setting ``mesh``: none for the scenes' own coarse mesh
     (rim a_H/8), else the resolution study's settings (resolution_study.SETTINGS: p1x1 = p = 1
     at the published rim size of the load, scaled with a_H between 0.27 and 2.12 N; p1x2 twice
     coarser, ...), with its static-point rules (the stick zone, steps capped near it) and, with
-    ``travel``, its step rule (every shear step V dt = travel h, resolution_study.cases)."""
+    ``travel``, its step rule (every shear step V dt = travel h, resolution_study.cases), or
+    with ``dt`` (s) every shear step fixed at dt."""
     if mesh == COARSE:
         return {}
     import resolution_study as rs
 
-    return rs.setting_case(load, mesh, travel=travel).overrides()
+    return rs.setting_case(load, mesh, travel=travel, dt=dt).overrides()
 
 
 def study_scene(load: float, model: str, friction: str = "tresca", f: float | None = None, mesh: str = COARSE,
-                travel: float | None = None):
+                travel: float | None = None, dt: float = 0.0):
     """The study scene of a case, with another friction law (and coefficient f) and another
     mesh setting (and step rule) if asked."""
     from mfemcontact.io.scene import load_scene
 
-    over = dict(mesh_overrides(load, mesh, travel))
+    over = dict(mesh_overrides(load, mesh, travel, dt))
     if friction != "tresca":
         over["effects.friction"] = friction
         if f is not None:
@@ -112,7 +120,7 @@ RESOLUTION_RUNS = ROOT / "runs" / "resolution"
 
 
 def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path = RESOLUTION_RUNS,
-                         travel: float | None = None) -> bool:
+                         travel: float | None = None, dt: float = 0.0) -> bool:
     """At a resolution-study mesh setting the neo-Hookean Tresca case of a load is that study's
     run of the setting (the same scene, same overrides): when it has finished (run.json ok,
     same scene) in ``runs``, its folder is copied to ``folder`` instead of run again.  True
@@ -123,7 +131,7 @@ def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path
 
     if mesh == COARSE:
         return False
-    src = runs / rs.setting_case(load, mesh, travel=travel).label
+    src = runs / rs.setting_case(load, mesh, travel=travel, dt=dt).label
     if not finished(src, scene):
         return False
     shutil.copytree(src, folder, dirs_exist_ok=True)
@@ -132,7 +140,7 @@ def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path
 
 def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False,
               friction: str = "tresca", f: float | None = None, mesh: str = COARSE,
-              runs: Path = RESOLUTION_RUNS, travel: float | None = None) -> None:
+              runs: Path = RESOLUTION_RUNS, travel: float | None = None, dt: float = 0.0) -> None:
     """Run the cases of this rank; a finished case (run.json ok, same scene) is skipped, a
     killed one resumes from its checkpoint (``force``: every case afresh); a case that is a
     finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied.
@@ -143,7 +151,7 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
     takes over its last case instead of running it twice."""
     todo = []
     for load, model in cases:
-        scene = study_scene(load, model, friction, f, mesh, travel)
+        scene = study_scene(load, model, friction, f, mesh, travel, dt)
         if finished(case_dir(out, load, model), scene) and not force:
             if rank == 0:
                 print(f"P = {load} N {model}: done already ({case_dir(out, load, model)})")
@@ -161,7 +169,7 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
             if not force and finished(folder, scene):
                 print(f"[rank {rank}] P = {load} N {model}: finished by another process, skipped", flush=True)
                 continue
-            if not force and adopt_resolution_run(folder, scene, load, mesh, runs, travel):
+            if not force and adopt_resolution_run(folder, scene, load, mesh, runs, travel, dt):
                 print(f"[rank {rank}] P = {load} N {model}: the resolution study's run, copied to {folder}")
                 continue
             run_case(load, model, scene, folder, rank, force)
@@ -419,6 +427,10 @@ def main(argv=None) -> int:
     ap.add_argument("--step-travel", type=float, nargs="?", const=rs.STEP_TRAVEL, default=None, metavar="C",
                     help="with a resolution-study --mesh: every shear step at V dt = C h (without C the "
                          f"study rule, {rs.STEP_TRAVEL:.4g}); folders and summary get the suffix _t<C>")
+    ap.add_argument("--dt", type=float, default=0.0, metavar="S",
+                    help="with a resolution-study --mesh: every shear step fixed at S seconds at every load "
+                         f"(dt_initial = dt_max = S, near the release min({rs.DT_RELEASE:g} s, S)); folders and "
+                         "summary get the suffix _dt<S>; default: the step controller's steps")
     ap.add_argument("--mesh", default=STUDY_MESH, choices=[COARSE] + sorted(rs.SETTINGS),
                     help=f"mesh setting: the scenes' own (coarse, rim a_H/8) or one of the resolution "
                          f"study's (p<order>x<node spacing / published>, e.g. p1x1: p = 1 at the "
@@ -429,10 +441,14 @@ def main(argv=None) -> int:
         print(f"error: --step-travel: V dt / h in (0, {rs.MAX_TRAVEL:g}] with a resolution-study --mesh (given "
               f"{args.step_travel:g}, --mesh {args.mesh})", file=sys.stderr)
         return 2
+    if args.dt and (args.mesh == COARSE or args.step_travel is not None or not 0.0 < args.dt <= MAX_DT):
+        print(f"error: --dt: a fixed shear step in (0, {MAX_DT:g}] s with a resolution-study --mesh and without "
+              f"--step-travel (given {args.dt:g}, --mesh {args.mesh})", file=sys.stderr)
+        return 2
     cases = [(load, model) for load in args.loads for model in args.models]
     tag = "" if args.friction == "tresca" else "_" + args.friction.replace("-", "_")
     mtag = ("" if args.mesh == STUDY_MESH else f"_{args.mesh}") + \
-        ("" if args.step_travel is None else f"_t{args.step_travel:.3g}")
+        ("" if args.step_travel is None else f"_t{args.step_travel:.3g}") + (f"_dt{args.dt:g}" if args.dt else "")
     tag += mtag
     args.out = args.out or str(ROOT / "results" / f"sphere{tag}")
     args.summary = args.summary or str(ROOT / "results" / f"summary{tag}.csv")
@@ -441,13 +457,14 @@ def main(argv=None) -> int:
 
     try:
         if f is not None:
-            study_scene(cases[0][0], cases[0][1], args.friction, f, args.mesh, args.step_travel)  # validates f
+            study_scene(cases[0][0], cases[0][1], args.friction, f, args.mesh, args.step_travel, args.dt)  # validates f
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"cases: {len(cases)}; friction = {args.friction}" + (f" (f = {f:g})" if f is not None else "")
           + f"; mesh = {args.mesh}" + ("" if args.step_travel is None else f", every shear step V dt = "
-                                         f"{args.step_travel:.3g} h") + f"; out = {args.out}; summary = {args.summary}")
+                                         f"{args.step_travel:.3g} h") + (f", every shear step {args.dt:g} s" if args.dt else "")
+          + f"; out = {args.out}; summary = {args.summary}")
     out = Path(args.out)
     rank, size, comm = 0, 1, None
     try:
@@ -458,7 +475,8 @@ def main(argv=None) -> int:
     except ImportError:
         pass
     if not args.summary_only:
-        run_cases(cases, out, rank, size, args.force, args.friction, f, args.mesh, travel=args.step_travel)
+        run_cases(cases, out, rank, size, args.force, args.friction, f, args.mesh, travel=args.step_travel,
+                  dt=args.dt)
     if comm is not None:  # a rank done early sleeps (MPI's blocking barrier spins on a core)
         from mfemcontact.sweep import wait_for_all
 

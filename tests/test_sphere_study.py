@@ -268,10 +268,10 @@ def test_a_case_another_process_runs_or_has_finished_is_not_run_twice(tmp_path, 
     rest run; the lock is released after each case."""
     import json
 
-    import sphere_shear
     from filelock import FileLock
 
     st = _driver()
+    import sphere_shear
     cases = [(0.27, "neo-hookean"), (0.27, "linear"), (0.55, "neo-hookean")]
     held = st.case_dir(tmp_path, *cases[0])
     other = st.claim(held)  # another process's claim (a second lock on the file conflicts)
@@ -297,3 +297,35 @@ def test_a_case_another_process_runs_or_has_finished_is_not_run_twice(tmp_path, 
     lock.release()
     other.release()
     assert st.claim(held) is not None  # free again once its holder lets go
+
+
+def test_a_fixed_shear_step_is_the_time_step_studys_case_and_a_bad_one_is_one_error_line(tmp_path, capsys):
+    """--dt 0.15 at p1x1: every shear step 0.15 s (dt_initial = dt_max), the release cap 0.05 s;
+    the 2.12 N neo-Hookean scene is the time-step study's run of that step, in its folder, so a
+    finished one is adopted.  --dt with the coarse mesh or with --step-travel, or out of range,
+    is refused with one line."""
+    import json
+
+    st = _driver()
+    import resolution_study as rs
+    import time_step_study as ts
+    scene = st.study_scene(2.12, "neo-hookean", mesh="p1x1", dt=0.15)
+    assert scene.loading.dt_max == pytest.approx(0.15) and scene.loading.dt_initial == pytest.approx(0.15)
+    assert scene.loading.dt_release == pytest.approx(0.05)
+    case = rs.setting_case(2.12, "p1x1")
+    assert scene.to_dict() == st.study_scene(2.12, "neo-hookean").with_overrides(ts.overrides(case, 0.15)).to_dict()
+    runs = tmp_path / "runs"
+    src = ts.folder_of(runs, case, 0.15)
+    assert src.name == "P2.12_p1_h25um_dt0.15" == rs.setting_case(2.12, "p1x1", dt=0.15).label
+    src.mkdir(parents=True)
+    (src / "run.json").write_text(json.dumps(dict(status="ok", scene=scene.to_dict())))
+    assert st.adopt_resolution_run(tmp_path / "a", scene, 2.12, "p1x1", runs, dt=0.15)
+    assert not st.adopt_resolution_run(tmp_path / "b", st.study_scene(2.12, "neo-hookean", mesh="p1x1"), 2.12,
+                                       "p1x1", runs)  # the controller's steps: another run
+    for bad in (["--dt", "0.15", "--mesh", "coarse"], ["--dt", "0.15", "--step-travel"], ["--dt", "-1"],
+                ["--dt", "5"]):
+        assert st.main(bad + ["--summary-only"]) == 2
+        err = capsys.readouterr().err
+        assert "--dt" in err and "Traceback" not in err
+    with pytest.raises(ValueError, match="not both"):
+        rs.setting_case(2.12, "p1x1", travel=0.5, dt=0.15)
