@@ -447,8 +447,11 @@ def main(argv=None) -> int:
         return 2
     cases = [(load, model) for load in args.loads for model in args.models]
     tag = "" if args.friction == "tresca" else "_" + args.friction.replace("-", "_")
-    mtag = ("" if args.mesh == STUDY_MESH else f"_{args.mesh}") + \
-        ("" if args.step_travel is None else f"_t{args.step_travel:.3g}") + (f"_dt{args.dt:g}" if args.dt else "")
+    # the shear-step rule: V dt = C h (--step-travel), a fixed dt (--dt) or the controller's steps
+    stag, steps = ((f"_t{args.step_travel:.3g}", f", every shear step V dt = {args.step_travel:.3g} h")
+                   if args.step_travel is not None else
+                   (f"_dt{args.dt:g}", f", every shear step {args.dt:g} s") if args.dt else ("", ""))
+    mtag = ("" if args.mesh == STUDY_MESH else f"_{args.mesh}") + stag
     tag += mtag
     args.out = args.out or str(ROOT / "results" / f"sphere{tag}")
     args.summary = args.summary or str(ROOT / "results" / f"summary{tag}.csv")
@@ -457,14 +460,12 @@ def main(argv=None) -> int:
 
     try:
         if f is not None:
-            study_scene(cases[0][0], cases[0][1], args.friction, f, args.mesh, args.step_travel, args.dt)  # validates f
+            study_scene(*cases[0], args.friction, f, args.mesh, args.step_travel, args.dt)  # validates f
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"cases: {len(cases)}; friction = {args.friction}" + (f" (f = {f:g})" if f is not None else "")
-          + f"; mesh = {args.mesh}" + ("" if args.step_travel is None else f", every shear step V dt = "
-                                         f"{args.step_travel:.3g} h") + (f", every shear step {args.dt:g} s" if args.dt else "")
-          + f"; out = {args.out}; summary = {args.summary}")
+          + f"; mesh = {args.mesh}{steps}; out = {args.out}; summary = {args.summary}")
     out = Path(args.out)
     rank, size, comm = 0, 1, None
     try:

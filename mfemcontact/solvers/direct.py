@@ -303,10 +303,10 @@ class ReusedFactorSolver:
       again, to ``max_iterations``, default 2.5 x ``refresh_iterations``).  With ``backoff``
       (default) the next solves then factorise before they solve, without a try on the kept
       factors: 1 solve after the first failure, doubling with every failure in a row up to
-      ``max_backoff``, none again after a try that converged.  In the shear, where the stick/slip states change the matrix at every
-      Newton iteration, a try on factors one iteration old fails more often than not; without
-      the backoff every such iteration paid that failed try and a factorisation
-      (``bench/factor_reuse.py --shear``).
+      ``max_backoff``, none again after a try that converged.  In the shear, where the
+      stick/slip states change the matrix at every Newton iteration, a try on factors one
+      iteration old fails more often than not; without the backoff every such iteration paid
+      that failed try and a factorisation (``bench/factor_reuse.py --shear``).
 
     A new pattern starts afresh (new analysis).  ``precision="single"`` (default)
     factorises in float32: half the memory and factorisation time; if FGMRES does not
