@@ -389,12 +389,17 @@ def write_sizes(todo: list[Case], sizes: dict, path: Path) -> None:
                          n_contact_nodes=s["n_contact_nodes"], n_unknowns=s["n_unknowns"],
                          estimated_peak_MB=s["estimated_peak_MB"], predicted=bool(s.get("predicted")),
                          fits=bool(s.get("fits", True)), depth_layers=c.depth, bulk_levels=c.bulk))
-    # the other cases' rows stay (a dry run of a few cases updates theirs)
-    from mfemcontact.io.output import read_history
+    # the other cases' rows stay as written, in their place (a dry run of a few cases
+    # updates theirs); cases new to the table go at the end
+    import csv
 
-    new = {r["case"] for r in rows}
-    old = [r for r in read_history(path) if r["case"] not in new] if Path(path).exists() else []
-    write_table(path, old + rows, SIZE_COLUMNS)
+    new = {r["case"]: r for r in rows}
+    old = []
+    if Path(path).exists():
+        with open(path, newline="") as fh:
+            old = list(csv.DictReader(fh))
+    merged = [new.pop(r["case"], r) for r in old]
+    write_table(path, merged + list(new.values()), SIZE_COLUMNS)
 
 
 def result_row(case: Case, cost: dict, folder: Path) -> dict:

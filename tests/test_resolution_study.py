@@ -209,6 +209,24 @@ def test_max_unknowns_skips_the_largest(tmp_path):
     assert len(rows) == 1 and rows[0]["node_spacing_um"] == 50 and rows[0]["order"] == 2
 
 
+def test_a_dry_run_of_some_cases_updates_their_rows_in_place_and_keeps_the_others(tmp_path):
+    rs = _driver()
+    cs = rs.cases([0.27])
+    path = tmp_path / "sizes.csv"
+
+    def size(n):
+        return dict(rim_element_um=1.0, n_contact_nodes=10, n_unknowns=n, estimated_peak_MB=1.0)
+
+    rs.write_sizes(cs, {c.label: size(1053894 + i) for i, c in enumerate(cs)}, path)
+    before = path.read_text().splitlines()
+    rs.write_sizes([cs[3], cs[1]], {cs[3].label: size(7), cs[1].label: size(8)}, path)
+    after = path.read_text().splitlines()
+    assert len(after) == len(before) and [r.split(",")[0] for r in after] == [r.split(",")[0] for r in before]
+    changed = [i for i, (a, b) in enumerate(zip(before, after)) if a != b]
+    assert changed == [2, 4]  # rows of cs[1] and cs[3] (after the header), no other row rewritten
+    assert ",1053894," in after[1]  # integers stay integers
+
+
 def test_study_cases_and_their_mesh_settings():
     rs = _driver()
     cs = rs.cases([0.27, 2.12])
