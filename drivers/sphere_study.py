@@ -40,7 +40,9 @@ runs of that setting: a finished one in runs/resolution is copied, not run again
 ``--step-travel`` adds the resolution study's step rule (every shear step V dt = 0.288 h,
 e.g. 0.0375 s at 13 um; folders and summary suffixed ``_t0.288``); ``--dt S`` fixes every
 shear step at S seconds at every load instead (suffix ``_dt<S>``; the neo-Hookean cases are
-then drivers/time_step_study.py's runs of that step, adopted when finished).  The controller's
+then drivers/time_step_study.py's runs of that step, adopted when finished; a case whose run
+with the controller's steps stepped exactly so up to its static point, as every case at 0.27 N
+did at 0.15 s, is that run and is adopted too, :func:`adopt_controller_run`).  The controller's
 steps depend on the Newton iteration counts (0.15 s at 0.27 N, 0.3 s at 2.12 N in the p1x1
 study), and at 2.12 N 0.3 against 0.15 s steps move Q_s by 0.31 % (README, the study section).
 
@@ -84,7 +86,8 @@ def finished(folder: Path, scene) -> bool:
     if not p.exists():
         return False
     info = json.loads(p.read_text())
-    return info.get("status") == "ok" and same_scene(info.get("scene", {}), scene)
+    return info.get("status") == "ok" and (same_scene(info.get("scene", {}), scene)
+                                           or same_scene(info.get("adopted_as", {}), scene))
 
 
 def mesh_overrides(load: float, mesh: str = COARSE, travel: float | None = None, dt: float = 0.0) -> dict:
@@ -138,12 +141,93 @@ def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path
     return True
 
 
+#: the scene fields a fixed shear step changes (resolution_study.Case.overrides with dt)
+STEP_FIELDS = ("dt_initial", "dt_max", "dt_release")
+
+
+def fixed_step_path(rows: list[dict], dt: float, dt_release: float, easy_iterations: int) -> tuple[int | None, str]:
+    """Did a run of the step controller (its history ``rows``) step exactly as the fixed step
+    ``dt`` would have, up to its static point?  (row, "") when so, row being the history row
+    where the stick zone is gone (:func:`mfemcontact.io.summary.zone_end_row`), through which
+    the two runs are the same computation; (None, why not) otherwise.
+
+    The fixed step is the same controller with dt_initial = dt_max = dt, so the two take the
+    same steps from the same state for as long as the controller never proposes a step longer
+    than dt: no cut-back, every shear step dt up to the first release-capped one (dt_release,
+    the same cap in both), each of those taking more than ``easy_iterations`` Newton iterations
+    (an easy step would have grown the next proposal, which the release cap can hide), and
+    from there to the static point every step at the cap.  Only the rows after the static point
+    differ (the controller's next step is longer), and the summary reads none of them."""
+    from mfemcontact.io.summary import stick_zone_point, zone_end_row
+
+    if stick_zone_point(rows) is None:
+        return None, "no release of the stick zone in its history"
+    end = zone_end_row(rows)
+    shear = [k for k in range(end + 1) if rows[k].get("phase") == "shear"]
+    capped = False
+    for k in shear:
+        r = rows[k]
+        if r.get("cutbacks", 0):
+            return None, f"a cut-back at d = {r['d'] * 1e3:.4g} mm"
+        step = r["dt"]
+        if not capped and abs(step - dt) <= 1e-9 * dt:
+            if r["newton_its"] <= easy_iterations and k != end:
+                return None, (f"an easy step ({int(r['newton_its'])} Newton iterations) at d = "
+                              f"{r['d'] * 1e3:.4g} mm: the controller's next proposal grew past {dt:g} s")
+            continue
+        if abs(step - dt_release) <= 1e-9 * dt_release and dt_release < dt:
+            capped = True
+            continue
+        return None, f"a step of {step:g} s at d = {r['d'] * 1e3:.4g} mm"
+    return end, ""
+
+
+def adopt_controller_run(folder: Path, scene, src: Path, src_scene, dt: float) -> str:
+    """With every shear step fixed at ``dt`` (``--dt``): the study's run of the same case with the
+    controller's steps (``src``, finished, of ``src_scene``) is adopted when the two scenes
+    differ only in the step fields (:data:`STEP_FIELDS`) and the controller stepped exactly as
+    the fixed step would have up to the static point (:func:`fixed_step_path`; at 0.27 N every
+    shear step of the p1x1 study was 0.15 s).  Its folder is copied without the checkpoint;
+    its run.json keeps the scene that ran and adds ``adopted_as`` (``scene``, which
+    :func:`finished` accepts) and ``adopted_from`` (the folder, the row through which the runs
+    are the same).  Returns "" when adopted, else why not."""
+    import shutil
+
+    from mfemcontact.io.checkpoint import fingerprint_of_dict
+    from mfemcontact.io.output import read_history
+
+    if not finished(src, src_scene):
+        return f"no finished run of the controller's scene in {src}"
+    a, b = fingerprint_of_dict(scene.to_dict()), fingerprint_of_dict(src_scene.to_dict())
+    for k in STEP_FIELDS:
+        a.get("loading", {}).pop(k, None), b.get("loading", {}).pop(k, None)
+    if a != b or src_scene.loading.dt_initial != scene.loading.dt_initial \
+            or src_scene.loading.dt_release != scene.loading.dt_release:
+        return "the scenes differ in more than the largest step"
+    end, why = fixed_step_path(read_history(src / "history.csv"), dt, scene.loading.dt_release,
+                               scene.solver.easy_iterations)
+    if end is None:
+        return why
+    shutil.copytree(src, folder, dirs_exist_ok=True,
+                    ignore=shutil.ignore_patterns("checkpoint*", ".running.lock", "error.txt"))
+    info = json.loads((src / "run.json").read_text())
+    info["adopted_as"] = scene.to_dict()
+    info["adopted_from"] = dict(folder=str(src.relative_to(ROOT)) if src.is_relative_to(ROOT) else str(src),
+                                same_through_row=end,
+                                why=f"every shear step {dt:g} s (then the release cap) up to the static point")
+    (folder / "run.json").write_text(json.dumps(info, indent=1))
+    return ""
+
+
 def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False,
               friction: str = "tresca", f: float | None = None, mesh: str = COARSE,
-              runs: Path = RESOLUTION_RUNS, travel: float | None = None, dt: float = 0.0) -> None:
+              runs: Path = RESOLUTION_RUNS, travel: float | None = None, dt: float = 0.0,
+              controller_out: Path | None = None) -> None:
     """Run the cases of this rank; a finished case (run.json ok, same scene) is skipped, a
     killed one resumes from its checkpoint (``force``: every case afresh); a case that is a
-    finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied.
+    finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied,
+    and with ``dt`` one whose run with the controller's steps in ``controller_out`` stepped as
+    dt would have (:func:`adopt_controller_run`).
     The unfinished cases are dealt round-robin over the ranks (every rank finds the same ones
     at the start), so a restart spreads what is left evenly.  Each case is claimed first
     (:func:`claim`): a case another process is running, or has finished meanwhile, is skipped,
@@ -172,6 +256,14 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
             if not force and adopt_resolution_run(folder, scene, load, mesh, runs, travel, dt):
                 print(f"[rank {rank}] P = {load} N {model}: the resolution study's run, copied to {folder}")
                 continue
+            if not force and dt and controller_out is not None:
+                src = case_dir(controller_out, load, model)
+                why = adopt_controller_run(folder, scene, src, study_scene(load, model, friction, f, mesh), dt)
+                if not why:
+                    print(f"[rank {rank}] P = {load} N {model}: {src} stepped {dt:g} s up to its static "
+                          f"point, copied to {folder}", flush=True)
+                    continue
+                print(f"[rank {rank}] P = {load} N {model}: {src} not adopted ({why}), run", flush=True)
             run_case(load, model, scene, folder, rank, force)
         finally:
             lock.release()
@@ -477,7 +569,7 @@ def main(argv=None) -> int:
         pass
     if not args.summary_only:
         run_cases(cases, out, rank, size, args.force, args.friction, f, args.mesh, travel=args.step_travel,
-                  dt=args.dt)
+                  dt=args.dt, controller_out=ROOT / "results" / f"sphere{tag[:len(tag) - len(stag)]}")
     if comm is not None:  # a rank done early sleeps (MPI's blocking barrier spins on a core)
         from mfemcontact.sweep import wait_for_all
 

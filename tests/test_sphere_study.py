@@ -329,3 +329,76 @@ def test_a_fixed_shear_step_is_the_time_step_studys_case_and_a_bad_one_is_one_er
         assert "--dt" in err and "Traceback" not in err
     with pytest.raises(ValueError, match="not both"):
         rs.setting_case(2.12, "p1x1", travel=0.5, dt=0.15)
+
+
+def _controller_rows(steps, its=7, zone_end=None):
+    """A history: the normal phase, then shear rows of the given steps (s) at 0.1 mm/s, the
+    stick zone shrinking to 0 at the last row."""
+    base = dict(t=0.0, d=0.0, Q=0.0, A=1.0, n_contact=10, n_stick=10, phase="normal", l_par=1.0, l_perp=1.0,
+                lift=0.0, lay=0.0, dil=0.0, comp=0.0, total=0.0, global_lift=0.0, cutbacks=0, newton_its=4, dt=0.0)
+    rows, t = [base], 0.0
+    n = len(steps)
+    for k, dt in enumerate(steps):
+        t += dt
+        rows.append(dict(base, t=t, d=1e-4 * t, phase="shear", dt=dt, newton_its=its,
+                         n_zone=max(0, 3 * (n - 1 - k)), n_stick=max(0, 3 * (n - 1 - k))))
+    return rows
+
+
+def test_a_controller_run_that_stepped_as_the_fixed_step_would_is_that_run_up_to_its_static_point():
+    st = _driver()
+    ok = _controller_rows([0.15] * 6 + [0.05, 0.05])
+    end, why = st.fixed_step_path(ok, 0.15, 0.05, 5)
+    assert end == len(ok) - 1 and why == ""
+    tail = ok + [dict(ok[-1], t=ok[-1]["t"] + 0.2, d=ok[-1]["d"] + 2e-5, dt=0.2)]  # after the static point
+    assert st.fixed_step_path(tail, 0.15, 0.05, 5)[0] == len(ok) - 1
+    grown = _controller_rows([0.15] * 3 + [0.225] * 3 + [0.05])
+    assert st.fixed_step_path(grown, 0.15, 0.05, 5) == (None, "a step of 0.225 s at d = 0.0675 mm")
+    easy = _controller_rows([0.15] * 6 + [0.05], its=5)  # the next proposals grew: hidden by the cap
+    assert "easy step" in st.fixed_step_path(easy, 0.15, 0.05, 5)[1]
+    cut = _controller_rows([0.15] * 6 + [0.05])
+    cut[3]["cutbacks"] = 1
+    assert "cut-back" in st.fixed_step_path(cut, 0.15, 0.05, 5)[1]
+    assert "a step of 0.15 s" in st.fixed_step_path(_controller_rows([0.15, 0.05, 0.15, 0.05]), 0.15, 0.05, 5)[1]
+    never = _controller_rows([0.15] * 4)
+    never[-1]["n_zone"] = 2
+    assert st.fixed_step_path(never, 0.15, 0.05, 5)[0] is None
+
+
+def test_with_a_fixed_step_the_controllers_run_of_that_path_is_adopted_with_its_provenance(tmp_path, monkeypatch):
+    import json
+
+    import sphere_shear
+
+    st = _driver()
+    monkeypatch.setattr(sphere_shear, "run", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("ran")))
+    ctl, out = tmp_path / "sphere", tmp_path / "sphere_dt0.15"
+    for model, its in (("neo-hookean", 7), ("linear", 5)):  # the linear run's steps were easy: not adopted
+        src = st.case_dir(ctl, 0.27, model)
+        src.mkdir(parents=True)
+        write_table(src / "history.csv", _controller_rows([0.15] * 6 + [0.05, 0.05], its=its), HISTORY_COLUMNS)
+        (src / "run.json").write_text(json.dumps(dict(status="ok", scene=st.study_scene(0.27, model, mesh="p1x1")
+                                                      .to_dict())))
+        (src / "checkpoint.npz").write_text("x")
+    cases = [(0.27, "neo-hookean"), (0.27, "linear")]
+    st.run_cases(cases, out, mesh="p1x1", runs=tmp_path / "none", dt=0.15, controller_out=ctl)
+    nh, lin = st.case_dir(out, 0.27, "neo-hookean"), st.case_dir(out, 0.27, "linear")
+    fixed = st.study_scene(0.27, "neo-hookean", mesh="p1x1", dt=0.15)
+    assert st.finished(nh, fixed) and not (nh / "checkpoint.npz").exists()
+    assert not st.finished(nh, st.study_scene(0.27, "neo-hookean", mesh="p1x1", dt=0.075))
+    info = json.loads((nh / "run.json").read_text())
+    assert info["scene"]["loading"]["dt_max"] != 0.15 and info["adopted_as"]["loading"]["dt_max"] == 0.15
+    assert info["adopted_from"]["same_through_row"] == 8
+    assert (nh / "history.csv").read_text() == (st.case_dir(ctl, 0.27, "neo-hookean") / "history.csv").read_text()
+    assert "ran" in (lin / "error.txt").read_text()
+    # another step, another scene, or no finished run: not adopted
+    src = st.case_dir(ctl, 0.27, "neo-hookean")
+    slower = st.study_scene(0.27, "neo-hookean", mesh="p1x1", dt=0.075)
+    assert "differ" in st.adopt_controller_run(tmp_path / "x", slower, src, st.study_scene(0.27, "neo-hookean",
+                                                                                          mesh="p1x1"), 0.075)
+    other = st.study_scene(0.27, "mooney-rivlin", mesh="p1x1")
+    assert "no finished run of" in st.adopt_controller_run(tmp_path / "y", fixed, src, other, 0.15)
+    assert "differ" in st.adopt_controller_run(tmp_path / "z", st.study_scene(0.27, "mooney-rivlin", mesh="p1x1",
+                                                                               dt=0.15),
+                                               src, st.study_scene(0.27, "neo-hookean", mesh="p1x1"), 0.15)
+    assert not (tmp_path / "x").exists() and not (tmp_path / "z").exists()
