@@ -71,6 +71,11 @@ COARSE = "coarse"  # the scenes' own mesh (rim a_H/8)
 #: extrapolated values at 0.27 and 2.12 N); another setting writes to results/sphere_<mesh>,
 #: results/summary_<mesh>.csv (the coarse mesh's runs: results/sphere_coarse)
 STUDY_MESH = "p1x1"
+#: the shear step of the study at a resolution-study mesh setting (s): every shear step fixed
+#: at STUDY_DT at every load, 0 for the step controller's steps (the coarse mesh always takes
+#: the controller's); another step's folders and summary get the suffix _dt<S>, the
+#: controller's (when STUDY_DT is not 0) _controller
+STUDY_DT = 0.0
 MAX_DT = 0.6  # s: the longest fixed shear step --dt accepts (60 um of travel)
 
 
@@ -499,6 +504,19 @@ def compare_laws(cases, out: Path, tresca: Path, f: float,
     return rows, paths
 
 
+def step_suffix(mesh: str, travel: float | None, dt: float) -> tuple[str, str]:
+    """(folder suffix, description) of a shear-step rule: V dt = travel h (``_t<travel>``), every
+    step ``dt`` s, or the controller's steps (dt 0); the study's own rule (:data:`STUDY_DT`, the
+    controller's on the coarse mesh) has no suffix."""
+    if travel is not None:
+        return f"_t{travel:.3g}", f", every shear step V dt = {travel:.3g} h"
+    own = 0.0 if mesh == COARSE else STUDY_DT
+    words = f", every shear step {dt:g} s" if dt else ", the step controller's shear steps"
+    if dt == own:
+        return "", words
+    return (f"_dt{dt:g}" if dt else "_controller"), words
+
+
 def main(argv=None) -> int:
     import resolution_study as rs
 
@@ -519,10 +537,11 @@ def main(argv=None) -> int:
     ap.add_argument("--step-travel", type=float, nargs="?", const=rs.STEP_TRAVEL, default=None, metavar="C",
                     help="with a resolution-study --mesh: every shear step at V dt = C h (without C the "
                          f"study rule, {rs.STEP_TRAVEL:.4g}); folders and summary get the suffix _t<C>")
-    ap.add_argument("--dt", type=float, default=0.0, metavar="S",
+    ap.add_argument("--dt", type=float, default=None, metavar="S",
                     help="with a resolution-study --mesh: every shear step fixed at S seconds at every load "
-                         f"(dt_initial = dt_max = S, near the release min({rs.DT_RELEASE:g} s, S)); folders and "
-                         "summary get the suffix _dt<S>; default: the step controller's steps")
+                         f"(dt_initial = dt_max = S, near the release min({rs.DT_RELEASE:g} s, S)); 0: the step "
+                         f"controller's steps; default {STUDY_DT:g} (the study's; the coarse mesh: 0); another "
+                         "step's folders and summary get the suffix _dt<S> (the controller's _controller)")
     ap.add_argument("--mesh", default=STUDY_MESH, choices=[COARSE] + sorted(rs.SETTINGS),
                     help=f"mesh setting: the scenes' own (coarse, rim a_H/8) or one of the resolution "
                          f"study's (p<order>x<node spacing / published>, e.g. p1x1: p = 1 at the "
@@ -535,15 +554,15 @@ def main(argv=None) -> int:
         return 2
     if args.dt and (args.mesh == COARSE or args.step_travel is not None or not 0.0 < args.dt <= MAX_DT):
         print(f"error: --dt: a fixed shear step in (0, {MAX_DT:g}] s with a resolution-study --mesh and without "
-              f"--step-travel (given {args.dt:g}, --mesh {args.mesh})", file=sys.stderr)
+              f"--step-travel, or 0 (given {args.dt:g}, --mesh {args.mesh})", file=sys.stderr)
         return 2
+    if args.dt is None:
+        args.dt = 0.0 if args.mesh == COARSE or args.step_travel is not None else STUDY_DT
     cases = [(load, model) for load in args.loads for model in args.models]
     tag = "" if args.friction == "tresca" else "_" + args.friction.replace("-", "_")
-    # the shear-step rule: V dt = C h (--step-travel), a fixed dt (--dt) or the controller's steps
-    stag, steps = ((f"_t{args.step_travel:.3g}", f", every shear step V dt = {args.step_travel:.3g} h")
-                   if args.step_travel is not None else
-                   (f"_dt{args.dt:g}", f", every shear step {args.dt:g} s") if args.dt else ("", ""))
+    stag, steps = step_suffix(args.mesh, args.step_travel, args.dt)
     mtag = ("" if args.mesh == STUDY_MESH else f"_{args.mesh}") + stag
+    controller = tag + mtag[:len(mtag) - len(stag)] + step_suffix(args.mesh, None, 0.0)[0]
     tag += mtag
     args.out = args.out or str(ROOT / "results" / f"sphere{tag}")
     args.summary = args.summary or str(ROOT / "results" / f"summary{tag}.csv")
@@ -569,7 +588,7 @@ def main(argv=None) -> int:
         pass
     if not args.summary_only:
         run_cases(cases, out, rank, size, args.force, args.friction, f, args.mesh, travel=args.step_travel,
-                  dt=args.dt, controller_out=ROOT / "results" / f"sphere{tag[:len(tag) - len(stag)]}")
+                  dt=args.dt, controller_out=ROOT / "results" / f"sphere{controller}")
     if comm is not None:  # a rank done early sleeps (MPI's blocking barrier spins on a core)
         from mfemcontact.sweep import wait_for_all
 

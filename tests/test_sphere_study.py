@@ -402,3 +402,16 @@ def test_with_a_fixed_step_the_controllers_run_of_that_path_is_adopted_with_its_
                                                                                dt=0.15),
                                                src, st.study_scene(0.27, "neo-hookean", mesh="p1x1"), 0.15)
     assert not (tmp_path / "x").exists() and not (tmp_path / "z").exists()
+
+
+def test_the_studys_own_step_rule_has_no_suffix_and_another_is_named(monkeypatch):
+    st = _driver()
+    for study_dt in (0.0, 0.15):
+        monkeypatch.setattr(st, "STUDY_DT", study_dt)
+        assert st.step_suffix("p1x1", None, study_dt)[0] == ""
+        assert st.step_suffix("coarse", None, 0.0)[0] == ""  # the coarse mesh: the controller's steps
+        assert st.step_suffix("p1x1", None, 0.075) == ("_dt0.075", ", every shear step 0.075 s")
+        assert st.step_suffix("p1x1", 0.288, 0.0)[0] == "_t0.288"
+    assert st.step_suffix("p1x1", None, 0.0) == ("_controller", ", the step controller's shear steps")
+    monkeypatch.setattr(st, "STUDY_DT", 0.0)
+    assert st.step_suffix("p1x1", None, 0.15)[0] == "_dt0.15"
