@@ -362,8 +362,13 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
             info["d_gross_sliding"] = state.d_gross
     except SteppingError as exc:
         result.status = f"failed: {exc}"
+        failed = stepper.write_failure(out_dir / ckpt.FAILED_STEP)
+        if failed is not None:
+            info["failed_step"] = failed.name
     finally:
         rec.close()
+    if result.status == "ok":  # a failure of an earlier attempt of this run, resumed past it
+        (out_dir / ckpt.FAILED_STEP).unlink(missing_ok=True)
     result.static_u = rec.static_u
     if result.history:
         from .io.summary import static_point

@@ -338,6 +338,7 @@ class Stepper:
         self.before_step = prob.step  # the load of the last committed state (set by advance)
         self.floor_steps = 0  # steps whose Newton ended on contact-state cycling at the floor
         self._cost_mark = self._linear_totals()  # the linear solver's totals at the last commit
+        self.last_failure = None  # (increment, NewtonResult) of the last step that failed
 
     def _linear_totals(self) -> tuple:
         """(solver, its totals) now (``solve.totals`` of solvers.linalg.newton_linear_solve)."""
@@ -375,6 +376,7 @@ class Stepper:
         prob.set_step(inc.step)
         res = friction_bound.solve(prob, phase.start(prob, st, inc), self.solve, self.opts, start=st.rho_T_scale)
         if not res.converged:
+            self.last_failure = (inc, res)
             st.ctl.rejected(inc.where, res.reason)
             return None
         st.rho_T_scale = min(st.rho_T_scale, friction_bound.scale_used(res))
@@ -396,6 +398,28 @@ class Stepper:
         st.ctl.accepted(res.iterations, bool(res.floor))
         self.save()
         return inc, ev, res.iterations
+
+    def write_failure(self, path: Path) -> Path | None:
+        """The last failed step for its diagnosis (``tools/soft_mode.py --failed``), written next
+        to the checkpoint, which holds the state that step started from: its time, step and
+        plate travel (``t``, ``dt``, ``d``; s, s, m), why it failed, and per failed attempt k
+        the iterate it stopped at (``x_k``, where e.g. its linear solve failed), its rho_T scale
+        (``rho_T_scale_k``) and whether its matrix had the tributary-area term
+        (``area_tangent_k``).  None (nothing written) when no step failed."""
+        from .io import checkpoint as ckpt
+
+        if self.last_failure is None:
+            return None
+        inc, res = self.last_failure
+        attempts = res.failures or [dict(rho_T_scale=self.state.rho_T_scale, area_tangent=True,
+                                         reason=res.reason, x=res.x)]
+        data = dict(format=ckpt.FORMAT, t=float(inc.t), dt=float(inc.dt), d=float(inc.d), where=inc.where,
+                    reason=res.reason, attempts=len(attempts))
+        for k, a in enumerate(attempts):
+            data.update({f"x_{k}": np.asarray(a["x"], float), f"rho_T_scale_{k}": float(a["rho_T_scale"]),
+                         f"area_tangent_{k}": bool(a["area_tangent"]), f"reason_{k}": a["reason"]})
+        ckpt.write(path, data)
+        return path
 
     def after_commit(self, phase, inc: Increment, ev: dict, before) -> dict | None:
         """The hook between a commit and its record: returns the evaluation to record, or

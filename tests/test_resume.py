@@ -266,3 +266,52 @@ def test_the_gross_sliding_rule_may_change_only_before_gross_sliding(capsys):
         checkpoint.check_scene(dict(ck, d_gross=0.4e-3), other, Path("ck.npz"))
     with pytest.raises(InputError, match="different scene"):  # any other field stays refused
         checkpoint.check_scene(ck, scene.with_overrides({"material.nu": 0.45}), Path("ck.npz"))
+
+
+def test_a_run_that_stops_on_a_failed_step_leaves_it_for_diagnosis(tiny, tmp_path, monkeypatch, capsys):
+    """A linear solve that fails in the shear from t = 2 s on (every attempt and every cut-back,
+    down to dt_min): the run stops, failed_step.npz beside the checkpoint holds the step (it
+    starts at the checkpoint's time) and each attempt's iterate, rho_T scale and matrix, and
+    tools/soft_mode.py --failed linearises there; resumed without the fault the run ends ok
+    and the stale file is gone."""
+    import mfemcontact.runner as runner
+    from conftest import script_module
+    from mfemcontact.errors import LinearSolverError
+
+    scene_path, ref = tiny
+    scene = load_scene(scene_path)
+    real = runner.linear_solver
+
+    class Faulty:
+        def __init__(self, solve, prob):
+            self.solve, self.prob = solve, prob
+
+        def __getattr__(self, name):
+            return getattr(self.solve, name)
+
+        def __call__(self, K, r):
+            step = self.prob.step
+            if step.frictional and step.plate[0] >= 2.0 * scene.loading.shear_velocity:
+                raise LinearSolverError("FGMRES did not converge (injected)")
+            return self.solve(K, r)
+
+    monkeypatch.setattr(runner, "linear_solver", lambda sc, prob=None: Faulty(real(sc, prob), prob))
+    out = tmp_path / "failing"
+    res = run_contact(scene, out, progress=False)
+    assert res.status.startswith("failed") and "injected" in res.status
+    f = checkpoint.read(out / checkpoint.FAILED_STEP)
+    ck = checkpoint.read(out / checkpoint.FILENAME)
+    assert f["t"] - f["dt"] == pytest.approx(float(ck["t"]), abs=1e-12) and f["dt"] < scene.loading.dt_min * 2
+    n = int(f["attempts"])
+    assert n >= 2 and [bool(f[f"area_tangent_{k}"]) for k in range(n)][-1] is False  # the last resort
+    assert all(f[f"x_{k}"].shape == ck["x"].shape and "injected" in str(f[f"reason_{k}"]) for k in range(n))
+    assert json.loads((out / "run.json").read_text())["failed_step"] == checkpoint.FAILED_STEP
+    tool = script_module("tools/soft_mode.py")
+    assert tool.main([str(scene_path), str(out), "--failed", "--iterations", "5"]) == 0
+    printed = capsys.readouterr().out
+    assert "the failed step's attempt 0" in printed and "injected" in printed and "smallest |eigenvalue|" in printed
+    assert tool.main([str(scene_path), str(out), "--failed", str(n)]) == 2  # no such attempt: one error line
+    monkeypatch.setattr(runner, "linear_solver", real)
+    res = run_contact(scene, out, resume=True, progress=False)
+    assert res.status == "ok" and not (out / checkpoint.FAILED_STEP).exists()
+    assert tool.main([str(scene_path), str(out), "--failed"]) == 2

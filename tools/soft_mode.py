@@ -4,6 +4,7 @@
 
     python tools/soft_mode.py scenes/stability/hard_experiment_fine.toml runs/stability/hard_experiment_fine
     python tools/soft_mode.py scenes/stability/hard_experiment.toml runs/stability/hard_experiment --dt 0.01
+    python tools/soft_mode.py scenes/stability/hard_experiment_fine.toml runs/stability/hard_experiment_fine --failed
 
 Rebuilds the scene's contact problem, restores the checkpoint's state (displacements,
 multipliers, contact states, rho_T scale), sets the next shear step (``--dt``, default the
@@ -18,6 +19,10 @@ largest (r/R and x/R from the contact centroid over the largest contact radius; 
 moves in +x, x > 0 is the leading side), with the contact states there. ``--npz`` writes the
 surface nodes' reference positions and |v| there for plotting; ``--no-area-tangent`` leaves
 the load stiffness of the slip forces (t dA/du, theory.md section 5.1) out of the matrix.
+``--failed [K]`` linearises instead where attempt K (default 0, the first) of the run's last
+failed step stopped, e.g. where its linear solve failed, with that step and that attempt's
+rho_T scale and matrix (``failed_step.npz``, written beside the checkpoint by a run that stops
+on a failed step; the checkpoint is the state that step started from).
 """
 
 from __future__ import annotations
@@ -53,6 +58,26 @@ def restore(scene, run: Path):
     return prob, ck
 
 
+def failed_attempt(run: Path, k: int, t: float):
+    """(dt, iterate, rho_T scale, area tangent, description) of attempt ``k`` of the last failed
+    step of ``run`` (its ``failed_step.npz``), checked to start from the checkpoint's time t."""
+    path = run / ckpt.FAILED_STEP
+    if not path.exists():
+        raise InputError("--failed", str(run), f"no {ckpt.FAILED_STEP} there (the run did not stop on a failed step)")
+    f = ckpt.read(path)
+    n = int(f["attempts"])
+    if not 0 <= k < n:
+        raise InputError("--failed", k, f"an attempt in [0, {n - 1}] of the failed step")
+    dt = float(f["dt"])
+    if abs(float(f["t"]) - dt - t) > 1e-9 * max(1.0, t):
+        raise InputError("--failed", str(path), f"its step starts at t = {float(f['t']) - dt:.6g} s, the checkpoint "
+                                                f"is at t = {t:.6g} s")
+    what = (f"{f['where']}, rho_T x {float(f[f'rho_T_scale_{k}']):g}"
+            f"{'' if bool(f[f'area_tangent_{k}']) else ', matrix without dA/du'}: {f[f'reason_{k}']}")
+    return (dt, np.asarray(f[f"x_{k}"], float), float(f[f"rho_T_scale_{k}"]), bool(f[f"area_tangent_{k}"]),
+            what)
+
+
 def jacobi_scaled(J):
     """(D J D, D) with D = |diag J|^(-1/2): the eigenproblem J u = lambda |diag J| u, whose
     eigenvalues do not depend on the units of the rows (forces, or the contact laws' rows)."""
@@ -84,6 +109,9 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=30)
     ap.add_argument("--top", type=int, default=10, help="surface nodes to list")
     ap.add_argument("--npz", type=Path)
+    ap.add_argument("--failed", type=int, nargs="?", const=0, default=None, metavar="K",
+                    help="at the iterate where attempt K (default 0) of the last failed step stopped "
+                         f"({ckpt.FAILED_STEP} in the run folder)")
     ap.add_argument("--no-area-tangent", action="store_true",
                     help="leave the tributary-area term t dA/du out of the matrix (the load stiffness of the slip forces)")
     a = ap.parse_args(argv)
@@ -99,11 +127,21 @@ def main(argv=None) -> int:
     if str(ck["phase"]) != "shear":
         print("error: the checkpoint is not in the shear phase", file=sys.stderr)
         return 2
-    prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
     x = np.asarray(ck["x"], dtype=float)
+    area_tangent = not a.no_area_tangent
+    if a.failed is not None:
+        try:
+            dt, x, scale, area_tangent, what = failed_attempt(a.run, a.failed, t)
+        except InputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        # (restore set the checkpoint's scale; the attempt's replaces it)
+        prob.set_augmentation(rho_T=scale * prob.rho_T / float(ck.get("rho_T_scale") or 1.0))
+        area_tangent = area_tangent and not a.no_area_tangent
+        print(f"the failed step's attempt {a.failed}: {what}")
+    prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
     prob.use_condensed(True)
-    if a.no_area_tangent:
-        prob.use_area_tangent(False)
+    prob.use_area_tangent(area_tangent)
     R, jac = prob.linearise(x)
     J = jac.matrix
     S, dscale = jacobi_scaled(J)

@@ -55,6 +55,8 @@ import numpy as np
 from ..errors import InputError
 
 FILENAME = "checkpoint.npz"
+#: the last failed step of a run that stopped on it (Stepper.write_failure), beside the checkpoint
+FAILED_STEP = "failed_step.npz"
 FORMAT = 1
 #: the sections and fields of a scene that do not change the computed history
 _IGNORED = {"output": None, "scene": ("description",)}

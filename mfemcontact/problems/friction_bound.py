@@ -100,14 +100,15 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
     problem has tangential unknowns, again from x0 at each smaller scale of ``rho_T_retries``
     in turn, last at the smallest scale with the tributary-area term left out of the matrix
     (module docstring).  A solve at a scale below 1 is polished at the scene's rho_T.
-    ``iterations`` is the total of all attempts; a converged solve at a scale f < 1 appends
+    ``iterations`` is the total of all attempts, ``failures`` the failed ones (their scale,
+    matrix, reason and last iterate); a converged solve at a scale f < 1 appends
     ``{"rho_T_scale": f}`` to ``log`` (:func:`scale_used`: the stepper starts the next step
     there)."""
     tangential = prob.has_T and prob.step.frictional
     scales = [start if tangential else 1.0] + ([f for f in rho_T_retries if f < start] if tangential else [])
     # (scale, exact matrix): last, the smallest scale with the modified matrix
     attempts = [(f, True) for f in scales] + ([(scales[-1], False)] if tangential and rho_T_retries else [])
-    rho0, spent, reasons, res = prob.rho_T, 0, [], None
+    rho0, spent, reasons, failures, res = prob.rho_T, 0, [], [], None
     try:
         for f, exact in attempts:
             prob.set_augmentation(rho_T=f * rho0)
@@ -120,6 +121,7 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
             label = "" if f == 1.0 and exact else f"rho_T x {f:g}{'' if exact else ', matrix without dA/du'}: "
             if not res.converged:
                 reasons.append(label + res.reason)
+                failures.append(dict(rho_T_scale=f, area_tangent=exact, reason=res.reason, x=res.x.copy()))
                 continue
             if not exact:
                 res.log = res.log + [{"area_tangent": False}]
@@ -141,6 +143,7 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
         prob.set_augmentation(rho_T=rho0)
         prob.use_area_tangent(True)
     res.iterations = spent
+    res.failures = failures
     if not res.converged:
         res.reason = "; ".join(reasons)
     return res

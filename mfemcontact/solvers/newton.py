@@ -98,6 +98,9 @@ class NewtonResult:
     log: list = field(default_factory=list)
     floor: bool = False  # converged at the floor 1e3 x tol, ended by contact-state cycling
     wall_time: float = 0.0
+    #: the failed attempts of a solve made of several (problems.friction_bound.solve): per
+    #: attempt its settings, reason and the iterate it stopped at (where a linear solve failed)
+    failures: list = field(default_factory=list)
 
     def observed_order(self) -> float:
         """Convergence order from the last three residual norms (q in e_{k+1} ~ e_k^q)."""
