@@ -415,3 +415,31 @@ def test_the_studys_own_step_rule_has_no_suffix_and_another_is_named(monkeypatch
     assert st.step_suffix("p1x1", None, 0.0) == ("_controller", ", the step controller's shear steps")
     monkeypatch.setattr(st, "STUDY_DT", 0.0)
     assert st.step_suffix("p1x1", None, 0.15)[0] == "_dt0.15"
+
+
+def test_a_controller_run_on_the_fixed_steps_path_is_the_fixed_step_run_through_its_static_point(tmp_path):
+    """The premise of the adoption, on the tiny demo scene: the controller with dt_max = 1 s
+    that never grows its step (no step is easy) and the same scene with dt_max = dt_initial
+    (the fixed step) compute the same history through the static point (fixed_step_path), to
+    round-off; so does the summary read from them."""
+    from conftest import assert_same_history, demo_scene
+    from mfemcontact.io.summary import summary_row
+    from mfemcontact.runner import run_contact
+
+    st = _driver()
+    base = {"loading.shear_distance": 0.8e-3, "discretisation.rim_element_size": 0.4e-3,
+            "solver.newton_forcing": 0.0, "loading.dt_initial": 0.5, "loading.dt_release": 0.1,
+            "solver.easy_iterations": 0, "output.checkpoint": False}
+    runs = {}
+    for name, dt_max in (("controller", 1.0), ("fixed", 0.5)):
+        (tmp_path / name).mkdir()
+        scene = demo_scene(tmp_path / name, f"adopt_{name}", {**base, "loading.dt_max": dt_max})
+        assert run_contact(scene, tmp_path / name / "run", progress=False).status == "ok"
+        runs[name] = read_history(tmp_path / name / "run" / "history.csv")
+    end, why = st.fixed_step_path(runs["controller"], 0.5, 0.1, 0)
+    assert why == "" and end is not None and any(r["dt"] == 0.1 for r in runs["controller"][:end + 1])
+    for name in runs:
+        write_table(tmp_path / f"{name}.csv", runs[name][:end + 1], HISTORY_COLUMNS)
+    assert_same_history(tmp_path / "controller.csv", tmp_path / "fixed.csv", rtol=1e-10)
+    a, b = (summary_row(runs[n], 0.27, "neohookean") for n in ("controller", "fixed"))
+    assert a["ds"] == pytest.approx(b["ds"], rel=1e-10) and a["Qs"] == pytest.approx(b["Qs"], rel=1e-10)
