@@ -204,8 +204,9 @@ def adopt_controller_run(folder: Path, scene, src: Path, src_scene, dt: float) -
     if not finished(src, src_scene):
         return f"no finished run of the controller's scene in {src}"
     a, b = fingerprint_of_dict(scene.to_dict()), fingerprint_of_dict(src_scene.to_dict())
-    for k in STEP_FIELDS:
-        a.get("loading", {}).pop(k, None), b.get("loading", {}).pop(k, None)
+    for d in (a, b):
+        for k in STEP_FIELDS:
+            d.get("loading", {}).pop(k, None)
     if a != b or src_scene.loading.dt_initial != scene.loading.dt_initial \
             or src_scene.loading.dt_release != scene.loading.dt_release:
         return "the scenes differ in more than the largest step"
