@@ -141,10 +141,10 @@ def test_a_killed_case_resumes_and_a_checkpoint_of_another_scene_runs_afresh(tmp
 def test_a_finished_resolution_run_of_the_same_scene_is_adopted_not_run(tmp_path, monkeypatch):
     import json
 
+    st = _driver()  # (puts drivers/ on the path)
     import resolution_study as rs
     import sphere_shear
 
-    st = _driver()
     monkeypatch.setattr(sphere_shear, "run", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("ran")))
     runs, out = tmp_path / "resolution", tmp_path / "sphere"
     scene = st.study_scene(0.27, "neo-hookean", mesh="p1x1")
