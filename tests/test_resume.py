@@ -310,6 +310,7 @@ def test_a_run_that_stops_on_a_failed_step_leaves_it_for_diagnosis(tiny, tmp_pat
     assert tool.main([str(scene_path), str(out), "--failed", "--iterations", "5"]) == 0
     printed = capsys.readouterr().out
     assert "the failed step's attempt 0" in printed and "injected" in printed and "smallest |eigenvalue|" in printed
+    assert "smallest element-centre J" in printed and "Newton step from a double LU" in printed
     assert tool.main([str(scene_path), str(out), "--failed", str(n)]) == 2  # no such attempt: one error line
     monkeypatch.setattr(runner, "linear_solver", real)
     res = run_contact(scene, out, resume=True, progress=False)

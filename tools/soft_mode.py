@@ -38,6 +38,7 @@ import scipy.sparse.linalg as spla
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mfemcontact.errors import InputError  # noqa: E402
+from mfemcontact.fem.fields import element_centre_F  # noqa: E402
 from mfemcontact.io import checkpoint as ckpt  # noqa: E402
 from mfemcontact.io.scene import load_scene, parse_override  # noqa: E402
 from mfemcontact.problems.contact_problem import Step  # noqa: E402
@@ -76,6 +77,25 @@ def failed_attempt(run: Path, k: int, t: float):
             f"{'' if bool(f[f'area_tangent_{k}']) else ', matrix without dA/du'}: {f[f'reason_{k}']}")
     return (dt, np.asarray(f[f"x_{k}"], float), float(f[f"rho_T_scale_{k}"]), bool(f[f"area_tangent_{k}"]),
             what)
+
+
+def newton_step(prob, jac, R) -> dict:
+    """The Newton step of the condensed matrix by SuperLU in double precision (the one the
+    linear solver's factorisation approximates): |du|_inf (m), the surface node where it is
+    largest, the share of |du|^2 on the contact surface, |d lambda|_inf (Pa); ``solved`` False
+    with the error when the LU finds the matrix singular."""
+    try:
+        du = spla.splu(jac.matrix.tocsc()).solve(jac.rhs(R))
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        return dict(solved=False, error=str(exc), du_inf=np.nan, du_node=-1, du_surface_share=np.nan,
+                    dlam_inf=np.nan)
+    dx = jac.expand(du, R)
+    full = prob.M_full @ du
+    surf = np.linalg.norm(full[prob.surface.vdofs], axis=1)
+    o = prob.block_offsets
+    return dict(solved=True, error="", du_inf=float(np.abs(full).max()), du_node=int(surf.argmax()),
+                du_surface_share=float((surf ** 2).sum() / max((full ** 2).sum(), 1e-300)),
+                dlam_inf=float(np.abs(dx[o[1]:o[3]]).max()) if o[3] > o[1] else 0.0)
 
 
 def jacobi_scaled(J):
@@ -146,6 +166,7 @@ def main(argv=None) -> int:
     J = jac.matrix
     S, dscale = jacobi_scaled(J)
     lam, y = softest_mode(S, a.iterations)
+    step = newton_step(prob, jac, R)
     v = dscale * y
     v /= np.linalg.norm(v)
     full = prob.M_full @ v  # (the condensed unknowns are those of M: true displacements, then w)
@@ -161,6 +182,11 @@ def main(argv=None) -> int:
     print(f"{a.run}: d = {L.shear_velocity * t * 1e3:.4f} mm, next step dt = {dt:.3g} s; {J.shape[0]} unknowns")
     print(f"  smallest |eigenvalue| of J u = lambda |diag J| u: {abs(lam):.3e} (1 for a diagonal matrix); "
           f"{share:.0%} of the mode's displacement on the contact surface, w share {abs(v[-1]):.2e}; |r| = {np.abs(R).max():.2e}")
+    Jel = np.linalg.det(element_centre_F(prob.body, prob.body.prolong(prob.displacement(x))))
+    print(f"  smallest element-centre J {Jel.min():.4f} (element {int(Jel.argmin())}); Newton step from a double "
+          f"LU: |du|_inf = {step['du_inf']:.3e} m at surface node {step['du_node']} "
+          f"({step['du_surface_share']:.0%} of |du|^2 on the contact surface), |dlambda|_inf = {step['dlam_inf']:.3e} Pa"
+          + ("" if step["solved"] else f" (LU: {step['error']})"))
     names = {0: "open", 1: "stick", 2: "slip", 3: "decaying"}
     for k in np.argsort(mode)[::-1][:a.top]:
         p = Xc[k, :2] - centre
