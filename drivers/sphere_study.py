@@ -195,7 +195,8 @@ def adopt_controller_run(folder: Path, scene, src: Path, src_scene, dt: float) -
     shear step of the p1x1 study was 0.15 s).  Its folder is copied without the checkpoint;
     its run.json keeps the scene that ran and adds ``adopted_as`` (``scene``, which
     :func:`finished` accepts) and ``adopted_from`` (the folder, the row through which the runs
-    are the same).  Returns "" when adopted, else why not."""
+    are the same); a partial run of ``scene`` in ``folder`` is removed first.  Returns "" when
+    adopted, else why not."""
     import shutil
 
     from mfemcontact.io.checkpoint import fingerprint_of_dict
@@ -214,6 +215,9 @@ def adopt_controller_run(folder: Path, scene, src: Path, src_scene, dt: float) -
                                scene.solver.easy_iterations)
     if end is None:
         return why
+    for old in folder.glob("*") if folder.exists() else ():  # a partial run of this scene: replaced
+        if old.name != ".running.lock":
+            shutil.rmtree(old) if old.is_dir() else old.unlink()
     shutil.copytree(src, folder, dirs_exist_ok=True,
                     ignore=shutil.ignore_patterns("checkpoint*", ".running.lock", "error.txt"))
     info = json.loads((src / "run.json").read_text())

@@ -381,10 +381,15 @@ def test_with_a_fixed_step_the_controllers_run_of_that_path_is_adopted_with_its_
                                                       .to_dict())))
         (src / "checkpoint.npz").write_text("x")
     cases = [(0.27, "neo-hookean"), (0.27, "linear")]
+    partial = st.case_dir(out, 0.27, "neo-hookean") / "surface"  # a killed fixed-step run: replaced
+    partial.mkdir(parents=True)
+    (partial / "step_0099.npz").write_text("x")
+    (partial.parent / "checkpoint.npz").write_text("x")
     st.run_cases(cases, out, mesh="p1x1", runs=tmp_path / "none", dt=0.15, controller_out=ctl)
     nh, lin = st.case_dir(out, 0.27, "neo-hookean"), st.case_dir(out, 0.27, "linear")
     fixed = st.study_scene(0.27, "neo-hookean", mesh="p1x1", dt=0.15)
     assert st.finished(nh, fixed) and not (nh / "checkpoint.npz").exists()
+    assert not (nh / "surface").exists() and (nh / ".running.lock").exists()
     assert not st.finished(nh, st.study_scene(0.27, "neo-hookean", mesh="p1x1", dt=0.075))
     info = json.loads((nh / "run.json").read_text())
     assert info["scene"]["loading"]["dt_max"] != 0.15 and info["adopted_as"]["loading"]["dt_max"] == 0.15
