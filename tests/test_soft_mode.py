@@ -29,3 +29,14 @@ def test_jacobi_scaling_removes_the_units_of_the_rows():
     K2 = np.diag([1e9, 1.0]) @ K
     lam2 = np.sort(np.linalg.eigvals(tool.jacobi_scaled(sp.csr_matrix(K2))[0].toarray()).real)
     np.testing.assert_allclose(lam2, lam, rtol=1e-12)
+
+
+def test_the_scaled_factorisation_solves_the_unscaled_system():
+    """newton_step solves J du = b with the factors of D J D: du = D (D J D)^-1 D b."""
+    import scipy.sparse.linalg as spla
+
+    rng = np.random.default_rng(2)
+    J = sp.csr_matrix(np.diag(rng.uniform(1e-3, 1e6, 30)) + 0.01 * rng.standard_normal((30, 30)))
+    S, d = script_module("tools/soft_mode.py").jacobi_scaled(J)
+    b = rng.standard_normal(30)
+    np.testing.assert_allclose(d * spla.splu(S.tocsc()).solve(d * b), spla.spsolve(J.tocsc(), b), rtol=1e-9)

@@ -79,21 +79,17 @@ def failed_attempt(run: Path, k: int, t: float):
             what)
 
 
-def newton_step(prob, jac, R) -> dict:
-    """The Newton step of the condensed matrix by SuperLU in double precision (the one the
-    linear solver's factorisation approximates): |du|_inf (m), the surface node where it is
-    largest, the share of |du|^2 on the contact surface, |d lambda|_inf (Pa); ``solved`` False
-    with the error when the LU finds the matrix singular."""
-    try:
-        du = spla.splu(jac.matrix.tocsc()).solve(jac.rhs(R))
-    except RuntimeError as exc:  # "Factor is exactly singular"
-        return dict(solved=False, error=str(exc), du_inf=np.nan, du_node=-1, du_surface_share=np.nan,
-                    dlam_inf=np.nan)
+def newton_step(prob, jac, R, lu, d) -> dict:
+    """The Newton step of the condensed matrix J in double precision (the step the linear
+    solver's factorisation approximates), from ``lu``, the SuperLU factors of D J D with
+    D = diag(d) (:func:`jacobi_scaled`): |du|_inf (m), the surface node where it is largest,
+    the share of |du|^2 on the contact surface, |d lambda|_inf (Pa)."""
+    du = d * lu.solve(d * jac.rhs(R))
     dx = jac.expand(du, R)
     full = prob.M_full @ du
     surf = np.linalg.norm(full[prob.surface.vdofs], axis=1)
     o = prob.block_offsets
-    return dict(solved=True, error="", du_inf=float(np.abs(full).max()), du_node=int(surf.argmax()),
+    return dict(du_inf=float(np.abs(full).max()), du_node=int(surf.argmax()),
                 du_surface_share=float((surf ** 2).sum() / max((full ** 2).sum(), 1e-300)),
                 dlam_inf=float(np.abs(dx[o[1]:o[3]]).max()) if o[3] > o[1] else 0.0)
 
@@ -107,9 +103,10 @@ def jacobi_scaled(J):
     return (D @ J @ D).tocsr(), d
 
 
-def softest_mode(J, iterations: int = 30, seed: int = 0):
-    """(eigenvalue of smallest modulus, its unit vector) of the sparse matrix J by inverse iteration."""
-    lu = spla.splu(J.tocsc())
+def softest_mode(J, iterations: int = 30, seed: int = 0, lu=None):
+    """(eigenvalue of smallest modulus, its unit vector) of the sparse matrix J by inverse
+    iteration (``lu``: J's SuperLU factorisation, made here when not given)."""
+    lu = spla.splu(J.tocsc()) if lu is None else lu
     v = np.random.default_rng(seed).standard_normal(J.shape[0])
     v /= np.linalg.norm(v)
     lam = np.nan
@@ -165,8 +162,13 @@ def main(argv=None) -> int:
     R, jac = prob.linearise(x)
     J = jac.matrix
     S, dscale = jacobi_scaled(J)
-    lam, y = softest_mode(S, a.iterations)
-    step = newton_step(prob, jac, R)
+    try:
+        lu = spla.splu(S.tocsc())
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        print(f"{a.run}: the Jacobi-scaled Newton matrix is singular to SuperLU ({exc})")
+        return 1
+    lam, y = softest_mode(S, a.iterations, lu=lu)
+    step = newton_step(prob, jac, R, lu, dscale)
     v = dscale * y
     v /= np.linalg.norm(v)
     full = prob.M_full @ v  # (the condensed unknowns are those of M: true displacements, then w)
@@ -185,8 +187,7 @@ def main(argv=None) -> int:
     Jel = np.linalg.det(element_centre_F(prob.body, prob.body.prolong(prob.displacement(x))))
     print(f"  smallest element-centre J {Jel.min():.4f} (element {int(Jel.argmin())}); Newton step from a double "
           f"LU: |du|_inf = {step['du_inf']:.3e} m at surface node {step['du_node']} "
-          f"({step['du_surface_share']:.0%} of |du|^2 on the contact surface), |dlambda|_inf = {step['dlam_inf']:.3e} Pa"
-          + ("" if step["solved"] else f" (LU: {step['error']})"))
+          f"({step['du_surface_share']:.0%} of |du|^2 on the contact surface), |dlambda|_inf = {step['dlam_inf']:.3e} Pa")
     names = {0: "open", 1: "stick", 2: "slip", 3: "decaying"}
     for k in np.argsort(mode)[::-1][:a.top]:
         p = Xc[k, :2] - centre
