@@ -316,3 +316,24 @@ def test_a_run_that_stops_on_a_failed_step_leaves_it_for_diagnosis(tiny, tmp_pat
     res = run_contact(scene, out, resume=True, progress=False)
     assert res.status == "ok" and not (out / checkpoint.FAILED_STEP).exists()
     assert tool.main([str(scene_path), str(out), "--failed"]) == 2
+
+
+def test_newton_trace_solves_the_next_step_from_the_checkpoint(tiny, tmp_path, capsys):
+    """tools/newton_trace.py on the finished tiny run: the next shear step from its checkpoint
+    converges, one line per iteration, the CSV has them; a run without a checkpoint is one
+    error line."""
+    import csv as _csv
+
+    from conftest import script_module
+
+    scene_path, ref = tiny
+    tool = script_module("tools/newton_trace.py")
+    out = tmp_path / "trace.csv"
+    assert tool.main([str(scene_path), str(ref), "--dt", "0.2", "--csv", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "converged" in printed and "  it  1  |r|" in printed
+    rows = list(_csv.DictReader(open(out)))
+    assert rows and float(rows[-1]["residual"]) < float(rows[0]["residual"])
+    assert all(int(r["changed"]) == (len(r["nodes"].split(";")) if r["nodes"] else 0) for r in rows)
+    assert tool.main([str(scene_path), str(tmp_path)]) == 2
+    assert "no checkpoint.npz" in capsys.readouterr().err

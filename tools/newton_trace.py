@@ -1,0 +1,115 @@
+#!/usr/bin/env python
+"""The Newton iterations of a run's next shear step, traced: where a step that crawls or
+fails spends its iterations.
+
+    python tools/newton_trace.py scenes/stability/hard_experiment_fine.toml runs/stability/hard_experiment_fine
+    python tools/newton_trace.py scenes/stability/nu_0.4999.toml runs/stability/nu_0.4999 --dt 0.3 --csv trace.csv
+
+Rebuilds the scene's contact problem at the run's last checkpoint (as tools/soft_mode.py:
+displacements, multipliers, contact states, rho_T scale), sets the next shear step (``--dt``,
+default the step controller's next step) and runs one Newton solve of it with the scene's
+options, the exact matrix and no fallback (the first attempt of the step,
+``problems.friction_bound``). Printed per iteration: the residual norm (N), the line-search
+step, and the contact nodes whose state (open, stick, slip, decaying) changed from the
+previous iterate, with where they are (x/R, y/R from the contact centroid over the largest
+contact radius, reference positions; the plate moves in +x). Semi-smooth Newton cycling shows
+as the same few nodes flipping back and forth while the residual stalls. ``--csv`` writes the
+same per iteration (the changed nodes as ``from>to@x/R,y/R`` separated by ``;``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from mfemcontact.errors import InputError  # noqa: E402
+from mfemcontact.io import checkpoint as ckpt  # noqa: E402
+from mfemcontact.io.scene import load_scene, parse_override  # noqa: E402
+from mfemcontact.problems.contact_problem import Step  # noqa: E402
+from mfemcontact.runner import linear_solver, newton_options  # noqa: E402
+from mfemcontact.solvers import newton  # noqa: E402
+from soft_mode import restore  # noqa: E402
+
+NAMES = {0: "open", 1: "stick", 2: "slip", 3: "decay"}
+
+
+def trace_step(prob, x0: np.ndarray, solve, options) -> tuple[newton.NewtonResult, list[np.ndarray]]:
+    """Newton on ``prob`` from x0, and the node states (``evaluate()["state"]``) of every
+    iterate it linearised at, the start first."""
+    states = []
+    linearise = prob.linearise
+
+    def recording(x):
+        states.append(np.asarray(prob.evaluate(x)["state"]).copy())
+        return linearise(x)
+
+    prob.linearise = recording
+    try:
+        res = newton.solve(prob, x0, solve, options)
+    finally:
+        del prob.linearise  # back to the class's method
+    return res, states
+
+
+def changes(before: np.ndarray, after: np.ndarray, where: np.ndarray) -> list[str]:
+    """``from>to@x/R,y/R`` of every node whose state differs (``where``: (n, 2) positions)."""
+    return [f"{NAMES.get(int(before[j]), '?')}>{NAMES.get(int(after[j]), '?')}@{where[j, 0]:+.2f},{where[j, 1]:+.2f}"
+            for j in np.flatnonzero(before != after)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scene", type=Path)
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--set", action="append", default=[], help="scene overrides of the run (key=value)")
+    ap.add_argument("--dt", type=float, help="the step to solve, s (default: the controller's next)")
+    ap.add_argument("--show", type=int, default=6, help="changed nodes to print per iteration")
+    ap.add_argument("--csv", type=Path)
+    a = ap.parse_args(argv)
+    try:
+        scene = load_scene(a.scene).with_overrides(dict(parse_override(s) for s in a.set))
+        prob, ck = restore(scene, a.run)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if str(ck["phase"]) != "shear":
+        print("error: the checkpoint is not in the shear phase", file=sys.stderr)
+        return 2
+    L = scene.loading
+    t = float(ck["t"])
+    dt = a.dt if a.dt is not None else float(ckpt.controller(ck).h)
+    prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
+    prob.use_condensed(True)
+    x0 = np.asarray(ck["x"], dtype=float)
+    X = prob.surface.X[:, :2]
+    inc = np.asarray(prob.evaluate(x0)["state"]) > 0
+    centre = X[inc].mean(0)
+    where = (X - centre) / float(np.hypot(*(X[inc] - centre).T).max())
+    res, states = trace_step(prob, x0, linear_solver(scene, prob), newton_options(scene))
+    print(f"{a.run}: d = {L.shear_velocity * t * 1e3:.4f} mm, step dt = {dt:.3g} s, rho_T x "
+          f"{float(ck.get('rho_T_scale') or 1.0):g}: " + ("converged" if res.converged else res.reason)
+          + f" ({res.iterations} iterations)")
+    rows = []
+    for k, e in enumerate(res.log):
+        moved = changes(states[k], states[k + 1], where) if k + 1 < len(states) else []
+        rows.append(dict(iteration=e["iteration"], residual=e["residual"], step=e["step"], changed=len(moved),
+                         nodes=";".join(moved)))
+        print(f"  it {e['iteration']:2d}  |r| {e['residual']:.3e}  step {e['step']:.4g}  changed {len(moved)}"
+              + (": " + " ".join(moved[:a.show]) if moved else ""))
+    if a.csv:
+        with open(a.csv, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=["iteration", "residual", "step", "changed", "nodes"])
+            w.writeheader()
+            w.writerows(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
