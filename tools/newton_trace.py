@@ -29,13 +29,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from mfemcontact.errors import InputError  # noqa: E402
-from mfemcontact.io import checkpoint as ckpt  # noqa: E402
-from mfemcontact.io.scene import load_scene, parse_override  # noqa: E402
-from mfemcontact.problems.contact_problem import Step  # noqa: E402
 from mfemcontact.runner import linear_solver, newton_options  # noqa: E402
 from mfemcontact.solvers import newton  # noqa: E402
-from soft_mode import restore  # noqa: E402
+from soft_mode import open_run, run_arguments, set_shear_step  # noqa: E402
 
 NAMES = {0: "open", 1: "stick", 2: "slip", 3: "decay"}
 
@@ -66,26 +62,14 @@ def changes(before: np.ndarray, after: np.ndarray, where: np.ndarray) -> list[st
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scene", type=Path)
-    ap.add_argument("run", type=Path)
-    ap.add_argument("--set", action="append", default=[], help="scene overrides of the run (key=value)")
-    ap.add_argument("--dt", type=float, help="the step to solve, s (default: the controller's next)")
+    run_arguments(ap, "solve")
     ap.add_argument("--show", type=int, default=6, help="changed nodes to print per iteration")
     ap.add_argument("--csv", type=Path)
     a = ap.parse_args(argv)
-    try:
-        scene = load_scene(a.scene).with_overrides(dict(parse_override(s) for s in a.set))
-        prob, ck = restore(scene, a.run)
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    if (opened := open_run(a)) is None:
         return 2
-    if str(ck["phase"]) != "shear":
-        print("error: the checkpoint is not in the shear phase", file=sys.stderr)
-        return 2
-    L = scene.loading
-    t = float(ck["t"])
-    dt = a.dt if a.dt is not None else float(ckpt.controller(ck).h)
-    prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
+    scene, prob, ck, t, dt = opened
+    set_shear_step(prob, scene, t, dt)
     prob.use_condensed(True)
     x0 = np.asarray(ck["x"], dtype=float)
     X = prob.surface.X[:, :2]
@@ -93,7 +77,7 @@ def main(argv=None) -> int:
     centre = X[inc].mean(0)
     where = (X - centre) / float(np.hypot(*(X[inc] - centre).T).max())
     res, states = trace_step(prob, x0, linear_solver(scene, prob), newton_options(scene))
-    print(f"{a.run}: d = {L.shear_velocity * t * 1e3:.4f} mm, step dt = {dt:.3g} s, rho_T x "
+    print(f"{a.run}: d = {scene.loading.shear_velocity * t * 1e3:.4f} mm, step dt = {dt:.3g} s, rho_T x "
           f"{float(ck.get('rho_T_scale') or 1.0):g}: " + ("converged" if res.converged else res.reason)
           + f" ({res.iterations} iterations)")
     rows = []

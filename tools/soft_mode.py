@@ -59,6 +59,41 @@ def restore(scene, run: Path):
     return prob, ck
 
 
+def restore_shear(scene_path: Path, overrides: list[str], run: Path, dt: float | None):
+    """(scene, problem, checkpoint, t, dt) of a run's last checkpoint in the shear: the scene
+    file with its ``key=value`` overrides, the state restored (:func:`restore`), the time t (s)
+    and the step dt (s; None: the step controller's next).  InputError for a bad scene, a
+    missing checkpoint or one that is not in the shear phase."""
+    scene = load_scene(scene_path).with_overrides(dict(parse_override(s) for s in overrides))
+    prob, ck = restore(scene, run)
+    if str(ck["phase"]) != "shear":
+        raise InputError("run", str(run), "its checkpoint is not in the shear phase")
+    return scene, prob, ck, float(ck["t"]), (dt if dt is not None else float(ckpt.controller(ck).h))
+
+
+def run_arguments(ap, dt_help: str) -> None:
+    """The arguments naming a run and its next step: scene, run folder, --set, --dt."""
+    ap.add_argument("scene", type=Path)
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--set", action="append", default=[], help="scene overrides of the run (key=value)")
+    ap.add_argument("--dt", type=float, help=f"the step to {dt_help}, s (default: the controller's next)")
+
+
+def open_run(a):
+    """:func:`restore_shear` of the parsed :func:`run_arguments`, or None after one error line."""
+    try:
+        return restore_shear(a.scene, a.set, a.run, a.dt)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return None
+
+
+def set_shear_step(prob, scene, t: float, dt: float) -> None:
+    """The shear step from time t (s) to t + dt: the plate at V (t + dt), the normal load P."""
+    L = scene.loading
+    prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
+
+
 def failed_attempt(run: Path, k: int, t: float):
     """(dt, iterate, rho_T scale, area tangent, description) of attempt ``k`` of the last failed
     step of ``run`` (its ``failed_step.npz``), checked to start from the checkpoint's time t."""
@@ -119,10 +154,7 @@ def softest_mode(J, iterations: int = 30, seed: int = 0, lu=None):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scene", type=Path)
-    ap.add_argument("run", type=Path)
-    ap.add_argument("--set", action="append", default=[], help="scene overrides of the run (key=value)")
-    ap.add_argument("--dt", type=float, help="the step to linearise for, s (default: the controller's next)")
+    run_arguments(ap, "linearise for")
     ap.add_argument("--iterations", type=int, default=30)
     ap.add_argument("--top", type=int, default=10, help="surface nodes to list")
     ap.add_argument("--npz", type=Path)
@@ -132,18 +164,11 @@ def main(argv=None) -> int:
     ap.add_argument("--no-area-tangent", action="store_true",
                     help="leave the tributary-area term t dA/du out of the matrix (the load stiffness of the slip forces)")
     a = ap.parse_args(argv)
-    try:
-        scene = load_scene(a.scene).with_overrides(dict(parse_override(s) for s in a.set))
-        prob, ck = restore(scene, a.run)
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    opened = open_run(a)
+    if opened is None:
         return 2
+    scene, prob, ck, t, dt = opened
     L = scene.loading
-    t = float(ck["t"])
-    dt = a.dt if a.dt is not None else float(ckpt.controller(ck).h)
-    if str(ck["phase"]) != "shear":
-        print("error: the checkpoint is not in the shear phase", file=sys.stderr)
-        return 2
     x = np.asarray(ck["x"], dtype=float)
     area_tangent = not a.no_area_tangent
     if a.failed is not None:
@@ -156,7 +181,7 @@ def main(argv=None) -> int:
         prob.set_augmentation(rho_T=scale * prob.rho_T / float(ck.get("rho_T_scale") or 1.0))
         area_tangent = area_tangent and not a.no_area_tangent
         print(f"the failed step's attempt {a.failed}: {what}")
-    prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
+    set_shear_step(prob, scene, t, dt)
     prob.use_condensed(True)
     prob.use_area_tangent(area_tangent)
     R, jac = prob.linearise(x)
