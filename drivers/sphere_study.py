@@ -146,10 +146,6 @@ def adopt_resolution_run(folder: Path, scene, load: float, mesh: str, runs: Path
     return True
 
 
-#: the scene fields a fixed shear step changes (resolution_study.Case.overrides with dt)
-STEP_FIELDS = ("dt_initial", "dt_max", "dt_release")
-
-
 def fixed_step_path(rows: list[dict], dt: float, dt_release: float, easy_iterations: int) -> tuple[int | None, str]:
     """Did a run of the step controller (its history ``rows``) step exactly as the fixed step
     ``dt`` would have, up to its static point?  (row, "") when so, row being the history row
@@ -190,7 +186,7 @@ def fixed_step_path(rows: list[dict], dt: float, dt_release: float, easy_iterati
 def adopt_controller_run(folder: Path, scene, src: Path, src_scene, dt: float) -> str:
     """With every shear step fixed at ``dt`` (``--dt``): the study's run of the same case with the
     controller's steps (``src``, finished, of ``src_scene``) is adopted when the two scenes
-    differ only in the step fields (:data:`STEP_FIELDS`) and the controller stepped exactly as
+    differ only in the largest step (``loading.dt_max``) and the controller stepped exactly as
     the fixed step would have up to the static point (:func:`fixed_step_path`; at 0.27 N every
     shear step of the p1x1 study was 0.15 s).  Its folder is copied without the checkpoint;
     its run.json keeps the scene that ran and adds ``adopted_as`` (``scene``, which
@@ -206,18 +202,18 @@ def adopt_controller_run(folder: Path, scene, src: Path, src_scene, dt: float) -
         return f"no finished run of the controller's scene in {src}"
     a, b = fingerprint_of_dict(scene.to_dict()), fingerprint_of_dict(src_scene.to_dict())
     for d in (a, b):
-        for k in STEP_FIELDS:
-            d.get("loading", {}).pop(k, None)
-    if a != b or src_scene.loading.dt_initial != scene.loading.dt_initial \
-            or src_scene.loading.dt_release != scene.loading.dt_release:
+        d.get("loading", {}).pop("dt_max", None)
+    if a != b:
         return "the scenes differ in more than the largest step"
     end, why = fixed_step_path(read_history(src / "history.csv"), dt, scene.loading.dt_release,
                                scene.solver.easy_iterations)
     if end is None:
         return why
     for old in folder.glob("*") if folder.exists() else ():  # a partial run of this scene: replaced
-        if old.name != ".running.lock":
-            shutil.rmtree(old) if old.is_dir() else old.unlink()
+        if old.is_dir():
+            shutil.rmtree(old)
+        elif old.name != ".running.lock":
+            old.unlink()
     shutil.copytree(src, folder, dirs_exist_ok=True,
                     ignore=shutil.ignore_patterns("checkpoint*", ".running.lock", "error.txt"))
     info = json.loads((src / "run.json").read_text())
@@ -566,8 +562,9 @@ def main(argv=None) -> int:
     cases = [(load, model) for load in args.loads for model in args.models]
     tag = "" if args.friction == "tresca" else "_" + args.friction.replace("-", "_")
     stag, steps = step_suffix(args.mesh, args.step_travel, args.dt)
-    mtag = ("" if args.mesh == STUDY_MESH else f"_{args.mesh}") + stag
-    controller = tag + mtag[:len(mtag) - len(stag)] + step_suffix(args.mesh, None, 0.0)[0]
+    meshtag = "" if args.mesh == STUDY_MESH else f"_{args.mesh}"
+    mtag = meshtag + stag
+    controller = tag + meshtag + step_suffix(args.mesh, None, 0.0)[0]  # the controller's runs (--dt adopts)
     tag += mtag
     args.out = args.out or str(ROOT / "results" / f"sphere{tag}")
     args.summary = args.summary or str(ROOT / "results" / f"summary{tag}.csv")

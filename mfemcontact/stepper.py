@@ -410,12 +410,10 @@ class Stepper:
 
         if self.last_failure is None:
             return None
-        inc, res = self.last_failure
-        attempts = res.failures or [dict(rho_T_scale=self.state.rho_T_scale, area_tangent=True,
-                                         reason=res.reason, x=res.x)]
+        inc, res = self.last_failure  # (friction_bound.solve lists every failed attempt)
         data = dict(format=ckpt.FORMAT, t=float(inc.t), dt=float(inc.dt), d=float(inc.d), where=inc.where,
-                    reason=res.reason, attempts=len(attempts))
-        for k, a in enumerate(attempts):
+                    reason=res.reason, attempts=len(res.failures))
+        for k, a in enumerate(res.failures):
             data.update({f"x_{k}": np.asarray(a["x"], float), f"rho_T_scale_{k}": float(a["rho_T_scale"]),
                          f"area_tangent_{k}": bool(a["area_tangent"]), f"reason_{k}": a["reason"]})
         ckpt.write(path, data)

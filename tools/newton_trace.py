@@ -31,9 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from mfemcontact.runner import linear_solver, newton_options  # noqa: E402
 from mfemcontact.solvers import newton  # noqa: E402
-from soft_mode import open_run, run_arguments, set_shear_step  # noqa: E402
-
-NAMES = {0: "open", 1: "stick", 2: "slip", 3: "decay"}
+from soft_mode import STATE_NAMES, open_run, run_arguments, set_shear_step  # noqa: E402
 
 
 def trace_step(prob, x0: np.ndarray, solve, options) -> tuple[newton.NewtonResult, list[np.ndarray]]:
@@ -56,7 +54,8 @@ def trace_step(prob, x0: np.ndarray, solve, options) -> tuple[newton.NewtonResul
 
 def changes(before: np.ndarray, after: np.ndarray, where: np.ndarray) -> list[str]:
     """``from>to@x/R,y/R`` of every node whose state differs (``where``: (n, 2) positions)."""
-    return [f"{NAMES.get(int(before[j]), '?')}>{NAMES.get(int(after[j]), '?')}@{where[j, 0]:+.2f},{where[j, 1]:+.2f}"
+    return [f"{STATE_NAMES.get(int(before[j]), '?')}>{STATE_NAMES.get(int(after[j]), '?')}"
+            f"@{where[j, 0]:+.2f},{where[j, 1]:+.2f}"
             for j in np.flatnonzero(before != after)]
 
 

@@ -41,8 +41,13 @@ from mfemcontact.errors import InputError  # noqa: E402
 from mfemcontact.fem.fields import element_centre_F  # noqa: E402
 from mfemcontact.io import checkpoint as ckpt  # noqa: E402
 from mfemcontact.io.scene import load_scene, parse_override  # noqa: E402
+from mfemcontact.physics.friction import STATE_DECAY, STATE_OPEN, STATE_SLIP, STATE_STICK  # noqa: E402
 from mfemcontact.problems.contact_problem import Step  # noqa: E402
 from mfemcontact.runner import problem_at_checkpoint  # noqa: E402
+
+
+#: the contact node states of ``ContactProblem.evaluate()["state"]`` by name
+STATE_NAMES = {STATE_OPEN: "open", STATE_STICK: "stick", STATE_SLIP: "slip", STATE_DECAY: "decay"}
 
 
 def restore(scene, run: Path):
@@ -213,10 +218,9 @@ def main(argv=None) -> int:
     print(f"  smallest element-centre J {Jel.min():.4f} (element {int(Jel.argmin())}); Newton step from a double "
           f"LU: |du|_inf = {step['du_inf']:.3e} m at surface node {step['du_node']} "
           f"({step['du_surface_share']:.0%} of |du|^2 on the contact surface), |dlambda|_inf = {step['dlam_inf']:.3e} Pa")
-    names = {0: "open", 1: "stick", 2: "slip", 3: "decaying"}
     for k in np.argsort(mode)[::-1][:a.top]:
         p = Xc[k, :2] - centre
-        st = names.get(int(state[k]), "?")
+        st = STATE_NAMES.get(int(state[k]), "?")
         print(f"  node {k:7d}: |v| {mode[k] / mode.max():.3f}  r/R {np.hypot(*p) / Rmax:.2f}  x/R {p[0] / Rmax:+.2f}  {st}")
     if a.npz:
         np.savez(a.npz, X=surf.X, mode=mode, state=state, eigenvalue=lam)
