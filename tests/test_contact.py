@@ -224,3 +224,35 @@ def test_patch_test_with_hanging_nodes_on_the_contact_surface(order):
     assert np.unique(masters.indices).size == prob.surface.n
     assert prob.surface.areas(body.X).sum() == pytest.approx(1e-6, rel=1e-13)
     press_and_check_uniform_pressure(prob)
+
+
+def test_held_branch_is_the_law_where_it_agrees_and_the_other_formula_where_it_does_not():
+    """physics.friction.tangential_law with ``held``: holding every node on the branch the law
+    picks changes nothing; holding a sticking node on slip gives the slip row lambda_T - s t
+    and its derivatives, a slipping node on stick the stick row -rho_T g_T, as the law gives
+    for a node on that side of the threshold."""
+    from mfemcontact.physics.friction import tangential_law
+
+    rho, s = 2.0, np.array([1.0, 1.0, 1.0])
+    lam = np.array([[0.3, 0.1], [0.9, 0.2], [0.1, -0.2]])
+    g = np.array([[0.05, 0.0], [0.4, 0.1], [0.0, 0.0]])  # |lhat| = 0.41, 1.70, 0.22
+    branch, decay = np.ones(3, bool), np.zeros((3, 2))
+    free = tangential_law(lam, g, s, rho, branch, decay)
+    assert list(free[1]) == [STATE_STICK, STATE_SLIP, STATE_STICK]
+    same = tangential_law(lam, g, s, rho, branch, decay, held=free[1].astype(np.int8))
+    for a, b in zip(free, same):
+        assert np.array_equal(a, b)
+    swapped = tangential_law(lam, g, s, rho, branch, decay,
+                             held=np.array([STATE_SLIP, STATE_STICK, 0], np.int8))
+    assert list(swapped[1]) == [STATE_SLIP, STATE_STICK, STATE_STICK]
+    lhat = lam[0] + rho * g[0]
+    t = lhat / np.linalg.norm(lhat)
+    assert np.allclose(swapped[0][0], lam[0] - s[0] * t)
+    assert np.allclose(swapped[4][0], -t)
+    k = s[0] / np.linalg.norm(lhat)
+    P = np.eye(2) - np.outer(t, t)
+    assert np.allclose(swapped[2][0], np.eye(2) - k * P) and np.allclose(swapped[3][0], -rho * k * P)
+    assert np.allclose(swapped[0][1], -rho * g[1]) and np.allclose(swapped[3][1], -rho * np.eye(2))
+    assert np.allclose(swapped[2][1], 0.0) and np.allclose(swapped[4][1], 0.0)
+    for a, b in zip(free, swapped):  # the free node is the law's
+        assert np.array_equal(a[2], b[2])

@@ -337,3 +337,26 @@ def test_newton_trace_solves_the_next_step_from_the_checkpoint(tiny, tmp_path, c
     assert all(int(r["changed"]) == (len(r["nodes"].split(";")) if r["nodes"] else 0) for r in rows)
     assert tool.main([str(scene_path), str(tmp_path)]) == 2
     assert "no checkpoint.npz" in capsys.readouterr().err
+
+
+def test_held_branches_find_the_one_consistent_branch(tiny, tmp_path, capsys):
+    """tools/held_branches.py on the finished tiny run's next step, one node held: on the
+    branch the free solution has, the held solution is the step's solution (consistent, its
+    true residual Newton's); on the other branch Newton converges too, but the law wants the
+    node back (so the tool can tell a solution from a held artefact)."""
+    import csv as _csv
+
+    from conftest import script_module
+
+    scene_path, ref = tiny
+    tool = script_module("tools/held_branches.py")
+    out = tmp_path / "held.csv"
+    assert tool.main([str(scene_path), str(ref), "--dt", "0.2", "--nodes", "0,0", "--csv", str(out)]) == 0
+    rows = list(_csv.DictReader(open(out)))
+    assert [r["branch"] for r in rows] == ["stick", "slip"]
+    assert all(r["converged"] == "True" for r in rows)
+    good = [r for r in rows if r["consistent"] == "True"]
+    bad = [r for r in rows if r["consistent"] == "False"]
+    assert len(good) == 1 and len(bad) == 1 and bad[0]["wants"] == good[0]["branch"]
+    assert float(good[0]["true_residual"]) < 1e-6 * float(bad[0]["true_residual"])
+    assert "CONSISTENT" in capsys.readouterr().out

@@ -52,6 +52,15 @@ def trace_step(prob, x0: np.ndarray, solve, options) -> tuple[newton.NewtonResul
     return res, states
 
 
+def contact_positions(prob, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(x/R, y/R of every contact node's reference position from the centroid of the nodes in
+    contact at x, over the largest contact radius; the in-contact mask)."""
+    X = prob.surface.X[:, :2]
+    inc = np.asarray(prob.evaluate(x)["state"]) > 0
+    centre = X[inc].mean(0)
+    return (X - centre) / float(np.hypot(*(X[inc] - centre).T).max()), inc
+
+
 def changes(before: np.ndarray, after: np.ndarray, where: np.ndarray) -> list[str]:
     """``from>to@x/R,y/R`` of every node whose state differs (``where``: (n, 2) positions)."""
     return [f"{STATE_NAMES.get(int(before[j]), '?')}>{STATE_NAMES.get(int(after[j]), '?')}"
@@ -71,10 +80,7 @@ def main(argv=None) -> int:
     set_shear_step(prob, scene, t, dt)
     prob.use_condensed(True)
     x0 = np.asarray(ck["x"], dtype=float)
-    X = prob.surface.X[:, :2]
-    inc = np.asarray(prob.evaluate(x0)["state"]) > 0
-    centre = X[inc].mean(0)
-    where = (X - centre) / float(np.hypot(*(X[inc] - centre).T).max())
+    where, _ = contact_positions(prob, x0)
     res, states = trace_step(prob, x0, linear_solver(scene, prob), newton_options(scene))
     print(f"{a.run}: d = {scene.loading.shear_velocity * t * 1e3:.4f} mm, step dt = {dt:.3g} s, rho_T x "
           f"{float(ck.get('rho_T_scale') or 1.0):g}: " + ("converged" if res.converged else res.reason)

@@ -65,13 +65,16 @@ def slip_limit(law: FrictionLaw, lam_N: np.ndarray, sigma: float, f: float):
 
 
 def tangential_law(lam_T: np.ndarray, g_T: np.ndarray, s: np.ndarray, rho_T: float,
-                   tresca_branch: np.ndarray, lam_decay: np.ndarray):
+                   tresca_branch: np.ndarray, lam_decay: np.ndarray, held: np.ndarray | None = None):
     """Tangential complementarity for all nodes (2 components each).
 
     lam_T, g_T, lam_decay: (n, 2); s: (n,) slip threshold; tresca_branch: (n,)
     bool, True where the node was in contact at the last converged step (Tresca
     stick/slip), False where it was separated (the traction is the prescribed
-    decayed value ``lam_decay``).
+    decayed value ``lam_decay``).  ``held``: (n,) state codes, :data:`STATE_STICK` or
+    :data:`STATE_SLIP` where a Tresca-branch node is held on that branch whatever
+    |lhat| <= s says, 0 where the law decides (a diagnosis of semi-smooth Newton cycling:
+    tools/held_branches.py); a held slip node with lhat = 0 slips along lambda_T.
 
     Returns (C (n,2), state (n,), dC/dlam_T (n,2,2), dC/dg_T (n,2,2), dC/ds (n,2)).
     """
@@ -79,6 +82,10 @@ def tangential_law(lam_T: np.ndarray, g_T: np.ndarray, s: np.ndarray, rho_T: flo
     lhat = lam_T + rho_T * g_T
     norm = np.linalg.norm(lhat, axis=1)
     stick = tresca_branch & (norm <= s)
+    if held is not None:
+        stick = np.where(held == STATE_STICK, tresca_branch, np.where(held == STATE_SLIP, False, stick))
+        lhat = np.where(((held == STATE_SLIP) & (norm == 0.0))[:, None], lam_T, lhat)
+        norm = np.linalg.norm(lhat, axis=1)
     slip = tresca_branch & ~stick
     eye = np.broadcast_to(np.eye(2), (n, 2, 2))
     C = np.where(tresca_branch[:, None], -rho_T * g_T, lam_T - lam_decay)

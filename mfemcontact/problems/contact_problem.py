@@ -84,6 +84,8 @@ class ContactProblem:
         self.tau = regularisation_time
         #: slip threshold per node (Pa) held fixed instead of the law's min(f |t_N|, sigma), or None
         self.frozen_limit = None
+        #: (n_c,) stick/slip branch held per node (physics.friction.tangential_law ``held``), or None
+        self.held_branch = None
         self.surface = ContactSurface(body.fes, body.X, contact_attribute, body.P,
                                       body.true_to_vdof_index() if body.P is not None else None)
         n_true = body.n_true
@@ -158,6 +160,21 @@ class ContactProblem:
         if rho_N is not None:
             self.rho_N = float(rho_N)
         self._cached = None  # a speculative linearisation holds the old parameters
+
+    def hold_branches(self, nodes=(), states=()) -> None:
+        """Hold contact nodes ``nodes`` on the stick/slip branch ``states`` (STATE_STICK or
+        STATE_SLIP each) whatever the iterate says; no arguments: the law decides everywhere
+        again.  A diagnosis of semi-smooth Newton cycling (tools/held_branches.py): with the
+        cycling nodes held the system is smooth and Newton converges, and the true law at
+        that solution says whether the held branches are consistent."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        if nodes.size == 0:
+            self.held_branch = None
+        else:
+            held = np.zeros(self.n_c, dtype=np.int8)
+            held[nodes] = np.asarray(states, dtype=np.int8)
+            self.held_branch = held
+        self._cached = None
 
     def use_area_tangent(self, on: bool = True) -> None:
         """Keep (True, exact Newton) or leave out (False) the tributary-area term of the
@@ -245,7 +262,7 @@ class ContactProblem:
             else:
                 lim, dlim = slip_limit(self.law, lam_N, self.sigma, self.f)
             C_T, tstate, dCT_dlam, dCT_dg, dCT_ds = tangential_law(lam_T, g_T, lim, self.rho_T,
-                                                                    branch, lam_decay)
+                                                                    branch, lam_decay, self.held_branch)
             for comp in (0, 1):
                 sym = self.constrained_T[:, comp]
                 if sym.any():  # u_comp = 0 there: lambda_T,comp = 0 is imposed instead of the law
