@@ -256,3 +256,39 @@ def test_held_branch_is_the_law_where_it_agrees_and_the_other_formula_where_it_d
     assert np.allclose(swapped[2][1], 0.0) and np.allclose(swapped[4][1], 0.0)
     for a, b in zip(free, swapped):  # the free node is the law's
         assert np.array_equal(a[2], b[2])
+
+
+def test_lagged_areas_are_the_committed_states_and_the_matrix_is_exact_for_them(rng):
+    """use_lagged_area: the contact forces act on the committed state's tributary areas, so
+    the residual equals the current-area one where the displacement is the committed one and
+    differs elsewhere; the Newton matrix (no dA/du term) matches finite differences of that
+    residual; the condensed path has the same residual."""
+    prob, x = mixed_state_problem(FrictionLaw.TRESCA, rng)
+    o = prob.block_offsets
+    at_committed = x.copy()  # the committed displacement: x's, moved by 2 um at random
+    at_committed[:o[1]] += 2e-6 * rng.standard_normal(o[1])
+    prob.state.u, prob.state.w = prob.displacement(at_committed), float(at_committed[o[3]])
+    current = prob.residual(x), prob.residual(at_committed)
+    prob.use_lagged_area(True)
+    lagged = prob.residual(x), prob.residual(at_committed)
+    assert np.allclose(lagged[1], current[1], rtol=1e-12, atol=1e-18)
+    assert np.abs(lagged[0][:o[1]] - current[0][:o[1]]).max() > 1e-6 * np.abs(current[0][:o[1]]).max()
+    R, J = prob.linearise(x)
+    assert np.array_equal(R, lagged[0])
+    d = rng.standard_normal(x.size)
+    d[:o[1]] *= 1e-6
+    d[o[1]:o[3]] *= 1e4
+    d[o[3]] *= 1e-6
+    h = 1e-4
+    fd = (prob.residual(x + h * d) - prob.residual(x - h * d)) / (2 * h)
+    Jd = J @ d
+    for k in range(4):
+        blk = slice(o[k], o[k + 1])
+        scale = np.abs(Jd[blk]).max() + 1e-30
+        assert np.abs(fd[blk] - Jd[blk]).max() <= 1e-6 * scale, prob.block_names[k]
+    prob.use_condensed(True)
+    assert np.array_equal(prob.linearise(x)[0], R)
+    prob.use_condensed(False)
+    prob.use_lagged_area(False)
+    _, J_current = prob.linearise(x)
+    assert np.abs(J_current @ d - Jd)[:o[1]].max() > 1e-6 * np.abs(Jd[:o[1]]).max()  # dA/du is gone

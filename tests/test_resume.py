@@ -335,6 +335,8 @@ def test_newton_trace_solves_the_next_step_from_the_checkpoint(tiny, tmp_path, c
     rows = list(_csv.DictReader(open(out)))
     assert rows and float(rows[-1]["residual"]) < float(rows[0]["residual"])
     assert all(int(r["changed"]) == (len(r["nodes"].split(";")) if r["nodes"] else 0) for r in rows)
+    assert tool.main([str(scene_path), str(ref), "--dt", "0.2", "--lagged-area"]) == 0
+    assert "lagged areas" in capsys.readouterr().out
     assert tool.main([str(scene_path), str(tmp_path)]) == 2
     assert "no checkpoint.npz" in capsys.readouterr().err
 
@@ -351,7 +353,7 @@ def test_held_branches_find_the_one_consistent_branch(tiny, tmp_path, capsys):
     scene_path, ref = tiny
     tool = script_module("tools/held_branches.py")
     out = tmp_path / "held.csv"
-    assert tool.main([str(scene_path), str(ref), "--dt", "0.2", "--nodes", "0,0", "--csv", str(out)]) == 0
+    assert tool.main([str(scene_path), str(ref), "--dt", "0.2", "--node=0,0", "--csv", str(out)]) == 0
     rows = list(_csv.DictReader(open(out)))
     assert [r["branch"] for r in rows] == ["stick", "slip"]
     assert all(r["converged"] == "True" for r in rows)

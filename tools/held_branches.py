@@ -3,13 +3,13 @@
 the cycling nodes on some stick/slip branch?
 
     python tools/held_branches.py scenes/stability/hard_experiment_fine.toml runs/stability/hard_experiment_fine --dt 0.3
-    python tools/held_branches.py SCENE RUN --nodes -0.52,0.09 -0.53,0.08 --csv held.csv
+    python tools/held_branches.py SCENE RUN --node=-0.52,0.09 --node=-0.53,0.08 --csv held.csv
 
 From the run's last checkpoint (as tools/newton_trace.py) the next shear step is solved once
 as Newton would (the scene's options, the exact matrix, no fallback); the nodes that flipped
 between stick and slip in its last ``--window`` iterations are the cycling nodes (at most
-``--max-nodes``, most flips first; or give them with ``--nodes`` as x/R,y/R, the nearest contact
-node each).  Then, for every assignment of those nodes to stick or slip
+``--max-nodes``, most flips first; or give them with ``--node=x/R,y/R``, repeated, the nearest
+contact node each).  Then, for every assignment of those nodes to stick or slip
 (``ContactProblem.hold_branches``; every other node follows the law), Newton solves the step
 from the checkpoint: with the branches held the system is smooth and Newton converges
 quadratically.  At each held solution the law is evaluated free again, per held node:
@@ -83,7 +83,8 @@ def held_solve(prob, x0, solve, options, nodes, branches) -> tuple[newton.Newton
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     run_arguments(ap, "solve")
-    ap.add_argument("--nodes", nargs="*", help="the nodes to hold, as x/R,y/R (default: the cycling ones)")
+    ap.add_argument("--node", action="append", dest="nodes",
+                    help="a node to hold, as x/R,y/R (repeat; default: the cycling ones)")
     ap.add_argument("--window", type=int, default=6, help="last iterations in which the cycling nodes flip")
     ap.add_argument("--max-nodes", type=int, default=4, help="at most this many nodes (2^n held solves)")
     ap.add_argument("--csv", type=Path)

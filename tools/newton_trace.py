@@ -4,6 +4,7 @@ fails spends its iterations.
 
     python tools/newton_trace.py scenes/stability/hard_experiment_fine.toml runs/stability/hard_experiment_fine
     python tools/newton_trace.py scenes/stability/nu_0.4999.toml runs/stability/nu_0.4999 --dt 0.3 --csv trace.csv
+    python tools/newton_trace.py SCENE RUN --dt 0.3 --lagged-area
 
 Rebuilds the scene's contact problem at the run's last checkpoint (as tools/soft_mode.py:
 displacements, multipliers, contact states, rho_T scale), sets the next shear step (``--dt``,
@@ -15,6 +16,8 @@ previous iterate, with where they are (x/R, y/R from the contact centroid over t
 contact radius, reference positions; the plate moves in +x). Semi-smooth Newton cycling shows
 as the same few nodes flipping back and forth while the residual stalls. ``--csv`` writes the
 same per iteration (the changed nodes as ``from>to@x/R,y/R`` separated by ``;``).
+``--lagged-area`` solves the step with the contact forces on the committed state's tributary
+areas (``ContactProblem.use_lagged_area``): whether a cycle comes from the dA/du feedback.
 """
 
 from __future__ import annotations
@@ -73,16 +76,19 @@ def main(argv=None) -> int:
     run_arguments(ap, "solve")
     ap.add_argument("--show", type=int, default=6, help="changed nodes to print per iteration")
     ap.add_argument("--csv", type=Path)
+    ap.add_argument("--lagged-area", action="store_true", help="the committed state's tributary areas")
     a = ap.parse_args(argv)
     if (opened := open_run(a)) is None:
         return 2
     scene, prob, ck, t, dt = opened
     set_shear_step(prob, scene, t, dt)
     prob.use_condensed(True)
+    prob.use_lagged_area(a.lagged_area)
     x0 = np.asarray(ck["x"], dtype=float)
     where, _ = contact_positions(prob, x0)
     res, states = trace_step(prob, x0, linear_solver(scene, prob), newton_options(scene))
-    print(f"{a.run}: d = {scene.loading.shear_velocity * t * 1e3:.4f} mm, step dt = {dt:.3g} s, rho_T x "
+    print(f"{a.run}: d = {scene.loading.shear_velocity * t * 1e3:.4f} mm, step dt = {dt:.3g} s, "
+          + ("lagged areas, " if a.lagged_area else "") + "rho_T x "
           f"{float(ck.get('rho_T_scale') or 1.0):g}: " + ("converged" if res.converged else res.reason)
           + f" ({res.iterations} iterations)")
     rows = []

@@ -143,6 +143,10 @@ class ContactProblem:
         #: False: the Newton matrix leaves out the tributary-area term t dA/du of the contact
         #: forces (a modified Newton method; the residual is unchanged; friction_bound.solve)
         self.area_tangent = True
+        #: True: the contact forces act on the tributary areas of the committed state A^i(u_n),
+        #: not the current ones (use_lagged_area); (state, areas) of that state once computed
+        self.lagged_area = False
+        self._lagged = None
 
     def use_condensed(self, on: bool = True) -> None:
         """Return the condensed Newton matrix (displacements and w, multipliers eliminated
@@ -176,6 +180,28 @@ class ContactProblem:
             self.held_branch = held
         self._cached = None
 
+    def use_lagged_area(self, on: bool = True) -> None:
+        """Nodal forces A^i(u_n) lambda^i on the tributary areas of the last committed state
+        (True) instead of the current A^i(u) (False, the model of theory.md section 5.1).
+        Lagged, the areas are constants of the step: no dA/du feedback in the residual or
+        the matrix (which stays exact for that system).  A diagnosis so far: with the areas
+        lagged, the step of the harder experiment at a_H/74 that has no solution with current
+        areas converges in 12 iterations (README, the hard cases at the published size)."""
+        self.lagged_area = bool(on)
+        self._cached = None
+
+    def _committed_areas(self) -> np.ndarray:
+        """Tributary areas (m^2) of the committed state, computed once per state."""
+        if self._lagged is None or self._lagged[0] is not self.state:
+            coords = self.body.X + self.body.prolong(self.state.u).reshape(-1, 3)
+            self._lagged = (self.state, self.surface.areas(coords))
+        return self._lagged[1]
+
+    @property
+    def _area_term(self) -> bool:
+        """Does the Newton matrix carry the tributary-area term t dA/du?"""
+        return self.area_tangent and not self.lagged_area
+
     def use_area_tangent(self, on: bool = True) -> None:
         """Keep (True, exact Newton) or leave out (False) the tributary-area term of the
         contact forces in the Newton matrix (``area_tangent``)."""
@@ -187,7 +213,7 @@ class ContactProblem:
         unknown, and the cached linearisations): after an adaption, before the new mesh's
         problem is built (:func:`mfemcontact.problems.adapt.adapt`).  The problem must not be
         solved again afterwards."""
-        self.condensed, self._cached, self._last = None, None, {}
+        self.condensed, self._cached, self._last, self._lagged = None, None, {}, None
 
     # -- unknown vector ----------------------------------------------------------------
     @property
@@ -243,6 +269,8 @@ class ContactProblem:
             A, dA = s.areas(coords, derivative=True)
         else:
             A, dA = s.areas(coords), None
+        if self.lagged_area:
+            A = self._committed_areas()
         g_N = self.plane.gap(xc[:, 2])
         C_N, active, dCN_dlam, dCN_dg = normal_law(lam_N, g_N, self.rho_N)
         out = dict(u_true=u_true, u_full=u_full, A=A, dA=dA, dAf=dAf, g_N=g_N, C_N=C_N, active=active,
@@ -320,7 +348,7 @@ class ContactProblem:
             E[:, :2, :2] = c["dCT_dlam"]
             E[:, :2, 2] = -c["dCT_ds"] * c["dlim"][:, None]
             G[:, :2, :2] = c["dCT_dg"]
-        dAf = c["dAf"].reshape(-1) if self.area_tangent else np.zeros(c["dAf"].size)
+        dAf = c["dAf"].reshape(-1) if self._area_term else np.zeros(c["dAf"].size)
         J = self.condensed.jacobian(K_data, t, dAf, E, G, c["A"])
         self._last = c
         return R, J
@@ -345,7 +373,7 @@ class ContactProblem:
         # contact force derivative w.r.t. u through the tributary areas: K_c = T dA
         T = sp.csr_matrix((t.ravel(), (s.vdofs.ravel(), np.repeat(idx, 3))), shape=(n_full, n_c))
         J_uu = self.M_true_T @ K_int @ self.M_true
-        if self.area_tangent:
+        if self._area_term:
             J_uu = J_uu + self.M_full_T @ (T @ c["dA"]) @ self.M_full
         J_uu = J_uu.tocsr()
         # d r_c / d lambda
