@@ -339,7 +339,8 @@ def run_contact(scene, out_dir: Path, resume: bool = False, progress: bool = Tru
                          # (absent from checkpoints written before they were kept)
                          releasing=bool(ck.get("releasing") or False),
                          stick_zone=None if ck.get("stick_zone") is None else np.asarray(ck["stick_zone"], bool),
-                         rho_T_scale=float(ck.get("rho_T_scale") or 1.0))
+                         rho_T_scale=float(ck.get("rho_T_scale") or 1.0),
+                         lagged_area=bool(ck.get("lagged_area") or False))
         info["resumed_at_step"] = n_rows
     write_run_json(out_dir, scene.to_dict(), {**info, "status": "running"})
     adaptivity = None

@@ -59,6 +59,7 @@ class RunState:
     releasing: bool = False    # dt_release: steps capped from the step that released the stick nodes
     stick_zone: np.ndarray | None = None  # contact nodes stuck at every shear step so far (None: not followed)
     rho_T_scale: float = 1.0   # rho_T scale the step solves start at (friction_bound.solve; < 1 after a retry)
+    lagged_area: bool = False  # the last step kept a lagged-area solution: the next starts lagged (friction_bound)
 
 
 def start_approach(scene, P: float) -> float | None:
@@ -374,14 +375,17 @@ class Stepper:
         inc = phase.propose(st)
         self.before_step = prob.step  # the load of the committed state the step starts from
         prob.set_step(inc.step)
-        res = friction_bound.solve(prob, phase.start(prob, st, inc), self.solve, self.opts, start=st.rho_T_scale)
+        res = friction_bound.solve(prob, phase.start(prob, st, inc), self.solve, self.opts, start=st.rho_T_scale,
+                                   lagged_first=st.lagged_area)
         if not res.converged:
             self.last_failure = (inc, res)
             st.ctl.rejected(inc.where, res.reason)
             return None
         st.rho_T_scale = min(st.rho_T_scale, friction_bound.scale_used(res))
+        lag = friction_bound.lag_used(res)
         if phase.redo(prob, res, inc, st):
             return None
+        st.lagged_area = lag is not None
         self.floor_steps += bool(res.floor)
         before = prob.state.copy() if self.adaptivity is not None else None  # (commit replaces it)
         st.x = res.x
@@ -394,7 +398,7 @@ class Stepper:
         phase.committed(st, inc, ev, self.rec)
         zone = st.stick_zone if phase.name == "shear" else None
         self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks,
-                        None if zone is None else int(zone.sum()), cost=self.step_cost())
+                        None if zone is None else int(zone.sum()), cost=self.step_cost(), area_lag=lag or 0.0)
         st.ctl.accepted(res.iterations, bool(res.floor))
         self.save()
         return inc, ev, res.iterations
@@ -404,8 +408,9 @@ class Stepper:
         to the checkpoint, which holds the state that step started from: its time, step and
         plate travel (``t``, ``dt``, ``d``; s, s, m), why it failed, and per failed attempt k
         the iterate it stopped at (``x_k``, where e.g. its linear solve failed), its rho_T scale
-        (``rho_T_scale_k``) and whether its matrix had the tributary-area term
-        (``area_tangent_k``).  None (nothing written) when no step failed."""
+        (``rho_T_scale_k``), whether its matrix had the tributary-area term
+        (``area_tangent_k``) and whether its areas were lagged (``lagged_area_k``).  None
+        (nothing written) when no step failed."""
         from .io import checkpoint as ckpt
 
         if self.last_failure is None:
@@ -415,7 +420,8 @@ class Stepper:
                     reason=res.reason, attempts=len(res.failures))
         for k, a in enumerate(res.failures):
             data.update({f"x_{k}": np.asarray(a["x"], float), f"rho_T_scale_{k}": float(a["rho_T_scale"]),
-                         f"area_tangent_{k}": bool(a["area_tangent"]), f"reason_{k}": a["reason"]})
+                         f"area_tangent_{k}": bool(a["area_tangent"]), f"reason_{k}": a["reason"],
+                         f"lagged_area_{k}": bool(a.get("lagged_area", False))})
         ckpt.write(path, data)
         return path
 
@@ -446,6 +452,7 @@ class Stepper:
         data = dict(format=ckpt.FORMAT, **self.ck_scene, n_unknowns=self.prob.size, x=st.x, **mesh,
                     phase=st.phase, s=st.s, t=st.t, d_gross=st.d_gross, stopped=st.stopped,
                     releasing=st.releasing, stick_zone=st.stick_zone, rho_T_scale=st.rho_T_scale,
+                    lagged_area=st.lagged_area,
                     n_rows=len(rec.result.history), wall_time=time.perf_counter() - rec.t_start,
                     **ckpt.state_entries(self.prob.state), **ckpt.controller_entries(st.ctl),
                     **rec.checkpoint_entries())

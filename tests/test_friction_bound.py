@@ -140,6 +140,7 @@ def test_a_failed_step_is_solved_again_at_a_smaller_rho_T(tmp_path, monkeypatch)
     assert not bad.converged and prob.rho_T == rho0
     assert "rho_T x 0.1:" in bad.reason and "rho_T x 0.01:" in bad.reason
     assert "rho_T x 0.01, matrix without dA/du:" in bad.reason and prob.area_tangent
+    assert "rho_T x 0.01, lagged areas:" in bad.reason and not prob.lagged_area
 
 
 def test_newton_without_the_area_term_in_the_matrix_ends_on_the_same_state(tmp_path):
@@ -181,3 +182,59 @@ def test_a_retry_whose_polish_cycles_is_kept_and_logged(tmp_path, monkeypatch):
     ref = real_newton(prob, x0, solve, opts)
     tol = opts.atol + opts.rtol * max(ref.residual_norms[0], prob.scale)
     assert np.linalg.norm(prob.residual(res.x)) <= tol / 0.1
+
+
+def _failing_unless_lagged(monkeypatch, seen):
+    """solve_law made to fail (one iteration) for every attempt but the lagged-area one."""
+    real = friction_bound.solve_law
+
+    def law(p, x, ls, o, **kw):
+        seen.append((p.rho_T, p.lagged_area, p.area_tangent))
+        return real(p, x, ls, o if p.lagged_area else replace(o, max_iterations=1), **kw)
+
+    monkeypatch.setattr(friction_bound, "solve_law", law)
+
+
+def test_a_step_without_a_solution_is_taken_with_lagged_areas_and_its_error_stated(tmp_path, monkeypatch):
+    """The last fallback: every other attempt fails (made to), the lagged-area solve converges;
+    when the polish with the current areas fails too (made to) the lagged solution is kept, with
+    its model error area_lag in the log: the committed state's areas carry the contact forces
+    (its residual with lagged areas at the tolerance), the current areas differ from them by
+    that error; when the polish converges the step is the exact solution."""
+    prob, solve, opts, x0 = _pressed(tmp_path, "tresca")
+    ref = newton.solve(prob, x0, solve, opts)
+    tol = opts.atol + opts.rtol * max(ref.residual_norms[0], prob.scale)
+    seen = []
+    _failing_unless_lagged(monkeypatch, seen)
+    # the polish converges: an exact step
+    res = friction_bound.solve(prob, x0, solve, opts)
+    assert res.converged and friction_bound.lag_used(res) is None
+    assert [m[1:] for m in seen] == [(False, True)] * 3 + [(False, False), (True, True)]
+    assert {"rho_T_scale": 0.01} in res.log and np.linalg.norm(prob.residual(res.x)) <= tol
+    o = prob.block_offsets
+    assert np.abs(res.x[:o[1]] - ref.x[:o[1]]).max() <= 1e-6 * np.abs(ref.x[:o[1]]).max()
+    # the polish fails: the lagged solution is kept and stated
+    real_newton = friction_bound.newton.solve
+
+    def polish_fails(p, x, ls, o, **kw):
+        if not p.lagged_area and o.max_iterations == friction_bound.POLISH_ITERATIONS:
+            return newton.NewtonResult(x=x, converged=False, iterations=4, reason="cycles")
+        return real_newton(p, x, ls, o, **kw)
+
+    monkeypatch.setattr(friction_bound.newton, "solve", polish_fails)
+    seen.clear()
+    kept = friction_bound.solve(prob, x0, solve, opts)
+    lag = friction_bound.lag_used(kept)
+    assert kept.converged and lag is not None and not prob.lagged_area
+    assert lag == pytest.approx(friction_bound.area_lag(prob, kept.x), rel=1e-12)
+    assert 1e-4 < lag < 0.1  # the areas change over the step (2.3 % in this first, large shear step)
+    prob.set_augmentation(rho_T=0.01 * prob.rho_T)
+    prob.use_lagged_area(True)
+    lagged_residual = np.linalg.norm(prob.residual(kept.x))
+    prob.use_lagged_area(False)
+    prob.set_augmentation(rho_T=100.0 * prob.rho_T)
+    assert lagged_residual <= tol < np.linalg.norm(prob.residual(kept.x))
+    # the next step starts with lagged areas
+    seen.clear()
+    nxt = friction_bound.solve(prob, x0, solve, opts, lagged_first=True)
+    assert nxt.converged and seen[0][1] and len(seen) == 1

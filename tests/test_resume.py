@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -303,7 +304,8 @@ def test_a_run_that_stops_on_a_failed_step_leaves_it_for_diagnosis(tiny, tmp_pat
     ck = checkpoint.read(out / checkpoint.FILENAME)
     assert f["t"] - f["dt"] == pytest.approx(float(ck["t"]), abs=1e-12) and f["dt"] < scene.loading.dt_min * 2
     n = int(f["attempts"])
-    assert n >= 2 and [bool(f[f"area_tangent_{k}"]) for k in range(n)][-1] is False  # the last resort
+    assert n >= 3 and [bool(f[f"area_tangent_{k}"]) for k in range(n)][-2] is False  # the modified matrix
+    assert bool(f[f"lagged_area_{n - 1}"]) and not bool(f["lagged_area_0"])  # lagged areas, the last resort
     assert all(f[f"x_{k}"].shape == ck["x"].shape and "injected" in str(f[f"reason_{k}"]) for k in range(n))
     assert json.loads((out / "run.json").read_text())["failed_step"] == checkpoint.FAILED_STEP
     tool = script_module("tools/soft_mode.py")
@@ -362,3 +364,49 @@ def test_held_branches_find_the_one_consistent_branch(tiny, tmp_path, capsys):
     assert len(good) == 1 and len(bad) == 1 and bad[0]["wants"] == good[0]["branch"]
     assert float(good[0]["true_residual"]) < 1e-6 * float(bad[0]["true_residual"])
     assert "CONSISTENT" in capsys.readouterr().out
+
+
+def test_steps_without_a_current_area_solution_are_taken_lagged_stated_and_resumed(tiny, tmp_path, monkeypatch):
+    """Shear steps from t = 2 s to 3 s made to fail at every attempt but the lagged-area one
+    (and its polish): the run ends ok; those rows have area_lag > 0, every other row 0; the
+    step after a lagged one starts lagged, and the first exact step after the window goes back
+    to the exact order, and the last checkpoint says so (lagged_area False)."""
+    import csv as _csv
+
+    from mfemcontact.problems import friction_bound
+    from mfemcontact.solvers import newton as _newton
+
+    scene_path, _ = tiny
+    scene = load_scene(scene_path)
+    V = scene.loading.shear_velocity
+    real_law, real_newton = friction_bound.solve_law, friction_bound.newton.solve
+    starts = []
+
+    def in_window(p):
+        return p.step.frictional and 2.0 * V <= p.step.plate[0] <= 3.0 * V + 1e-15
+
+    def law(p, x, ls, o, **kw):
+        starts.append((p.step.plate[0], p.lagged_area))
+        if in_window(p) and not p.lagged_area:
+            return real_law(p, x, ls, replace(o, max_iterations=1), **kw)
+        return real_law(p, x, ls, o, **kw)
+
+    def polish(p, x, ls, o, **kw):
+        if in_window(p) and not p.lagged_area and o.max_iterations == friction_bound.POLISH_ITERATIONS:
+            return _newton.NewtonResult(x=x, converged=False, iterations=1, reason="injected")
+        return real_newton(p, x, ls, o, **kw)
+
+    monkeypatch.setattr(friction_bound, "solve_law", law)
+    monkeypatch.setattr(friction_bound.newton, "solve", polish)
+    out = tmp_path / "lagged"
+    res = run_contact(scene, out, progress=False)
+    assert res.status == "ok"
+    rows = list(_csv.DictReader(open(out / "history.csv")))
+    lagged = [r for r in rows if float(r["area_lag"]) > 0]
+    assert lagged and all(2.0 * V - 1e-15 <= float(r["d"]) <= 3.0 * V + 1e-15 for r in lagged)
+    assert all(float(r["area_lag"]) == 0.0 for r in rows if r not in lagged)
+    first_after = next(k for k, (d, _) in enumerate(starts) if d > 3.0 * V + 1e-15)
+    assert starts[first_after][1]  # the step after a lagged one starts lagged ...
+    d_next = [lg for d, lg in starts if d > starts[first_after][0] + 1e-15]
+    assert d_next and not d_next[0]  # ... and the exact order is back once it polished
+    assert checkpoint.read(out / checkpoint.FILENAME)["lagged_area"] is False

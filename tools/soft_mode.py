@@ -100,8 +100,9 @@ def set_shear_step(prob, scene, t: float, dt: float) -> None:
 
 
 def failed_attempt(run: Path, k: int, t: float):
-    """(dt, iterate, rho_T scale, area tangent, description) of attempt ``k`` of the last failed
-    step of ``run`` (its ``failed_step.npz``), checked to start from the checkpoint's time t."""
+    """(dt, iterate, rho_T scale, area tangent, lagged areas, description) of attempt ``k`` of the
+    last failed step of ``run`` (its ``failed_step.npz``), checked to start from the checkpoint's
+    time t."""
     path = run / ckpt.FAILED_STEP
     if not path.exists():
         raise InputError("--failed", str(run), f"no {ckpt.FAILED_STEP} there (the run did not stop on a failed step)")
@@ -114,9 +115,10 @@ def failed_attempt(run: Path, k: int, t: float):
         raise InputError("--failed", str(path), f"its step starts at t = {float(f['t']) - dt:.6g} s, the checkpoint "
                                                 f"is at t = {t:.6g} s")
     what = (f"{f['where']}, rho_T x {float(f[f'rho_T_scale_{k}']):g}"
-            f"{'' if bool(f[f'area_tangent_{k}']) else ', matrix without dA/du'}: {f[f'reason_{k}']}")
+            f"{'' if bool(f[f'area_tangent_{k}']) else ', matrix without dA/du'}"
+            f"{', lagged areas' if bool(f.get(f'lagged_area_{k}', False)) else ''}: {f[f'reason_{k}']}")
     return (dt, np.asarray(f[f"x_{k}"], float), float(f[f"rho_T_scale_{k}"]), bool(f[f"area_tangent_{k}"]),
-            what)
+            bool(f.get(f"lagged_area_{k}", False)), what)
 
 
 def newton_step(prob, jac, R, lu, d) -> dict:
@@ -175,10 +177,10 @@ def main(argv=None) -> int:
     scene, prob, ck, t, dt = opened
     L = scene.loading
     x = np.asarray(ck["x"], dtype=float)
-    area_tangent = not a.no_area_tangent
+    area_tangent, lagged = not a.no_area_tangent, False
     if a.failed is not None:
         try:
-            dt, x, scale, area_tangent, what = failed_attempt(a.run, a.failed, t)
+            dt, x, scale, area_tangent, lagged, what = failed_attempt(a.run, a.failed, t)
         except InputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -189,6 +191,7 @@ def main(argv=None) -> int:
     set_shear_step(prob, scene, t, dt)
     prob.use_condensed(True)
     prob.use_area_tangent(area_tangent)
+    prob.use_lagged_area(lagged)
     R, jac = prob.linearise(x)
     J = jac.matrix
     S, dscale = jacobi_scaled(J)

@@ -19,10 +19,11 @@ entry per value, scalars as 0-d arrays:
                               ``u, w, lam_N, lam_T, in_contact, t, plate``
 ``phase, s, t, d_gross,       loop variables: ``normal`` (load fraction s) or ``shear``
 stopped, releasing,           (time t, the plate travel at gross sliding d_gross or
-stick_zone, rho_T_scale``     none, stopped = the stop after gross sliding was reached,
-                              releasing = the steps are capped at dt_release, stick_zone =
+stick_zone, rho_T_scale,``    none, stopped = the stop after gross sliding was reached,
+``lagged_area``               releasing = the steps are capped at dt_release, stick_zone =
                               the contact nodes stuck at every shear step, or none,
-                              rho_T_scale = the rho_T scale the step solves start at)
+                              rho_T_scale = the rho_T scale the step solves start at,
+                              lagged_area = the next step starts with lagged areas)
 ``ctl.*``                     every field of the current phase's
                               :class:`~mfemcontact.solvers.stepping.StepController` (h, bounds,
                               factors, consecutive and total cut-backs)

@@ -20,7 +20,9 @@ HISTORY_COLUMNS = ["t", "d", "Q", "P", "w", "A", "n_contact", "n_stick", "n_slip
 #: seconds in the linear solves (linear_s) and of them in factorisations (factor_s), the number
 #: of factorisations and of Krylov iterations; empty for histories of older versions
 LINEAR_COST_COLUMNS = ["linear_s", "factor_s", "factorisations", "krylov_its"]
-HISTORY_COLUMNS = HISTORY_COLUMNS + LINEAR_COST_COLUMNS
+#: area_lag: the model error of a step solved with the committed state's tributary areas
+#: (problems.friction_bound.area_lag; 0 for an exact step, empty for older histories)
+HISTORY_COLUMNS = HISTORY_COLUMNS + LINEAR_COST_COLUMNS + ["area_lag"]
 
 
 def versions() -> dict:

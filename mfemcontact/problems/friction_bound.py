@@ -28,7 +28,21 @@ log says ``polished: False``).  Last, at the smallest scale, Newton with the tri
 term t dA/du left out of the matrix (``ContactProblem.use_area_tangent(False)``; the residual,
 so the solution, is unchanged): a modified Newton method that converges linearly but does not
 see the near-singular mode (on the a_H/74 step where the exact matrix cycled at rho_T/100, 11
-iterations), then the polish as above.  The iterations of every attempt count in the step's total.  The stepper starts the following steps at the scale that
+iterations), then the polish as above.
+
+Lagged areas, the last fallback.  Where the step has no solution near the last converged
+state (the harder experiment at a_H/74, d = 0.9675 mm: every stick/slip branch of the nodes
+that cycle is inconsistent, tools/held_branches.py), no Newton variant can converge.  The cause
+there is the current-area friction force sigma A^i(u), whose feedback sigma dA/du is as stiff
+as the body at sigma/mu ~ 1 (theory.md section 3.2): with the contact forces on the committed
+state's tributary areas (``ContactProblem.use_lagged_area``) the same step converges in 12
+iterations.  So, last, the step is solved with lagged areas (at the smallest scale), then
+polished with the current ones at the scene's rho_T; a polish that converges makes the step
+exact as any other.  Where it does not, the lagged solution is kept and the step's model
+error is stated: :func:`area_lag`, the relative change of the nodal contact forces between the
+committed and the current areas (the history column ``area_lag``, 0 for an exact step).  The
+stepper then starts the next step with lagged areas (``lagged_first``, checkpointed as
+``RunState.lagged_area``) and goes back to the exact order once a polish converges.  The iterations of every attempt count in the step's total.  The stepper starts the following steps at the scale that
 converged (``RunState.rho_T_scale``, checkpointed): near gross sliding the failing attempts
 otherwise cost 25-45 of a step's 40-61 iterations (a_H/37).  A run that never fails is
 solved exactly as before.
@@ -95,45 +109,60 @@ MODIFIED_ITERATION_FACTOR = 1.6
 
 
 def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
-          rho_T_retries: tuple = RHO_T_RETRIES, start: float = 1.0, **law_options) -> newton.NewtonResult:
+          rho_T_retries: tuple = RHO_T_RETRIES, start: float = 1.0, lagged_first: bool = False,
+          **law_options) -> newton.NewtonResult:
     """The step solve from x0 (:func:`solve_law`) at rho_T x ``start``; if it fails and the
     problem has tangential unknowns, again from x0 at each smaller scale of ``rho_T_retries``
-    in turn, last at the smallest scale with the tributary-area term left out of the matrix
-    (module docstring).  A solve at a scale below 1 is polished at the scene's rho_T.
-    ``iterations`` is the total of all attempts, ``failures`` the failed ones (their scale,
-    matrix, reason and last iterate); a converged solve at a scale f < 1 appends
-    ``{"rho_T_scale": f}`` to ``log`` (:func:`scale_used`: the stepper starts the next step
-    there)."""
+    in turn, then at the smallest scale with the tributary-area term left out of the matrix,
+    last at that scale with lagged tributary areas (module docstring; ``lagged_first``: that
+    one first).  A solve at a scale below 1 or with lagged areas is polished at the scene's
+    rho_T with the current areas.  ``iterations`` is the total of all attempts, ``failures``
+    the failed ones (their scale, matrix, reason and last iterate); a converged solve at a
+    scale f < 1 appends ``{"rho_T_scale": f}`` to ``log`` (:func:`scale_used`: the stepper
+    starts the next step there), one that kept a lagged-area solution ``{"area_lag": e}``
+    (:func:`lag_used`)."""
     tangential = prob.has_T and prob.step.frictional
     scales = [start if tangential else 1.0] + ([f for f in rho_T_retries if f < start] if tangential else [])
-    # (scale, exact matrix): last, the smallest scale with the modified matrix
-    attempts = [(f, True) for f in scales] + ([(scales[-1], False)] if tangential and rho_T_retries else [])
+    # (scale, matrix): "exact", "modified" (no dA/du) at the smallest scale, "lagged" areas last
+    attempts = [(f, "exact") for f in scales]
+    if tangential and rho_T_retries:
+        attempts += [(scales[-1], "modified")]
+    if tangential:
+        lagged = (scales[-1], "lagged")
+        attempts = [lagged] + attempts if lagged_first else attempts + [lagged]
     rho0, spent, reasons, failures, res = prob.rho_T, 0, [], [], None
     try:
-        for f, exact in attempts:
+        for f, mode in attempts:
             prob.set_augmentation(rho_T=f * rho0)
-            prob.use_area_tangent(exact)
-            opts = options if exact else replace(
+            prob.use_area_tangent(mode != "modified")
+            prob.use_lagged_area(mode == "lagged")
+            opts = options if mode != "modified" else replace(
                 options, max_iterations=max(1, int(MODIFIED_ITERATION_FACTOR * options.max_iterations)))
             res = solve_law(prob, x0, linear_solve, opts, **law_options)
             prob.use_area_tangent(True)
+            prob.use_lagged_area(False)
             spent += res.iterations
-            label = "" if f == 1.0 and exact else f"rho_T x {f:g}{'' if exact else ', matrix without dA/du'}: "
+            label = {"exact": "", "modified": ", matrix without dA/du", "lagged": ", lagged areas"}[mode]
+            label = "" if f == 1.0 and mode == "exact" else f"rho_T x {f:g}{label}: "
             if not res.converged:
                 reasons.append(label + res.reason)
-                failures.append(dict(rho_T_scale=f, area_tangent=exact, reason=res.reason, x=res.x.copy()))
+                failures.append(dict(rho_T_scale=f, area_tangent=mode != "modified", lagged_area=mode == "lagged",
+                                     reason=res.reason, x=res.x.copy()))
                 continue
-            if not exact:
+            if mode == "modified":
                 res.log = res.log + [{"area_tangent": False}]
-            if f == 1.0:
+            if f == 1.0 and mode != "lagged":
                 break
             prob.set_augmentation(rho_T=rho0)
             polish = newton.solve(prob, res.x, linear_solve,
                                   replace(options, max_iterations=min(options.max_iterations, POLISH_ITERATIONS)))
             spent += polish.iterations
             if polish.converged:
-                polish.log = res.log + polish.log + [{"rho_T_scale": f}]
+                polish.log = res.log + polish.log + ([{"rho_T_scale": f}] if f < 1.0 else [])
                 res = polish
+                break
+            if mode == "lagged":  # no solution with the current areas near: keep it, stated
+                res.log = res.log + polish.log + [{"rho_T_scale": f, "area_lag": area_lag(prob, res.x)}]
                 break
             # the polish cycles too (a_H/74): keep the solution at f rho_T, whose stick rows
             # (-rho_T g_T A0) meet the tolerance at f rho_T, i.e. 1/f of it at rho_T; logged
@@ -142,11 +171,32 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
     finally:
         prob.set_augmentation(rho_T=rho0)
         prob.use_area_tangent(True)
+        prob.use_lagged_area(False)
     res.iterations = spent
     res.failures = failures
     if not res.converged:
         res.reason = "; ".join(reasons)
     return res
+
+
+def area_lag(prob, x: np.ndarray) -> float:
+    """The model error of a lagged-area solution x: sum_i |A^i(u) - A^i(u_n)| |t^i| over
+    sum_i A^i(u) |t^i| (current areas A(u) at x, committed ones A(u_n), nodal tractions t^i)."""
+    lagged = prob.lagged_area
+    prob.use_lagged_area(False)
+    try:
+        c = prob._contact(x, derivatives=False)
+    finally:
+        prob.use_lagged_area(lagged)
+    t = np.hypot(c["lam_N"], np.linalg.norm(c["lam_T"], axis=1))
+    A, A_n = c["A"], prob._committed_areas()
+    return float(np.sum(np.abs(A - A_n) * t) / max(float(np.sum(A * t)), 1e-300))
+
+
+def lag_used(res: newton.NewtonResult) -> float | None:
+    """The :func:`area_lag` of a converged :func:`solve` that kept a lagged-area solution, or
+    None (the step is exact)."""
+    return next((e["area_lag"] for e in reversed(res.log) if "area_lag" in e), None)
 
 
 def scale_used(res: newton.NewtonResult) -> float:
