@@ -175,6 +175,34 @@ def study_published() -> str:
                   "lifting published"], rows)
 
 
+#: the study at the fixed shear step and at the step controller's (issue 13: the switch of the
+#: study default moves them to summary.csv and summary_controller.csv)
+STEP_SUMMARIES = ("summary_dt0.15.csv", "summary.csv", "sphere_dt0.15")
+
+
+def study_step() -> str:
+    """Each study case with every shear step fixed at 0.15 s against the step controller's
+    steps, and whether the fixed-step case is the controller's run adopted (run.json)."""
+    fixed_name, controller_name, folder = STEP_SUMMARIES
+    controller = {(r["load_N"], r["model"]): r for r in read_csv(RESULTS / controller_name)}
+    rows = []
+    for r in read_csv(RESULTS / fixed_name):
+        c = controller.get((r["load_N"], r["model"]))
+        if c is None:
+            continue
+        adopted = "adopted_from" in run_json(RESULTS / folder / f"P{r['load_N']}_{r['model']}")
+
+        def rel(key):
+            return signed(100.0 * (float(r[key]) / float(c[key]) - 1.0), 2) + " %"
+
+        rows.append([r["load_N"], r["model"], "the controller's, adopted" if adopted else "its own",
+                     f(c["As_over_A0"], 4), f(r["As_over_A0"], 4), rel("As_over_A0"),
+                     f(c["Qs"], 4), f(r["Qs"], 4), rel("Qs"),
+                     f(1e3 * float(c["ds"])), f(1e3 * float(r["ds"]))])
+    return table(["P [N]", "model", "fixed-step run", "A_s/A_0 controller", "A_s/A_0 fixed", "change",
+                  "Q_s controller [N]", "Q_s fixed", "change", "d_s controller [mm]", "d_s fixed"], rows)
+
+
 def coulomb_orowan() -> str:
     """Coulomb-Orowan against Tresca at the study loads, coarse mesh
     (results/sphere_coulomb_orowan_coarse/comparison.csv)."""
@@ -507,7 +535,7 @@ BLOCKS = {
     "amr": amr,
     "resolution": resolution, "resolution_sizes": resolution_sizes,
     "demo": demo, "study_cost": study_cost, "study_cost_coarse": study_cost_coarse, "study": study,
-    "study_coarse": study_coarse, "study_published": study_published,
+    "study_coarse": study_coarse, "study_published": study_published, "study_step": study_step,
     "mesh_independence": mesh_independence,
     "coulomb_orowan": coulomb_orowan,
     "accuracy_cost": accuracy_cost, "step_bench": step_bench, "stability": stability,
@@ -526,6 +554,7 @@ SOURCES = {
     "study": ["results/summary.csv"],
     "study_coarse": ["results/summary_coarse.csv"],
     "study_published": ["results/summary.csv", "results/summary_coarse.csv"],
+    "study_step": [f"results/{STEP_SUMMARIES[0]}", f"results/{STEP_SUMMARIES[1]}"],  # + each case's run.json
     "mesh_independence": ["results/mesh_independence/table.csv"],
     "coulomb_orowan": ["results/sphere_coulomb_orowan_coarse/comparison.csv"],
     "accuracy_cost": ["results/accuracy_cost/table.csv", "results/accuracy_cost/table_direct.csv"],
