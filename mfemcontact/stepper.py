@@ -376,6 +376,7 @@ class Stepper:
         self.before_step = prob.step  # the load of the committed state the step starts from
         prob.set_step(inc.step)
         res = friction_bound.solve(prob, phase.start(prob, st, inc), self.solve, self.opts, start=st.rho_T_scale,
+                                   lagged=st.ctl.cutbacks >= friction_bound.LAGGED_AFTER_CUTBACKS,
                                    lagged_first=st.lagged_area)
         if not res.converged:
             self.last_failure = (inc, res)

@@ -57,8 +57,9 @@ def test_both_phases_commit_through_the_hook_and_a_failed_solve_is_cut_back(scen
     assert "shear" in [r["phase"] for r in rows]
     np.testing.assert_array_equal([s[1:] for s in seen], [(r["t"], r["d"], r["dt"]) for r in rows])
     first = next(r for r in rows if r["phase"] == "shear")
-    # the attempts: at rho_T, at each smaller rho_T, with the matrix without dA/du, with lagged areas
-    assert failed == [scene.loading.dt_initial] * (3 + len(stepper.friction_bound.RHO_T_RETRIES))
+    # the attempts: at rho_T, at each smaller rho_T, with the matrix without dA/du (lagged areas
+    # only after friction_bound.LAGGED_AFTER_CUTBACKS cut-backs in a row)
+    assert failed == [scene.loading.dt_initial] * (2 + len(stepper.friction_bound.RHO_T_RETRIES))
     assert first["cutbacks"] == 1
     assert first["dt"] == pytest.approx(scene.loading.dt_initial * scene.solver.step_cut, rel=1e-12)
     assert first["d"] == pytest.approx(scene.loading.shear_velocity * first["dt"], rel=1e-12)

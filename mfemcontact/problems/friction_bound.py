@@ -38,7 +38,9 @@ as the body at sigma/mu ~ 1 (theory.md section 3.2): with the contact forces on 
 state's tributary areas (``ContactProblem.use_lagged_area``) the same step converges in 12
 iterations.  So, last, the step is solved with lagged areas (at the smallest scale), then
 polished with the current ones at the scene's rho_T; a polish that converges makes the step
-exact as any other.  Where it does not, the lagged solution is kept and the step's model
+exact as any other.  Only once the step has been cut back :data:`LAGGED_AFTER_CUTBACKS` times
+in a row (``lagged``; the stepper decides): a step that a shorter one gets past, as the coarse
+nu = 0.4999 case's does, is cut back and stays exact.  Where it does not, the lagged solution is kept and the step's model
 error is stated: :func:`area_lag`, the relative change of the nodal contact forces between the
 committed and the current areas (the history column ``area_lag``, 0 for an exact step).  The
 stepper then starts the next step with lagged areas (``lagged_first``, checkpointed as
@@ -102,6 +104,8 @@ def threshold(prob, x) -> np.ndarray:
 RHO_T_RETRIES = (0.1, 0.01)
 #: Newton iterations allowed at the scene's rho_T after a retry converged
 POLISH_ITERATIONS = 4
+#: consecutive cut-backs of a step before its solve may fall back on lagged areas
+LAGGED_AFTER_CUTBACKS = 2
 #: iteration cap of the last resort, Newton with the tributary-area term left out of the matrix,
 #: as a multiple of the Newton cap (linear convergence: 40 at the default 25; 11 were needed on
 #: the a_H/74 step where the exact matrix cycled)
@@ -109,13 +113,13 @@ MODIFIED_ITERATION_FACTOR = 1.6
 
 
 def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
-          rho_T_retries: tuple = RHO_T_RETRIES, start: float = 1.0, lagged_first: bool = False,
-          **law_options) -> newton.NewtonResult:
+          rho_T_retries: tuple = RHO_T_RETRIES, start: float = 1.0, lagged: bool = True,
+          lagged_first: bool = False, **law_options) -> newton.NewtonResult:
     """The step solve from x0 (:func:`solve_law`) at rho_T x ``start``; if it fails and the
     problem has tangential unknowns, again from x0 at each smaller scale of ``rho_T_retries``
     in turn, then at the smallest scale with the tributary-area term left out of the matrix,
-    last at that scale with lagged tributary areas (module docstring; ``lagged_first``: that
-    one first).  A solve at a scale below 1 or with lagged areas is polished at the scene's
+    last, where ``lagged``, at that scale with lagged tributary areas (module docstring;
+    ``lagged_first``: that one first).  A solve at a scale below 1 or with lagged areas is polished at the scene's
     rho_T with the current areas.  ``iterations`` is the total of all attempts, ``failures``
     the failed ones (their scale, matrix, reason and last iterate); a converged solve at a
     scale f < 1 appends ``{"rho_T_scale": f}`` to ``log`` (:func:`scale_used`: the stepper
@@ -127,9 +131,9 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
     attempts = [(f, "exact") for f in scales]
     if tangential and rho_T_retries:
         attempts += [(scales[-1], "modified")]
-    if tangential:
-        lagged = (scales[-1], "lagged")
-        attempts = [lagged] + attempts if lagged_first else attempts + [lagged]
+    if tangential and (lagged or lagged_first):
+        last = (scales[-1], "lagged")
+        attempts = [last] + attempts if lagged_first else attempts + [last]
     rho0, spent, reasons, failures, res = prob.rho_T, 0, [], [], None
     try:
         for f, mode in attempts:
