@@ -43,7 +43,7 @@ from mfemcontact.problems.friction_bound import threshold  # noqa: E402
 from mfemcontact.runner import linear_solver, newton_options  # noqa: E402
 from mfemcontact.solvers import newton  # noqa: E402
 from newton_trace import contact_positions, trace_step  # noqa: E402
-from soft_mode import STATE_NAMES, open_run, run_arguments, set_shear_step  # noqa: E402
+from soft_mode import STATE_NAMES, open_step, run_arguments  # noqa: E402
 
 BRANCHES = (STATE_STICK, STATE_SLIP)
 
@@ -89,12 +89,9 @@ def main(argv=None) -> int:
     ap.add_argument("--max-nodes", type=int, default=4, help="at most this many nodes (2^n held solves)")
     ap.add_argument("--csv", type=Path)
     a = ap.parse_args(argv)
-    if (opened := open_run(a)) is None:
+    if (opened := open_step(a)) is None:
         return 2
-    scene, prob, ck, t, dt = opened
-    set_shear_step(prob, scene, t, dt)
-    prob.use_condensed(True)
-    x0 = np.asarray(ck["x"], dtype=float)
+    scene, prob, ck, t, dt, x0 = opened
     where, inc = contact_positions(prob, x0)
     solve, options = linear_solver(scene, prob), newton_options(scene)
     head = f"{a.run}: d = {scene.loading.shear_velocity * t * 1e3:.4f} mm, step dt = {dt:.3g} s"

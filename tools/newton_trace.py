@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from mfemcontact.runner import linear_solver, newton_options  # noqa: E402
 from mfemcontact.solvers import newton  # noqa: E402
-from soft_mode import STATE_NAMES, open_run, run_arguments, set_shear_step  # noqa: E402
+from soft_mode import STATE_NAMES, open_step, run_arguments  # noqa: E402
 
 
 def trace_step(prob, x0: np.ndarray, solve, options) -> tuple[newton.NewtonResult, list[np.ndarray]]:
@@ -78,13 +78,10 @@ def main(argv=None) -> int:
     ap.add_argument("--csv", type=Path)
     ap.add_argument("--lagged-area", action="store_true", help="the committed state's tributary areas")
     a = ap.parse_args(argv)
-    if (opened := open_run(a)) is None:
+    if (opened := open_step(a)) is None:
         return 2
-    scene, prob, ck, t, dt = opened
-    set_shear_step(prob, scene, t, dt)
-    prob.use_condensed(True)
+    scene, prob, ck, t, dt, x0 = opened
     prob.use_lagged_area(a.lagged_area)
-    x0 = np.asarray(ck["x"], dtype=float)
     where, _ = contact_positions(prob, x0)
     res, states = trace_step(prob, x0, linear_solver(scene, prob), newton_options(scene))
     print(f"{a.run}: d = {scene.loading.shear_velocity * t * 1e3:.4f} mm, step dt = {dt:.3g} s, "

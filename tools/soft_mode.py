@@ -99,6 +99,18 @@ def set_shear_step(prob, scene, t: float, dt: float) -> None:
     prob.set_step(Step(P=L.normal_load, dt=dt, plate=(L.shear_velocity * (t + dt), 0.0), frictional=True))
 
 
+def open_step(a):
+    """(scene, problem, checkpoint, t, dt, x0) of the parsed :func:`run_arguments`: the run's
+    next shear step set on the condensed problem, x0 the checkpoint's unknowns; or None after
+    one error line (:func:`open_run`)."""
+    if (opened := open_run(a)) is None:
+        return None
+    scene, prob, ck, t, dt = opened
+    set_shear_step(prob, scene, t, dt)
+    prob.use_condensed(True)
+    return scene, prob, ck, t, dt, np.asarray(ck["x"], dtype=float)
+
+
 def failed_attempt(run: Path, k: int, t: float):
     """(dt, iterate, rho_T scale, area tangent, lagged areas, description) of attempt ``k`` of the
     last failed step of ``run`` (its ``failed_step.npz``), checked to start from the checkpoint's
