@@ -1,9 +1,11 @@
 """The step solve of a contact problem, and its fallbacks when semi-smooth Newton cycles.
 
-Two fallbacks, both exact (the committed state satisfies the law to the Newton tolerance):
+Two fallbacks that are exact (the committed state satisfies the law to the Newton tolerance),
+and a last one that is not and says so:
 
 - a **smaller tangential augmentation** for every law (:data:`RHO_T_RETRIES`, below);
-- the **bound iteration** for a slip threshold that depends on the pressure.
+- the **bound iteration** for a slip threshold that depends on the pressure;
+- **lagged tributary areas** where the step has no solution near (its model error stated).
 
 Smaller rho_T.  The solution of the Alart-Curnier equations does not depend on rho_T; only
 the path of semi-smooth Newton does: stick or slip is decided on |lambda_T + rho_T g_T| <= s,
@@ -28,7 +30,11 @@ log says ``polished: False``).  Last, at the smallest scale, Newton with the tri
 term t dA/du left out of the matrix (``ContactProblem.use_area_tangent(False)``; the residual,
 so the solution, is unchanged): a modified Newton method that converges linearly but does not
 see the near-singular mode (on the a_H/74 step where the exact matrix cycled at rho_T/100, 11
-iterations), then the polish as above.
+iterations), then the polish as above.  The iterations of every attempt count in the step's
+total.  The stepper starts the following steps at the scale that converged
+(``RunState.rho_T_scale``, checkpointed): near gross sliding the failing attempts otherwise
+cost 25-45 of a step's 40-61 iterations (a_H/37).  A run that never fails is solved exactly as
+before.
 
 Lagged areas, the last fallback.  Where the step has no solution near the last converged
 state (the harder experiment at a_H/74, d = 0.9675 mm: every stick/slip branch of the nodes
@@ -36,18 +42,16 @@ that cycle is inconsistent, tools/held_branches.py), no Newton variant can conve
 there is the current-area friction force sigma A^i(u), whose feedback sigma dA/du is as stiff
 as the body at sigma/mu ~ 1 (theory.md section 3.2): with the contact forces on the committed
 state's tributary areas (``ContactProblem.use_lagged_area``) the same step converges in 12
-iterations.  So, last, the step is solved with lagged areas (at the smallest scale), then
-polished with the current ones at the scene's rho_T; a polish that converges makes the step
-exact as any other.  Only once the step has been cut back :data:`LAGGED_AFTER_CUTBACKS` times
-in a row (``lagged``; the stepper decides): a step that a shorter one gets past, as the coarse
-nu = 0.4999 case's does, is cut back and stays exact.  Where it does not, the lagged solution is kept and the step's model
-error is stated: :func:`area_lag`, the relative change of the nodal contact forces between the
-committed and the current areas (the history column ``area_lag``, 0 for an exact step).  The
-stepper then starts the next step with lagged areas (``lagged_first``, checkpointed as
-``RunState.lagged_area``) and goes back to the exact order once a polish converges.  The iterations of every attempt count in the step's total.  The stepper starts the following steps at the scale that
-converged (``RunState.rho_T_scale``, checkpointed): near gross sliding the failing attempts
-otherwise cost 25-45 of a step's 40-61 iterations (a_H/37).  A run that never fails is
-solved exactly as before.
+iterations.  So, once the step has been cut back :data:`LAGGED_AFTER_CUTBACKS` times in a row
+(``lagged``, the stepper decides; a step that a shorter one gets past, as the coarse
+nu = 0.4999 case's does, is cut back and stays exact), the last attempt solves it with lagged
+areas at the smallest scale and polishes that with the current ones at the scene's rho_T.  A
+polish that converges makes the step exact as any other.  Where it does not, the lagged
+solution is kept and the step's model error is stated: :func:`area_lag`, the relative change
+of the nodal contact forces between the committed and the current areas (the history column
+``area_lag``, 0 for an exact step).  The stepper then starts the next step with lagged areas
+(``lagged_first``, checkpointed as ``RunState.lagged_area``) and goes back to the exact order
+once a polish converges.
 
 The bound iteration.
 
@@ -119,8 +123,8 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
     problem has tangential unknowns, again from x0 at each smaller scale of ``rho_T_retries``
     in turn, then at the smallest scale with the tributary-area term left out of the matrix,
     last, where ``lagged``, at that scale with lagged tributary areas (module docstring;
-    ``lagged_first``: that one first).  A solve at a scale below 1 or with lagged areas is polished at the scene's
-    rho_T with the current areas.  ``iterations`` is the total of all attempts, ``failures``
+    ``lagged_first``: that one first).  A solve at a scale below 1 or with lagged areas is
+    polished at the scene's rho_T with the current areas.  ``iterations`` is the total of all attempts, ``failures``
     the failed ones (their scale, matrix, reason and last iterate); a converged solve at a
     scale f < 1 appends ``{"rho_T_scale": f}`` to ``log`` (:func:`scale_used`: the stepper
     starts the next step there), one that kept a lagged-area solution ``{"area_lag": e}``
