@@ -413,3 +413,27 @@ def test_steps_without_a_current_area_solution_are_taken_lagged_stated_and_resum
     d_next = [lg for d, lg in starts if d > starts[first_after][0] + 1e-15]
     assert d_next and not d_next[0]  # ... and the exact order is back once it polished
     assert checkpoint.read(out / checkpoint.FILENAME)["lagged_area"] is False
+
+
+def test_cycling_nodes_are_the_stick_slip_flippers_of_the_last_iterations():
+    """tools/held_branches.cycling_nodes on synthetic per-iterate states: the nodes that flip
+    between stick and slip in the window, most flips first; contact changes (open, decay) and
+    flips before the window do not count; at most max_nodes."""
+    import numpy as np
+
+    from conftest import script_module
+    from mfemcontact.physics.friction import STATE_DECAY, STATE_OPEN, STATE_SLIP, STATE_STICK
+
+    tool = script_module("tools/held_branches.py")
+    St, Sl, Op, De = STATE_STICK, STATE_SLIP, STATE_OPEN, STATE_DECAY
+    states = [np.array(s) for s in (
+        [Sl, St, St, Op, St],   # nodes 0 and 4 flip only before a window of 4
+        [St, St, St, Op, Sl],
+        [St, Sl, St, De, Sl],   # node 3: open <-> decay, not a stick/slip flip
+        [St, St, Sl, Op, Sl],
+        [St, Sl, St, De, Sl],
+        [St, St, St, Op, Sl],
+    )]
+    assert list(tool.cycling_nodes(states, window=4, max_nodes=4)) == [1, 2]
+    assert list(tool.cycling_nodes(states, window=4, max_nodes=1)) == [1]
+    assert list(tool.cycling_nodes(states, window=5, max_nodes=4)) == [1, 2, 0, 4]  # ties: node order
