@@ -719,10 +719,11 @@ def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 
     All values are the static point read by ``reading`` (READINGS; the study rule is
     STUDY_READING), which every row carries, over the runs of one shear-step rule ``rule``
     (:func:`sequence_rows`): limits and settings of that rule.
-    ``spreads`` (:func:`step_spreads`, the study reading only): each limit interval is widened by
-    the static point's spread over the shear step at the finest mesh of the load that has a
-    time-step study (relative for A_s/A_0 and Q_s, absolute for d_s): the part of the reading
-    that neither the mesh sequence nor a smaller step removes at that mesh."""
+    ``spreads`` (:func:`step_spreads`, the study reading only): each sequence's limit interval is
+    widened by the static point's spread over the shear step at the finest mesh of the load that
+    has a time-step study (relative for A_s/A_0 and Q_s, absolute for d_s), the part of the
+    reading that neither the mesh sequence nor a smaller step removes at that mesh, before the
+    sequences are compared: p = 1 and p = 2 meet when they agree within it."""
     ext = extrapolations(rows, reading, rule)
     ok = sequence_rows(rows, rule)
     out, lines, limits = [], [], {}
@@ -732,19 +733,23 @@ def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 
             iv = {k: v for k, v in iv.items() if v is not None}
             if not iv:
                 continue
+            spread = (spreads or {}).get(load, {}).get(q) if reading == STUDY_READING else None
+            note = ""
+            if spread:  # each sequence's interval widened before they are compared: the spread
+                # is an uncertainty of every reading, so two sequences that differ by less agree
+                def widened(v):
+                    u = spread if q in CERTIFY_ABS else spread * 0.5 * (v[0] + v[1])
+                    return v[0] - u, v[1] + u
+
+                iv = {k: widened(v) for k, v in iv.items()}
+                note = (f", widened by the step spread +-{spread * 1e3:.4f} mm" if q in CERTIFY_ABS else
+                        f", widened by the step spread +-{100 * spread:.2f} %") + \
+                    f" ({spreads[load]['n']} steps at {spreads[load]['h_um']:g} um)"
             lo, hi = max(v[0] for v in iv.values()), min(v[1] for v in iv.values())
             agree = lo <= hi
             if not agree:  # the sequences do not meet: the hull, flagged
                 lo, hi = min(v[0] for v in iv.values()), max(v[1] for v in iv.values())
             src = " and ".join(f"p = {k}" for k in sorted(iv))
-            spread = (spreads or {}).get(load, {}).get(q) if reading == STUDY_READING else None
-            note = ""
-            if spread:
-                u = spread if q in CERTIFY_ABS else spread * 0.5 * (lo + hi)
-                note = (f", widened by the step spread +-{spread * 1e3:.4f} mm" if q in CERTIFY_ABS else
-                        f", widened by the step spread +-{100 * spread:.2f} %") + \
-                    f" ({spreads[load]['n']} steps at {spreads[load]['h_um']:g} um)"
-                lo, hi = lo - u, hi + u
             limits[(load, q)] = (lo, hi)
             lines.append(f"P = {load:g} N, {q}: limit in [{lo:.5g}, {hi:.5g}] from {src}"
                          + ("" if agree else " (p = 1 and p = 2 do not meet: their hull)") + note)

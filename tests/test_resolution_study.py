@@ -481,6 +481,19 @@ def test_the_spread_over_the_step_at_the_finest_studied_mesh_widens_the_limit(tm
     assert any("widened by the step spread" in line and "13 um" in line for line in lines)
     other = rs.certification(rows, "stick_1pct", spreads={0.27: sp})[0]  # only the study reading is widened
     assert all(not c.get("step_spread") for c in other)
+    # a p = 2 pair whose own limits (rate 1 and 2) miss p = 1's by less than the spread meets it
+    # once both carry the spread (the spread is an uncertainty of every reading); by more, not
+    big = dict(sp, As_over_A0=0.006)
+    for offset, meets in ((0.007, True), (0.02, False)):
+        p2 = [dict(load_N=0.27, model=rs.MODEL, order=2, h_rim_um=2 * h, node_spacing_um=h, status="ok",
+                   As_over_A0_zone=0.72 - offset + 0.0025 * h / 6.5, Qs_zone=0.8, ds_zone=4.3e-4, cpu_s=1.0,
+                   case=f"q{h}", depth_layers=2, bulk_levels=2) for h in (26.0, 13.0)]
+        plain_p2 = next(c for c in rs.certification(rows + p2)[0]
+                        if c["case"] == "limit" and c["quantity"] == "As_over_A0")
+        assert plain_p2["sequences_meet"] is False  # without the spread they miss
+        both = next(c for c in rs.certification(rows + p2, spreads={0.27: big})[0]
+                    if c["case"] == "limit" and c["quantity"] == "As_over_A0")
+        assert both["sequences_meet"] is meets
 
 
 def test_a_setting_at_the_centre_of_a_wide_limit_interval_is_within_but_not_within_its_bound():
