@@ -256,6 +256,14 @@ def test_held_branch_is_the_law_where_it_agrees_and_the_other_formula_where_it_d
     assert np.allclose(swapped[2][1], 0.0) and np.allclose(swapped[4][1], 0.0)
     for a, b in zip(free, swapped):  # the free node is the law's
         assert np.array_equal(a[2], b[2])
+    # a node held on slip with lhat = 0 slips along lambda_T; with lambda_T = 0 too it has
+    # no direction and stays on stick (finite rows, no NaN)
+    lam0, g0 = np.array([[0.0, 0.5], [0.0, 0.0]]), np.zeros((2, 2))
+    held = tangential_law(lam0, g0, s[:2], rho, branch[:2], decay[:2],
+                          held=np.array([STATE_SLIP, STATE_SLIP], np.int8))
+    assert list(held[1]) == [STATE_SLIP, STATE_STICK]
+    assert np.allclose(held[0][0], [0.0, 0.5 - s[0]]) and np.allclose(held[0][1], 0.0)
+    assert all(np.isfinite(a).all() for a in held)
 
 
 def test_lagged_areas_are_the_committed_states_and_the_matrix_is_exact_for_them(rng):

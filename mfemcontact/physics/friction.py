@@ -74,7 +74,8 @@ def tangential_law(lam_T: np.ndarray, g_T: np.ndarray, s: np.ndarray, rho_T: flo
     decayed value ``lam_decay``).  ``held``: (n,) state codes, :data:`STATE_STICK` or
     :data:`STATE_SLIP` where a Tresca-branch node is held on that branch whatever
     |lhat| <= s says, 0 where the law decides (a diagnosis of semi-smooth Newton cycling:
-    tools/held_branches.py); a held slip node with lhat = 0 slips along lambda_T.
+    tools/held_branches.py); a held slip node with lhat = 0 slips along lambda_T, and one
+    with lhat = lambda_T = 0 has no slip direction and is held on stick instead.
 
     Returns (C (n,2), state (n,), dC/dlam_T (n,2,2), dC/dg_T (n,2,2), dC/ds (n,2)).
     """
@@ -86,6 +87,7 @@ def tangential_law(lam_T: np.ndarray, g_T: np.ndarray, s: np.ndarray, rho_T: flo
         stick = np.where(held == STATE_STICK, tresca_branch, np.where(held == STATE_SLIP, False, stick))
         lhat = np.where(((held == STATE_SLIP) & (norm == 0.0))[:, None], lam_T, lhat)
         norm = np.linalg.norm(lhat, axis=1)
+        stick = np.where((held == STATE_SLIP) & (norm == 0.0), tresca_branch, stick)
     slip = tresca_branch & ~stick
     eye = np.broadcast_to(np.eye(2), (n, 2, 2))
     C = np.where(tresca_branch[:, None], -rho_T * g_T, lam_T - lam_decay)
