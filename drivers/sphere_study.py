@@ -41,8 +41,9 @@ runs of that setting: a finished one in runs/resolution is copied, not run again
 e.g. 0.0375 s at 13 um; folders and summary suffixed ``_t0.288``); ``--dt S`` fixes every
 shear step at S seconds at every load instead (suffix ``_dt<S>``; the neo-Hookean cases are
 then drivers/time_step_study.py's runs of that step, adopted when finished; a case whose run
-with the controller's steps stepped exactly so up to its static point, as every case at 0.27 N
-did at 0.15 s, is that run and is adopted too, :func:`adopt_controller_run`).  The controller's
+with the controller's steps (the study's at that setting, or the resolution study's of the
+setting for the neo-Hookean case) stepped exactly so up to its static point, as every case at
+0.27 N did at 0.15 s, is that run and is adopted too, :func:`adopt_controller_run`).  The controller's
 steps depend on the Newton iteration counts (0.15 s at 0.27 N, 0.3 s at 2.12 N in the p1x1
 study), and at 2.12 N 0.3 against 0.15 s steps move Q_s by 0.31 % (README, the study section).
 
@@ -225,6 +226,18 @@ def adopt_controller_run(folder: Path, scene, src: Path, src_scene, dt: float) -
     return ""
 
 
+def controller_sources(controller_out: Path, runs: Path, load: float, model: str, mesh: str) -> list[Path]:
+    """Runs with the controller's steps that a fixed-step case may be (:func:`adopt_controller_run`):
+    the study's own at this mesh setting (``controller_out``), and for the neo-Hookean case at a
+    resolution-study setting that study's run of the setting (in ``runs``), the same scene."""
+    import resolution_study as rs
+
+    out = [case_dir(controller_out, load, model)]
+    if mesh != COARSE and model == "neo-hookean":
+        out.append(runs / rs.setting_case(load, mesh).label)
+    return out
+
+
 def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = False,
               friction: str = "tresca", f: float | None = None, mesh: str = COARSE,
               runs: Path = RESOLUTION_RUNS, travel: float | None = None, dt: float = 0.0,
@@ -232,8 +245,9 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
     """Run the cases of this rank; a finished case (run.json ok, same scene) is skipped, a
     killed one resumes from its checkpoint (``force``: every case afresh); a case that is a
     finished run of the resolution study (``runs``, :func:`adopt_resolution_run`) is copied,
-    and with ``dt`` one whose run with the controller's steps in ``controller_out`` stepped as
-    dt would have (:func:`adopt_controller_run`).
+    and with ``dt`` one whose run with the controller's steps (in ``controller_out``, or the
+    resolution study's, :func:`controller_sources`) stepped as dt would have
+    (:func:`adopt_controller_run`).
     The unfinished cases are dealt round-robin over the ranks (every rank finds the same ones
     at the start), so a restart spreads what is left evenly.  Each case is claimed first
     (:func:`claim`): a case another process is running, or has finished meanwhile, is skipped,
@@ -263,13 +277,16 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
                 print(f"[rank {rank}] P = {load} N {model}: the resolution study's run, copied to {folder}")
                 continue
             if not force and dt and controller_out is not None:
-                src = case_dir(controller_out, load, model)
-                why = adopt_controller_run(folder, scene, src, study_scene(load, model, friction, f, mesh), dt)
+                src_scene, why = study_scene(load, model, friction, f, mesh), ""
+                for src in controller_sources(controller_out, runs, load, model, mesh):
+                    why = adopt_controller_run(folder, scene, src, src_scene, dt)
+                    if not why:
+                        print(f"[rank {rank}] P = {load} N {model}: {src} stepped {dt:g} s up to its static "
+                              f"point, copied to {folder}", flush=True)
+                        break
+                    print(f"[rank {rank}] P = {load} N {model}: {src} not adopted ({why})", flush=True)
                 if not why:
-                    print(f"[rank {rank}] P = {load} N {model}: {src} stepped {dt:g} s up to its static "
-                          f"point, copied to {folder}", flush=True)
                     continue
-                print(f"[rank {rank}] P = {load} N {model}: {src} not adopted ({why}), run", flush=True)
             run_case(load, model, scene, folder, rank, force)
         finally:
             lock.release()

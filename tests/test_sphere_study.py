@@ -409,6 +409,35 @@ def test_with_a_fixed_step_the_controllers_run_of_that_path_is_adopted_with_its_
     assert not (tmp_path / "x").exists() and not (tmp_path / "z").exists()
 
 
+def test_with_a_fixed_step_the_resolution_studys_controller_run_of_the_setting_is_adopted(tmp_path, monkeypatch):
+    """No study run with the controller's steps at the setting, but the resolution study's run of
+    it (the neo-Hookean case, same scene) stepped as the fixed step: that one is adopted; the
+    other models have no such source and run."""
+    import json
+
+    import resolution_study as rs
+    import sphere_shear
+
+    st = _driver()
+    monkeypatch.setattr(sphere_shear, "run", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("ran")))
+    runs, ctl, out = tmp_path / "resolution", tmp_path / "sphere_p2x1", tmp_path / "sphere_p2x1_dt0.15"
+    assert st.controller_sources(ctl, runs, 0.27, "linear", "p2x1") == [st.case_dir(ctl, 0.27, "linear")]
+    srcs = st.controller_sources(ctl, runs, 0.27, "neo-hookean", "p2x1")
+    assert srcs == [st.case_dir(ctl, 0.27, "neo-hookean"), runs / rs.setting_case(0.27, "p2x1").label]
+    assert st.controller_sources(ctl, runs, 0.27, "neo-hookean", "coarse") == [st.case_dir(ctl, 0.27, "neo-hookean")]
+    src = srcs[1]
+    src.mkdir(parents=True)
+    write_table(src / "history.csv", _controller_rows([0.15] * 6 + [0.05, 0.05], its=7), HISTORY_COLUMNS)
+    (src / "run.json").write_text(json.dumps(dict(status="ok", scene=st.study_scene(0.27, "neo-hookean",
+                                                                                    mesh="p2x1").to_dict())))
+    st.run_cases([(0.27, "neo-hookean"), (0.27, "linear")], out, mesh="p2x1", runs=runs, dt=0.15,
+                 controller_out=ctl)
+    nh = st.case_dir(out, 0.27, "neo-hookean")
+    assert st.finished(nh, st.study_scene(0.27, "neo-hookean", mesh="p2x1", dt=0.15))
+    assert json.loads((nh / "run.json").read_text())["adopted_from"]["folder"] == str(src)
+    assert "ran" in (st.case_dir(out, 0.27, "linear") / "error.txt").read_text()
+
+
 def test_the_studys_own_step_rule_has_no_suffix_and_another_is_named(monkeypatch):
     st = _driver()
     for study_dt in (0.0, 0.15):
