@@ -184,9 +184,10 @@ class ContactProblem:
         """Nodal forces A^i(u_n) lambda^i on the tributary areas of the last committed state
         (True) instead of the current A^i(u) (False, the model of theory.md section 5.1).
         Lagged, the areas are constants of the step: no dA/du feedback in the residual or
-        the matrix (which stays exact for that system).  A diagnosis so far: with the areas
-        lagged, the step of the harder experiment at a_H/74 that has no solution with current
-        areas converges in 12 iterations (README, the hard cases at the published size)."""
+        the matrix (which stays exact for that system).  The step solve's last fallback
+        (problems.friction_bound.solve, ``lagged``): the step of the harder experiment at
+        a_H/74 that has no solution with current areas converges so in 12 iterations, with a
+        stated model error (``area_lag``; README, the hard cases at the published size)."""
         self.lagged_area = bool(on)
         self._cached = None
 
