@@ -8,6 +8,7 @@ thread each, the same for the reference and the killed run.
 """
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -437,3 +438,38 @@ def test_cycling_nodes_are_the_stick_slip_flippers_of_the_last_iterations():
     assert list(tool.cycling_nodes(states, window=4, max_nodes=4)) == [1, 2]
     assert list(tool.cycling_nodes(states, window=4, max_nodes=1)) == [1]
     assert list(tool.cycling_nodes(states, window=5, max_nodes=4)) == [1, 2, 0, 4]  # ties: node order
+
+
+def test_lagged_step_refinement_branches_a_run_and_fits_the_order(tiny, tmp_path, capsys):
+    """tools/lagged_step_refinement.py from the tiny run's last checkpoint: one branch per step,
+    each continued with that fixed shear step from the checkpoint's state to the given travel
+    (the branches share the coarsest step's travels, so the table has a row per step there);
+    a second call reads the finished branches instead of running them; the order of three
+    values with differences halving is 1 and the Richardson limit that of a + b h."""
+    import csv as _csv
+
+    from conftest import script_module
+
+    tool = script_module("tools/lagged_step_refinement.py")
+    _, ref = tiny
+    start = float(checkpoint.read(ref / checkpoint.FILENAME)["state.plate"][0])
+    to_mm = start * 1e3 + 0.04  # V = 0.1 mm/s: 0.4 s
+    out = tmp_path / "table.csv"
+    args = [str(ref), "--dt", "0.2", "0.1", "0.05", "--to", f"{to_mm:.6g}", "--work", str(tmp_path),
+            "--csv", str(out)]
+    assert tool.main(args) == 0
+    rows = list(_csv.DictReader(open(out)))
+    assert sorted({float(r["dt"]) for r in rows}) == [0.05, 0.1, 0.2]
+    assert len(rows) == 6  # the coarse step's two travels, each at three steps
+    for dt, n in ((0.2, 2), (0.1, 4), (0.05, 8)):
+        hist = read_history(tmp_path / f"{ref.name}_lagged_dt{dt:g}" / "history.csv")
+        shear = [r for r in hist if r["phase"] == "shear" and r["d"] > start + 1e-12]
+        assert len(shear) == n and all(abs(r["dt"] - dt) < 1e-12 for r in shear)
+    assert (tmp_path / "table_order.csv").exists()
+    capsys.readouterr()
+    assert tool.main(args) == 0
+    assert "continuing" not in capsys.readouterr().out
+    p, lim = tool.observed_order(1.0 + 0.4, 1.0 + 0.2, 1.0 + 0.1)
+    assert p == pytest.approx(1.0) and lim == pytest.approx(1.0)
+    assert all(math.isnan(v) for v in tool.observed_order(1.0, 2.0, 1.5))
+    assert tool.main([str(tmp_path), "--dt", "0.1", "--to", "1"]) == 2
