@@ -62,9 +62,10 @@ for _fine, (_case, _factor) in FINE.items():
     CASES[_fine] = (CASES[_case][0], CASES[_case][1],
                     f"{_case} at the published rim size a_H/{_factor:g} (surface layer)")
 #: lagged_steps, max_area_lag: the steps taken with the committed state's tributary areas (no
-#: solution with the current ones near; problems.friction_bound) and their largest model error
+#: solution with the current ones near; problems.friction_bound) and their largest model error;
+#: max_Q_lag: the largest |Q_lag| of them, that error's part in Q
 COLUMNS = ["case", "passed", "steps", "cutbacks", "newton_its", "max_its_per_step", "wall_s", "Q_over_sigmaA",
-           "min_J", "d_gross_mm", "reason", "stresses", "lagged_steps", "max_area_lag"]
+           "min_J", "d_gross_mm", "reason", "stresses", "lagged_steps", "max_area_lag", "max_Q_lag"]
 
 
 def case_scene(name: str, rim_factor: float):
@@ -100,12 +101,14 @@ def check(scene, res) -> dict:
                max_its_per_step=int(max([r["newton_its"] for r in rows] + [0])))
     lags = [float(r.get("area_lag") or 0.0) for r in rows]
     lags = [v for v in lags if math.isfinite(v) and v > 0]
-    out.update(lagged_steps=len(lags), max_area_lag=max(lags, default=0.0))
+    qlags = [abs(float(r.get("Q_lag") or 0.0)) for r in rows]
+    out.update(lagged_steps=len(lags), max_area_lag=max(lags, default=0.0),
+               max_Q_lag=max([v for v in qlags if math.isfinite(v)], default=0.0))
     reasons = []
     if res.status != "ok":
         reasons.append(res.status)
     numeric = [v for r in rows for k, v in r.items() if k not in ("phase",) and k not in
-               ("lift", "lay", "dil", "comp", "total", "global_lift", "n_zone", "area_lag")]  # NaN before the shear
+               ("lift", "lay", "dil", "comp", "total", "global_lift", "n_zone", "area_lag", "Q_lag")]  # NaN before the shear
     if any(isinstance(v, float) and not math.isfinite(v) for v in numeric):
         reasons.append("NaN in the history")
     if scene.loading.gross_sliding == "stick_zone":  # the stick zone gone (the _fine cases)

@@ -86,11 +86,13 @@ class ContactRecorder:
             snap.extra.update(x0_all=prob.body.X[s.all_nodes] + u0[s.all_nodes], A0=self.A0_nodes)
 
     def record(self, ev: dict, t: float, d: float, its: int, phase: str, dt: float, cut: int,
-               n_zone: int | None = None, cost: dict | None = None, area_lag: float = 0.0) -> dict:
+               n_zone: int | None = None, cost: dict | None = None, area_lag: float = 0.0,
+               q_lag: float = 0.0) -> dict:
         """Write the history row of a committed step (``n_zone``: the stick zone's node count,
         None where it is not followed; ``cost``: the linear solver's share of the step,
         columns LINEAR_COST_COLUMNS; ``area_lag``: the model error of a step solved with lagged
-        tributary areas, 0 for an exact one, problems.friction_bound.area_lag) and its snapshot;
+        tributary areas, 0 for an exact one, problems.friction_bound.area_lag, and ``q_lag`` its
+        part in Q, friction_bound.q_lag) and its snapshot;
         returns the row."""
         prob, body = self.prob, self.prob.body
         x = body.X[prob.surface.nodes] + ev["u_full"].reshape(-1, 3)[prob.surface.nodes]
@@ -107,6 +109,7 @@ class ContactRecorder:
         row["n_zone"] = float("nan") if n_zone is None else int(n_zone)
         row.update({k: (cost or {}).get(k, float("nan")) for k in LINEAR_COST_COLUMNS})
         row["area_lag"] = float(area_lag)
+        row["Q_lag"] = float(q_lag)
         self.writer.write(row)
         self.result.history.append(row)
         self.step += 1

@@ -399,7 +399,8 @@ class Stepper:
         phase.committed(st, inc, ev, self.rec)
         zone = st.stick_zone if phase.name == "shear" else None
         self.rec.record(ev, inc.t, inc.d, res.iterations, phase.name, inc.dt, st.ctl.cutbacks,
-                        None if zone is None else int(zone.sum()), cost=self.step_cost(), area_lag=lag or 0.0)
+                        None if zone is None else int(zone.sum()), cost=self.step_cost(), area_lag=lag or 0.0,
+                        q_lag=friction_bound.q_lag_used(res))
         st.ctl.accepted(res.iterations, bool(res.floor))
         self.save()
         return inc, ev, res.iterations

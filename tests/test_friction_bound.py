@@ -228,6 +228,15 @@ def test_a_step_without_a_solution_is_taken_with_lagged_areas_and_its_error_stat
     assert kept.converged and lag is not None and not prob.lagged_area
     assert lag == pytest.approx(friction_bound.area_lag(prob, kept.x), rel=1e-12)
     assert 1e-4 < lag < 0.1  # the areas change over the step (2.3 % in this first, large shear step)
+    # its part in Q: the friction force on the committed areas (the body's) against the reported one
+    q = friction_bound.q_lag_used(kept)
+    assert q == pytest.approx(friction_bound.q_lag(prob, kept.x), rel=1e-12) and q != 0.0
+    reported = prob.evaluate(kept.x)["Q"]
+    prob.use_lagged_area(True)
+    body = prob.evaluate(kept.x)["Q"]
+    prob.use_lagged_area(False)
+    assert q == pytest.approx(body / reported - 1.0, rel=1e-9)
+    assert friction_bound.q_lag_used(res) == 0.0  # an exact step
     prob.set_augmentation(rho_T=0.01 * prob.rho_T)
     prob.use_lagged_area(True)
     lagged_residual = np.linalg.norm(prob.residual(kept.x))

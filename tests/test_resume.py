@@ -409,6 +409,8 @@ def test_steps_without_a_current_area_solution_are_taken_lagged_stated_and_resum
     assert int(lagged[0]["cutbacks"]) == 2 and all(int(r["cutbacks"]) == 0 for r in lagged[1:])
     assert lagged and all(2.0 * V - 1e-15 <= float(r["d"]) <= 3.0 * V + 1e-15 for r in lagged)
     assert all(float(r["area_lag"]) == 0.0 for r in rows if r not in lagged)
+    assert all(float(r["Q_lag"]) != 0.0 for r in lagged)  # its part in Q, stated beside it
+    assert all(float(r["Q_lag"]) == 0.0 for r in rows if r not in lagged)
     first_after = next(k for k, (d, _) in enumerate(starts) if d > 3.0 * V + 1e-15)
     assert starts[first_after][1]  # the step after a lagged one starts lagged ...
     d_next = [lg for d, lg in starts if d > starts[first_after][0] + 1e-15]

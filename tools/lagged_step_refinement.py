@@ -12,9 +12,9 @@ on (the checkpoint's ``lagged_area`` set), up to the plate travel ``--to`` mm.  
 a run folder ``<run>_lagged_dt<dt>`` beside ``--work`` (default runs/scratch); a killed one
 resumes from its checkpoint, a finished one is read.  The table has, per dt and per plate
 travel reached by every branch (the coarsest step's grid): Q (N), A (m^2), the stick-zone
-count n_zone and the step's model error area_lag; then per quantity at the last common travel
-the observed order in dt of the three finest steps and the Richardson estimate of the
-dt -> 0 limit.  A lagged step's error is first order in dt when the path is smooth, so the
+count n_zone, the step's model error area_lag and its part in Q, Q_lag; then per quantity at
+the last common travel the observed order in dt of the three finest steps and the Richardson
+estimate of the dt -> 0 limit.  A lagged step's error is first order in dt when the path is smooth, so the
 answer converges when the observed order is near 1 and the differences shrink.
 """
 
@@ -30,7 +30,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 ROOT = Path(__file__).resolve().parents[1]
-QUANTITIES = ("Q", "A", "n_zone", "area_lag")
+QUANTITIES = ("Q", "A", "n_zone", "area_lag", "Q_lag")
 
 
 def branch_scene(run: Path, dt: float, to_m: float):

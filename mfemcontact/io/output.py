@@ -21,8 +21,9 @@ HISTORY_COLUMNS = ["t", "d", "Q", "P", "w", "A", "n_contact", "n_stick", "n_slip
 #: of factorisations and of Krylov iterations; empty for histories of older versions
 LINEAR_COST_COLUMNS = ["linear_s", "factor_s", "factorisations", "krylov_its"]
 #: area_lag: the model error of a step solved with the committed state's tributary areas
-#: (problems.friction_bound.area_lag; 0 for an exact step, empty for older histories)
-HISTORY_COLUMNS = HISTORY_COLUMNS + LINEAR_COST_COLUMNS + ["area_lag"]
+#: (problems.friction_bound.area_lag; 0 for an exact step, empty for older histories);
+#: Q_lag: its signed part in Q (friction_bound.q_lag; 0 for an exact step)
+HISTORY_COLUMNS = HISTORY_COLUMNS + LINEAR_COST_COLUMNS + ["area_lag", "Q_lag"]
 
 
 def versions() -> dict:

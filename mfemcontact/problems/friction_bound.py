@@ -49,7 +49,8 @@ areas at the smallest scale and polishes that with the current ones at the scene
 polish that converges makes the step exact as any other.  Where it does not, the lagged
 solution is kept and the step's model error is stated: :func:`area_lag`, the relative change
 of the nodal contact forces between the committed and the current areas (the history column
-``area_lag``, 0 for an exact step).  The stepper then starts the next step with lagged areas
+``area_lag``, 0 for an exact step; its part in the friction force, :func:`q_lag`, in the
+column ``Q_lag``).  The stepper then starts the next step with lagged areas
 (``lagged_first``, checkpointed as ``RunState.lagged_area``) and goes back to the exact order
 once a polish converges.
 
@@ -170,7 +171,8 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
                 res = polish
                 break
             if mode == "lagged":  # no solution with the current areas near: keep it, stated
-                res.log = res.log + polish.log + [{"rho_T_scale": f, "area_lag": area_lag(prob, res.x)}]
+                res.log = res.log + polish.log + [{"rho_T_scale": f, "area_lag": area_lag(prob, res.x),
+                                                   "Q_lag": q_lag(prob, res.x)}]
                 break
             # the polish cycles too (a_H/74): keep the solution at f rho_T, whose stick rows
             # (-rho_T g_T A0) meet the tolerance at f rho_T, i.e. 1/f of it at rho_T; logged
@@ -201,10 +203,33 @@ def area_lag(prob, x: np.ndarray) -> float:
     return float(np.sum(np.abs(A - A_n) * t) / max(float(np.sum(A * t)), 1e-300))
 
 
+def q_lag(prob, x: np.ndarray) -> float:
+    """The lagged-area error in the friction force Q of a lagged-area solution x, signed:
+    (Q on the committed areas, the force the body is in equilibrium with, minus Q on the
+    current areas, the one reported) over the latter, sum_i (A^i(u_n) - A^i(u)) t_x^i over
+    sum_i A^i(u) t_x^i.  Smaller than :func:`area_lag`, an L1 bound over all force components,
+    where stretched and shrunk areas cancel."""
+    lagged = prob.lagged_area
+    prob.use_lagged_area(False)
+    try:
+        c = prob._contact(x, derivatives=False)
+    finally:
+        prob.use_lagged_area(lagged)
+    tx, A, A_n = c["lam_T"][:, 0], c["A"], prob._committed_areas()
+    active = c["active"]
+    den = float(np.sum((A * tx)[active]))
+    return float(np.sum(((A_n - A) * tx)[active]) / den) if den != 0.0 else 0.0
+
+
 def lag_used(res: newton.NewtonResult) -> float | None:
     """The :func:`area_lag` of a converged :func:`solve` that kept a lagged-area solution, or
     None (the step is exact)."""
     return next((e["area_lag"] for e in reversed(res.log) if "area_lag" in e), None)
+
+
+def q_lag_used(res: newton.NewtonResult) -> float:
+    """The :func:`q_lag` of a converged :func:`solve` that kept a lagged-area solution, else 0."""
+    return next((e["Q_lag"] for e in reversed(res.log) if "Q_lag" in e), 0.0)
 
 
 def scale_used(res: newton.NewtonResult) -> float:
