@@ -350,9 +350,16 @@ def stability() -> str:
         out.append([r["case"], r["stresses"], "yes" if r["passed"] == "True" else f"no ({_first_clause(r['reason'])})",
                     r["steps"], r["cutbacks"], f"{r['newton_its']} ({r['max_its_per_step']})",
                     f"{float(r['wall_s']):.0f}", f(r["Q_over_sigmaA"], 4), f(r["min_J"]),
-                    f(r["d_gross_mm"])])
+                    f(r["d_gross_mm"]), _lagged(r)])
     return table(["case", "what it stresses", "passed", "steps", "cut-backs", "Newton its (max/step)",
-                  "wall [s]", "Q/(sum s_i A_i) at the end", "min J", "d at gross sliding [mm]"], out)
+                  "wall [s]", "Q/(sum s_i A_i) at the end", "min J", "d at gross sliding [mm]",
+                  "lagged-area steps (largest area_lag)"], out)
+
+
+def _lagged(r: dict) -> str:
+    """A stability row's lagged-area steps and their largest model error (0 / empty: none)."""
+    n = int(float(r.get("lagged_steps") or 0))
+    return f"{n} ({100 * float(r['max_area_lag']):.2f} %)" if n else "0"
 
 
 def line_search() -> str:
