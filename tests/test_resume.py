@@ -342,6 +342,13 @@ def test_newton_trace_solves_the_next_step_from_the_checkpoint(tiny, tmp_path, c
     assert "lagged areas" in capsys.readouterr().out
     assert tool.main([str(scene_path), str(tmp_path)]) == 2
     assert "no checkpoint.npz" in capsys.readouterr().err
+    # another physics on the checkpoint's state: refused, unless asked for as a what-if
+    other = ["--dt", "0.2", "--set", "effects.regularisation_time=0.05"]
+    assert tool.main([str(scene_path), str(ref), *other]) == 2
+    assert "regularisation_time" in capsys.readouterr().err
+    assert tool.main([str(scene_path), str(ref), *other, "--what-if"]) == 0
+    printed = capsys.readouterr().out
+    assert "what-if" in printed and "converged" in printed
 
 
 def test_held_branches_find_the_one_consistent_branch(tiny, tmp_path, capsys):

@@ -22,7 +22,10 @@ the load stiffness of the slip forces (t dA/du, theory.md section 5.1) out of th
 ``--failed [K]`` linearises instead where attempt K (default 0, the first) of the run's last
 failed step stopped, e.g. where its linear solve failed, with that step and that attempt's
 rho_T scale and matrix (``failed_step.npz``, written beside the checkpoint by a run that stops
-on a failed step; the checkpoint is the state that step started from).
+on a failed step; the checkpoint is the state that step started from).  ``--what-if`` lets
+``--set`` change the run's physics (the checkpoint's state under another scene, e.g. a shorter
+``effects.regularisation_time``; the differences are printed); the same arguments serve
+tools/newton_trace.py and tools/held_branches.py.
 """
 
 from __future__ import annotations
@@ -50,13 +53,20 @@ from mfemcontact.runner import problem_at_checkpoint  # noqa: E402
 STATE_NAMES = {STATE_OPEN: "open", STATE_STICK: "stick", STATE_SLIP: "slip", STATE_DECAY: "decay"}
 
 
-def restore(scene, run: Path):
-    """The contact problem of ``scene`` at the checkpoint of ``run``: (problem, checkpoint)."""
+def restore(scene, run: Path, what_if: bool = False):
+    """The contact problem of ``scene`` at the checkpoint of ``run``: (problem, checkpoint).
+    ``what_if``: a scene that differs from the run's is allowed (the checkpoint's state under
+    other physics, a diagnostic experiment), the differences printed."""
     path = run / ckpt.FILENAME
     if not path.exists():
         raise InputError("run", str(run), f"no {ckpt.FILENAME} there")
     ck = ckpt.read(path)
-    ckpt.check_scene(ck, scene, path)
+    try:
+        ckpt.check_scene(ck, scene, path)
+    except InputError as exc:
+        if not what_if:
+            raise
+        print(f"what-if: the checkpoint's state under another scene ({exc})")
     prob = problem_at_checkpoint(scene, ck, path)
     scale = float(ck.get("rho_T_scale") or 1.0)
     if scale != 1.0:
@@ -64,13 +74,13 @@ def restore(scene, run: Path):
     return prob, ck
 
 
-def restore_shear(scene_path: Path, overrides: list[str], run: Path, dt: float | None):
+def restore_shear(scene_path: Path, overrides: list[str], run: Path, dt: float | None, what_if: bool = False):
     """(scene, problem, checkpoint, t, dt) of a run's last checkpoint in the shear: the scene
-    file with its ``key=value`` overrides, the state restored (:func:`restore`), the time t (s)
-    and the step dt (s; None: the step controller's next).  InputError for a bad scene, a
-    missing checkpoint or one that is not in the shear phase."""
+    file with its ``key=value`` overrides, the state restored (:func:`restore`, ``what_if``),
+    the time t (s) and the step dt (s; None: the step controller's next).  InputError for a bad
+    scene, a missing checkpoint or one that is not in the shear phase."""
     scene = load_scene(scene_path).with_overrides(dict(parse_override(s) for s in overrides))
-    prob, ck = restore(scene, run)
+    prob, ck = restore(scene, run, what_if)
     if str(ck["phase"]) != "shear":
         raise InputError("run", str(run), "its checkpoint is not in the shear phase")
     return scene, prob, ck, float(ck["t"]), (dt if dt is not None else float(ckpt.controller(ck).h))
@@ -82,12 +92,15 @@ def run_arguments(ap, dt_help: str) -> None:
     ap.add_argument("run", type=Path)
     ap.add_argument("--set", action="append", default=[], help="scene overrides of the run (key=value)")
     ap.add_argument("--dt", type=float, help=f"the step to {dt_help}, s (default: the controller's next)")
+    ap.add_argument("--what-if", action="store_true",
+                    help="allow --set to change the run's physics (e.g. effects.regularisation_time): the "
+                         "checkpoint's state under another scene, a diagnostic experiment")
 
 
 def open_run(a):
     """:func:`restore_shear` of the parsed :func:`run_arguments`, or None after one error line."""
     try:
-        return restore_shear(a.scene, a.set, a.run, a.dt)
+        return restore_shear(a.scene, a.set, a.run, a.dt, getattr(a, "what_if", False))
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return None
