@@ -376,8 +376,8 @@ def test_held_branches_find_the_one_consistent_branch(tiny, tmp_path, capsys):
 
 def test_steps_without_a_current_area_solution_are_taken_lagged_stated_and_resumed(tiny, tmp_path, monkeypatch):
     """Shear steps from t = 2 s to 3 s made to fail at every attempt but the lagged-area one
-    (and its polish): the run ends ok, each such step cut back twice before lagged areas are
-    tried (friction_bound.LAGGED_AFTER_CUTBACKS) unless the step before was lagged; those rows
+    (and its polish): the run ends ok, each such step cut back LAGGED_AFTER_CUTBACKS times
+    before lagged areas are tried (friction_bound) unless the step before was lagged; those rows
     have area_lag > 0, every other row 0; the
     step after a lagged one starts lagged, and the first exact step after the window goes back
     to the exact order, and the last checkpoint says so (lagged_area False)."""
@@ -413,7 +413,8 @@ def test_steps_without_a_current_area_solution_are_taken_lagged_stated_and_resum
     assert res.status == "ok"
     rows = list(_csv.DictReader(open(out / "history.csv")))
     lagged = [r for r in rows if float(r["area_lag"]) > 0]
-    assert int(lagged[0]["cutbacks"]) == 2 and all(int(r["cutbacks"]) == 0 for r in lagged[1:])
+    assert int(lagged[0]["cutbacks"]) == friction_bound.LAGGED_AFTER_CUTBACKS
+    assert all(int(r["cutbacks"]) == 0 for r in lagged[1:])
     assert lagged and all(2.0 * V - 1e-15 <= float(r["d"]) <= 3.0 * V + 1e-15 for r in lagged)
     assert all(float(r["area_lag"]) == 0.0 for r in rows if r not in lagged)
     assert all(float(r["Q_lag"]) != 0.0 for r in lagged)  # its part in Q, stated beside it

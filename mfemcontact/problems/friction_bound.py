@@ -109,8 +109,13 @@ def threshold(prob, x) -> np.ndarray:
 RHO_T_RETRIES = (0.1, 0.01)
 #: Newton iterations allowed at the scene's rho_T after a retry converged
 POLISH_ITERATIONS = 4
-#: consecutive cut-backs of a step before its solve may fall back on lagged areas
-LAGGED_AFTER_CUTBACKS = 2
+#: consecutive cut-backs of a step before its solve may fall back on lagged areas: the lagged
+#: error is first order in the step, and the shorter the lagged steps the sooner the current-area
+#: problem is solvable again (the harder experiment at a_H/74 from d = 0.9675 mm: lagged at
+#: 0.075 s, two cut-backs from 0.3 s, no polish converged in 37 steps, and at 1.179 mm the
+#: lagged solve failed too; at 0.0375 s the fifth step was exact again and the rest stayed so,
+#: tools/lagged_step_refinement.py, README)
+LAGGED_AFTER_CUTBACKS = 3
 #: iteration cap of the last resort, Newton with the tributary-area term left out of the matrix,
 #: as a multiple of the Newton cap (linear convergence: 40 at the default 25; 11 were needed on
 #: the a_H/74 step where the exact matrix cycled)
