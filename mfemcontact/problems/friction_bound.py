@@ -194,15 +194,21 @@ def solve(prob, x0: np.ndarray, linear_solve, options: newton.NewtonOptions,
     return res
 
 
-def area_lag(prob, x: np.ndarray) -> float:
-    """The model error of a lagged-area solution x: sum_i |A^i(u) - A^i(u_n)| |t^i| over
-    sum_i A^i(u) |t^i| (current areas A(u) at x, committed ones A(u_n), nodal tractions t^i)."""
+def _with_current_areas(prob, x: np.ndarray) -> dict:
+    """The contact quantities at x on the current tributary areas, whatever the problem's
+    area mode (``ContactProblem._contact``)."""
     lagged = prob.lagged_area
     prob.use_lagged_area(False)
     try:
-        c = prob._contact(x, derivatives=False)
+        return prob._contact(x, derivatives=False)
     finally:
         prob.use_lagged_area(lagged)
+
+
+def area_lag(prob, x: np.ndarray) -> float:
+    """The model error of a lagged-area solution x: sum_i |A^i(u) - A^i(u_n)| |t^i| over
+    sum_i A^i(u) |t^i| (current areas A(u) at x, committed ones A(u_n), nodal tractions t^i)."""
+    c = _with_current_areas(prob, x)
     t = np.hypot(c["lam_N"], np.linalg.norm(c["lam_T"], axis=1))
     A, A_n = c["A"], prob._committed_areas()
     return float(np.sum(np.abs(A - A_n) * t) / max(float(np.sum(A * t)), 1e-300))
@@ -214,12 +220,7 @@ def q_lag(prob, x: np.ndarray) -> float:
     current areas, the one reported) over the latter, sum_i (A^i(u_n) - A^i(u)) t_x^i over
     sum_i A^i(u) t_x^i.  Smaller than :func:`area_lag`, an L1 bound over all force components,
     where stretched and shrunk areas cancel."""
-    lagged = prob.lagged_area
-    prob.use_lagged_area(False)
-    try:
-        c = prob._contact(x, derivatives=False)
-    finally:
-        prob.use_lagged_area(lagged)
+    c = _with_current_areas(prob, x)
     tx, A, A_n = c["lam_T"][:, 0], c["A"], prob._committed_areas()
     active = c["active"]
     den = float(np.sum((A * tx)[active]))
