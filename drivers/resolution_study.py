@@ -615,12 +615,22 @@ def rule_name(rule: float) -> str:
     return "controller steps" if not rule else f"V dt = {rule:g} h"
 
 
+def rate_bounds(order: int) -> tuple[float, float]:
+    """The convergence rates that bound the limit of a two-level sequence of degree-``order``
+    elements (rate not observed): 1, the rate of a quantity set by the contact line's position
+    on the node grid, and p + 1, the a priori rate of degree-p elements for a smooth solution (2
+    at p = 1, where the three-level sequences observed 1.3-2.3; 3 at p = 2, whose 2.12 N pair
+    needs at least 2.25 to meet p = 1 on Q_s, README)."""
+    return 1.0, float(order + 1)
+
+
 def extrapolations(rows: list[dict], reading: str = STUDY_READING, rule: float = 0.0) -> list[dict]:
     """Per (load, order, quantity): the sequence against node spacing, observed rate, Richardson limit,
     of the static point read by ``reading`` (READINGS), over the rows of the shear-step rule
     ``rule`` (:func:`sequence_rows`).
 
-    With two levels only the rate is not observed: the limit is given for rate 1 and 2."""
+    With two levels only the rate is not observed: the limit is given for the rates 1 and p + 1
+    (:func:`rate_bounds`; ``limit_rate_bounds``)."""
     from mfemcontact.richardson import oscillation, richardson
 
     out = []
@@ -642,7 +652,8 @@ def extrapolations(rows: list[dict], reading: str = STUDY_READING, rule: float =
                 if osc is not None:  # oscillating: the range of the finest three
                     rec["oscillation"] = osc
                 elif len(h) >= 2 and not math.isfinite(lim):
-                    rec["limit_rate_1_2"] = (richardson(h, v, 1.0)[0], richardson(h, v, 2.0)[0])
+                    rec["rate_bounds"] = rate_bounds(order)
+                    rec["limit_rate_bounds"] = tuple(richardson(h, v, r)[0] for r in rec["rate_bounds"])
                 out.append(rec)
     return out
 
@@ -691,7 +702,8 @@ def limit_interval(e: dict) -> tuple[float, float] | None:
     correction |q_inf - q_finest| when the rate is observed (3 levels, monotone); for an
     oscillating sequence (the last two differences of opposite sign) the finest value +- half the
     range of the finest three (Stern et al. 2001, oscillatory convergence); else the limits for
-    rate 1 and 2 (2 levels, or differences that do not shrink); None with one level."""
+    the rates of :func:`rate_bounds` (2 levels, or differences that do not shrink); None with one
+    level."""
     if "oscillation" in e:
         lo, hi = e["oscillation"]
         u = 0.5 * (hi - lo)
@@ -699,8 +711,8 @@ def limit_interval(e: dict) -> tuple[float, float] | None:
     if math.isfinite(e["limit"]):
         u = abs(e["limit"] - e["values"][-1])
         return e["limit"] - u, e["limit"] + u
-    if "limit_rate_1_2" in e:
-        return tuple(sorted(e["limit_rate_1_2"]))
+    if "limit_rate_bounds" in e:
+        return tuple(sorted(e["limit_rate_bounds"]))
     return None
 
 
@@ -835,9 +847,9 @@ def plot(rows: list[dict], path: Path) -> list[str]:
                 elif "oscillation" in e:
                     ax.axhspan(*limit_interval(e), color=color, alpha=0.15,
                                label=f"{name}: oscillating, finest +- half its range")
-                elif "limit_rate_1_2" in e:
-                    ax.axhspan(*sorted(e["limit_rate_1_2"]), color=color, alpha=0.15,
-                               label=f"{name}: limit for rate 1..2")
+                elif "limit_rate_bounds" in e:
+                    ax.axhspan(*sorted(e["limit_rate_bounds"]), color=color, alpha=0.15,
+                               label=f"{name}: limit for rate {e['rate_bounds'][0]:g}..{e['rate_bounds'][1]:g}")
             for e in (e for e in ext_other if e["load_N"] == load and e["quantity"] == q):
                 color, name = _series(e, rules)
                 ax.plot(e["h"], e["values"], "o:", mfc="none", lw=0.8, color=color,
@@ -857,8 +869,9 @@ def plot(rows: list[dict], path: Path) -> list[str]:
         tail = (f"rate {e['rate']:.2f}, Richardson {e['limit']:.5g}" if math.isfinite(e["limit"]) else
                 "oscillating: limit in [{:.5g}, {:.5g}] (finest +- half the range of three)".format(
                     *limit_interval(e)) if "oscillation" in e else
-                (f"no observed rate; limit {e['limit_rate_1_2'][0]:.5g} (rate 1) .. {e['limit_rate_1_2'][1]:.5g} "
-                 "(rate 2)" if "limit_rate_1_2" in e else "one level"))
+                (f"no observed rate; limit {e['limit_rate_bounds'][0]:.5g} (rate {e['rate_bounds'][0]:g}) .. "
+                 f"{e['limit_rate_bounds'][1]:.5g} (rate {e['rate_bounds'][1]:g})" if "limit_rate_bounds" in e
+                 else "one level"))
         lines.append(f"[{e['reading']}, {rule_name(e['step_travel'])}] P = {e['load_N']:g} N, p = {e['order']}, "
                      f"{e['quantity']} at spacing "
                      f"{', '.join(f'{h:g}' for h in e['h'])} um: {vals}; {tail}")

@@ -509,3 +509,21 @@ def test_a_setting_at_the_centre_of_a_wide_limit_interval_is_within_but_not_with
     assert not any(c["within"] for c in cert if c["case"] in ("P0.27_p1_h26um", "P0.27_p1_h13um"))
     assert lines[-1].startswith("certified setting (controller steps): p = 1, node spacing 0.5 x")
     assert "not of every value its uncertainty allows" in lines[-1]
+
+
+def test_a_two_level_sequence_is_bounded_by_the_rates_1_and_p_plus_1():
+    """No observed rate with two levels: the limit lies between the Richardson limits for rate 1
+    and for p + 1, the a priori rate of degree-p elements (2 at p = 1, 3 at p = 2)."""
+    rs = _driver()
+    rows = [dict(load_N=2.12, model=rs.MODEL, order=p, h_rim_um=p * h, node_spacing_um=h, status="ok",
+                 As_over_A0_zone=0.82 + 0.0005 * h, Qs_zone=3.66 + 0.0025 * h, ds_zone=9.5e-4, cpu_s=1.0,
+                 case=f"p{p}_{h}", depth_layers=2, bulk_levels=2)
+            for p in (1, 2) for h in (50.0, 25.0)]
+    ext = {(e["order"], e["quantity"]): e for e in rs.extrapolations(rows)}
+    assert rs.rate_bounds(1) == (1.0, 2.0) and rs.rate_bounds(2) == (1.0, 3.0)
+    for p, top in ((1, 2.0), (2, 3.0)):
+        e = ext[(p, "Qs")]
+        assert e["rate_bounds"] == (1.0, top)
+        q50, q25 = 3.66 + 0.125, 3.66 + 0.0625
+        lo, hi = rs.limit_interval(e)
+        assert lo == pytest.approx(q25 - (q50 - q25)) and hi == pytest.approx(q25 - (q50 - q25) / (2 ** top - 1))
