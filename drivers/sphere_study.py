@@ -19,8 +19,9 @@ Sample runs:
 
 Each case is drivers/sphere_shear.py on scenes/sphere_shear_P<load>_<model>.toml (see
 that driver for the boundary conditions) with the mesh setting of ``--mesh`` (default
-:data:`STUDY_MESH`, p1x1: p = 1 at the published rim size, the setting the resolution study
-certified); its folder results/sphere/P<load>_<model>
+:data:`STUDY_MESH`, p1x1: p = 1 at the published rim size; the resolution study certifies it
+at the controller's steps only, by 0.01 %, and the study is moving to p1x0.5 at a fixed 0.15 s
+step, README); its folder results/sphere/P<load>_<model>
 holds history.csv and the per-case figures.  A case whose run.json says "ok" is not
 run again.  Writes results/summary.csv (columns: load_N, model, A0, As, Qs,
 As_over_A0, ds, lpar_over_lperp_s, lift, lay, dil, comp, total, global_lift; SI units,
@@ -70,7 +71,9 @@ COARSE = "coarse"  # the scenes' own mesh (rim a_H/8)
 #: the mesh setting of the study (results/sphere, results/summary.csv): the cheapest setting the
 #: resolution study certified (results/resolution/certification.csv: within 1 % / 0.01 mm of the
 #: extrapolated values at 0.27 and 2.12 N); another setting writes to results/sphere_<mesh>,
-#: results/summary_<mesh>.csv (the coarse mesh's runs: results/sphere_coarse)
+#: results/summary_<mesh>.csv (the coarse mesh's runs: results/sphere_coarse).  p1x1 until the
+#: twelve cases at p1x0.5 with STUDY_DT = 0.15 are in (results/sphere_p1x0.5_dt0.15; p1x1 is
+#: within only at the controller's steps, 0.99 % on Q_s at 2.12 N, and 1.01 % at 0.15 s)
 STUDY_MESH = "p1x1"
 #: the shear step of the study at a resolution-study mesh setting (s): every shear step fixed
 #: at STUDY_DT at every load, 0 for the step controller's steps (the coarse mesh always takes
