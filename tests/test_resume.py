@@ -479,7 +479,9 @@ def test_lagged_step_refinement_branches_a_run_and_fits_the_order(tiny, tmp_path
     capsys.readouterr()
     assert tool.main(args) == 0
     assert "continuing" not in capsys.readouterr().out
-    p, lim = tool.observed_order(1.0 + 0.4, 1.0 + 0.2, 1.0 + 0.1)
+    from mfemcontact.richardson import richardson  # the tool's order: steps as mesh sizes
+
+    lim, p = richardson([0.4, 0.2, 0.1], [1.0 + 0.4, 1.0 + 0.2, 1.0 + 0.1])
     assert p == pytest.approx(1.0) and lim == pytest.approx(1.0)
-    assert all(math.isnan(v) for v in tool.observed_order(1.0, 2.0, 1.5))
+    assert all(math.isnan(v) for v in richardson([0.4, 0.2, 0.1], [1.0, 2.0, 1.5]))
     assert tool.main([str(tmp_path), "--dt", "0.1", "--to", "1"]) == 2

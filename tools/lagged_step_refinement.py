@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import shutil
 import sys
 from pathlib import Path
@@ -78,19 +77,12 @@ def run_branch(run: Path, work: Path, dt: float, to_m: float) -> Path:
     return out
 
 
-def observed_order(coarse: float, mid: float, fine: float) -> tuple[float, float]:
-    """Order p of three values at steps 4h, 2h, h and the Richardson limit (NaN when the
-    differences do not shrink monotonically)."""
-    a, b = coarse - mid, mid - fine
-    if a == 0 or b == 0 or a * b < 0 or abs(b) >= abs(a):
-        return math.nan, math.nan
-    p = math.log2(a / b)
-    return p, fine - b / (2 ** p - 1)
-
-
 def table(branches: dict[float, Path], start_d: float) -> tuple[list[dict], list[dict]]:
-    """Rows at the common plate travels after start_d (m), and the order per quantity."""
+    """Rows at the common plate travels after start_d (m), and per quantity the observed order
+    in dt and Richardson limit of the three finest steps (mfemcontact.richardson; NaN when
+    the differences do not shrink monotonically)."""
     from mfemcontact.io.output import read_history
+    from mfemcontact.richardson import richardson
 
     hist = {dt: [r for r in read_history(p / "history.csv") if r["phase"] == "shear" and r["d"] > start_d + 1e-12]
             for dt, p in branches.items()}
@@ -107,8 +99,9 @@ def table(branches: dict[float, Path], start_d: float) -> tuple[list[dict], list
     if rows and len(dts) == 3:
         last = max(r["d_mm"] for r in rows)
         at = {r["dt"]: r for r in rows if r["d_mm"] == last}
-        for q in ("Q", "A"):
-            p, lim = observed_order(at[dts[2]][q], at[dts[1]][q], at[dts[0]][q])
+        coarse_first = dts[::-1]
+        for q in ("Q", "A"):  # the steps as the mesh sizes of a refinement sequence
+            lim, p = richardson(coarse_first, [at[d][q] for d in coarse_first])
             orders.append(dict(quantity=q, d_mm=last, dts=" ".join(f"{d:g}" for d in dts), order=p, limit=lim,
                                finest=at[dts[0]][q], rel_change_finest=abs(at[dts[0]][q] - at[dts[1]][q])
                                / abs(at[dts[0]][q])))
