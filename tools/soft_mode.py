@@ -100,7 +100,7 @@ def run_arguments(ap, dt_help: str) -> None:
 def open_run(a):
     """:func:`restore_shear` of the parsed :func:`run_arguments`, or None after one error line."""
     try:
-        return restore_shear(a.scene, a.set, a.run, a.dt, getattr(a, "what_if", False))
+        return restore_shear(a.scene, a.set, a.run, a.dt, a.what_if)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return None
