@@ -12,7 +12,7 @@ coarser than, equal to and twice finer than the published ones (26 / 13 / 6.5 um
 0.27 N, 50 / 25 / 12.5 um at 2.12 N; at another load scaled with a_H from 0.27 N),
 and p = 2 at twice those element sizes (the same node spacing).  Mesh settings
 (:func:`Case.overrides`): ``rim_element_size`` = h; ``rim_nc_levels`` = L with the
-graded contact region at h 2^L ~ a_H / 2 (L <= 6); the levels confined to a surface
+graded contact region at h 2^L <= a_H / 2, the largest such L (L <= 6); the levels confined to a surface
 layer graded into the depth (``rim_depth_layers`` = 2: two layers of h under the surface,
 then one of each coarser size, :func:`mfemcontact.fem.refinement.refine_surface_layer`); the rim
 band ``rim_band`` (0.45 a_H at 0.27 N, where the trailing edge lifts nodes down to 0.63 a_H,
@@ -165,7 +165,11 @@ class Case:
 
     @property
     def nc_levels(self) -> int:
-        return int(min(MAX_NC_LEVELS, max(1, round(math.log2(0.5 * self.aH / self.h)))))
+        # the largest L with h 2^L <= a_H / 2: the ladder's sizes sit 0.15-0.2 above a power of
+        # two (the same L as the nearest), a size between two levels keeps the ladder's
+        # contact-region elements or finer (p1x0.7 at 2.12 N would get base elements of 1.1 mm,
+        # which the cap mesh's rim spacing cuts down to the twice-finer mesh's)
+        return int(min(MAX_NC_LEVELS, max(1, math.floor(math.log2(0.5 * self.aH / self.h) + 1e-9))))
 
     @property
     def bulk_levels(self) -> int:
@@ -220,9 +224,17 @@ def cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS, travel: flo
     return out
 
 
+#: the node spacings of the convergence sequences, relative to the published one
+LADDER = (2.0, 1.0, 0.5)
+#: settings between the ladder's levels (order, node spacing / published): not part of a
+#: sequence (the extrapolation uses the ladder only), certified against its limits.  p = 1 at
+#: 0.7 x the published size: the deviations of p1x1 and p1x0.5 (README) interpolated at the
+#: observed rates 0.8-1.9 put it at 0.4-0.7 %, at about 2.4 x p1x1's cost against p1x0.5's 5-6 x
+INTERMEDIATE = ((1, 0.7),)
 #: the study settings a case can be run at, by name: (order, node spacing / published);
 #: drivers/sphere_study.py --mesh takes these names
-SETTINGS = {f"p{o}x{f:g}": (o, f) for o in (1, 2) for f in (2.0, 1.0, 0.5) if not (o == 2 and f == 0.5)}
+SETTINGS = {f"p{o}x{f:g}": (o, f) for o in (1, 2) for f in LADDER if not (o == 2 and f == 0.5)}
+SETTINGS.update({f"p{o}x{f:g}": (o, f) for o, f in INTERMEDIATE})
 
 
 def setting_case(load: float, setting: str, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS,
@@ -239,8 +251,32 @@ def setting_case(load: float, setting: str, depth: int = DEPTH_LAYERS, bulk: int
     order, f = SETTINGS[setting]
     three = sorted((c for c in cases([load], depth, bulk, travel) if c.order == order),
                    key=lambda c: c.node_spacing)
-    case = three[{0.5: 0, 1.0: 1, 2.0: 2}[f]]  # twice finer, published, twice coarser
+    if f in LADDER:
+        case = three[{0.5: 0, 1.0: 1, 2.0: 2}[f]]  # twice finer, published, twice coarser
+    else:  # between the levels: f x the published size, rounded as the ladder's (cases)
+        pub = three[1]
+        he = round(f * pub.h * 1e8) * 1e-8
+        from mfemcontact.io.scene import load_scene
+
+        V = load_scene(study_scene(load)).loading.shear_velocity
+        case = replace(pub, h=he, dt=rule_dt(he / order, travel, V))
     return replace(case, dt=dt) if dt else case
+
+
+def intermediate_cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS,
+                       travel: float | None = None) -> list[Case]:
+    """The INTERMEDIATE settings' cases at the loads with a published size (P1_SIZES)."""
+    return [setting_case(load, f"p{o}x{f:g}", depth, bulk, travel)
+            for load in loads if load in P1_SIZES for o, f in INTERMEDIATE]
+
+
+def spacing_ratio(r: dict) -> float:
+    """A table row's node spacing over the published one of its load (3 digits); NaN at a load
+    without a published size."""
+    load = float(r["load_N"])
+    if load not in P1_SIZES:
+        return math.nan
+    return round(float(r["node_spacing_um"]) * 1e-6 / P1_SIZES[load][1], 3)
 
 
 def _blank(value) -> bool:
@@ -302,6 +338,7 @@ def size_case(case: Case) -> dict:
     prob = build_contact_problem(scene)
     info = memory_check(scene, prob, margin=math.inf)
     info["fits"] = info["estimated_peak_MB"] <= 0.9 * available_mb()
+    info["overrides"] = case.overrides()  # what the size is of (size_table's cache)
     return info
 
 
@@ -322,17 +359,22 @@ def size_table(todo: list[Case], max_build: int, runs: Path | None = None) -> di
     A case is built (in a child process, so that its memory goes back to the system)
     unless its twice-coarser sibling has more than ``max_build`` unknowns or is itself
     predicted: then :func:`predicted`.  The coarser siblings of a selected case are sized
-    (not printed) first.  Built sizes are kept in runs/<case>/size.json."""
+    (not printed) first.  Built sizes are kept in runs/<case>/size.json with the overrides they are of
+    (built again when those change)."""
     sizes = {}
     mesh = {c.label: replace(c, dt=0.0).label for c in todo}  # the step does not change the size
     chosen = set(mesh.values())
-    chain = sorted({s for c in todo for s in cases([c.load], c.depth, c.bulk) if s.order == c.order and s.h >= c.h - 1e-12},
+    chain = sorted({s for c in todo for s in cases([c.load], c.depth, c.bulk) if s.order == c.order and s.h >= c.h - 1e-12}
+                   | {replace(c, dt=0.0) for c in todo},  # with a setting between the ladder's levels
                    key=lambda c: (c.load, c.order, -c.h))
     for c in chain:
         cache = runs / c.label / "size.json" if runs else None
         coarser = sizes.get(Case(c.load, c.order, round(2 * c.h * 1e8) * 1e-8, c.aH, c.depth, c.bulk).label)
-        if cache is not None and cache.exists():
-            sizes[c.label] = json.loads(cache.read_text())
+        kept = json.loads(cache.read_text()) if cache is not None and cache.exists() else None
+        if kept is not None and kept.get("overrides", c.overrides()) != c.overrides():
+            kept = None  # built with other mesh settings (a changed rule): build again
+        if kept is not None:
+            sizes[c.label] = kept
         elif coarser is not None and (coarser.get("predicted") or coarser["n_unknowns"] > max_build):
             sizes[c.label] = predicted(c, coarser)
         else:
@@ -530,7 +572,8 @@ def main(argv=None) -> int:
     if args.step_travel is not None and not 0.0 < args.step_travel <= MAX_TRAVEL:
         print(f"error: --step-travel: V dt / h in (0, {MAX_TRAVEL:g}] (given {args.step_travel:g})", file=sys.stderr)
         return 2
-    every = cases(args.loads, args.depth_layers, args.bulk_levels, args.step_travel)
+    every = cases(args.loads, args.depth_layers, args.bulk_levels, args.step_travel) + \
+        intermediate_cases(args.loads, args.depth_layers, args.bulk_levels, args.step_travel)
     todo = [c for c in every if not args.cases or c.label in args.cases]
     if args.cases and len(todo) < len(args.cases):
         known = ", ".join(c.label for c in every)
@@ -634,7 +677,9 @@ def extrapolations(rows: list[dict], reading: str = STUDY_READING, rule: float =
     from mfemcontact.richardson import oscillation, richardson
 
     out = []
-    ok = sequence_rows(rows, rule)
+    # the ladder's levels only: a setting between them (INTERMEDIATE) is certified, not extrapolated
+    between = {(o, f) for o, f in INTERMEDIATE}
+    ok = [r for r in sequence_rows(rows, rule) if (int(float(r["order"])), spacing_ratio(r)) not in between]
     for load in sorted({float(r["load_N"]) for r in ok}):
         for order in sorted({int(float(r["order"])) for r in ok if float(r["load_N"]) == load}):
             rr = sorted((r for r in ok if float(r["load_N"]) == load and int(float(r["order"])) == order),
@@ -773,7 +818,7 @@ def certification(rows: list[dict], reading: str = STUDY_READING, rule: float = 
         load, order = float(r["load_N"]), int(float(r["order"]))
         if load not in P1_SIZES:
             continue
-        ratio = round(float(r["node_spacing_um"]) * 1e-6 / P1_SIZES[load][1], 3)
+        ratio = spacing_ratio(r)
         within, bound, dev, worst = True, True, {}, {}
         for q in ("As_over_A0", "Qs", "ds"):
             if (load, q) not in limits:

@@ -3,6 +3,7 @@ static point interpolated to the release of the last sticking node (synthetic ro
 tiny run with the release step cap), and the driver's table (finished rows skipped,
 killed runs resumed, a row written as each run ends)."""
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -370,6 +371,57 @@ def test_certified_setting_is_the_cheapest_within_one_percent_of_the_limit_at_ev
                          ds_zone=4.4e-4))
     lines = rs.certification(rows)[1]
     assert any(line.startswith("P = 0.27 N, As_over_A0") and "do not meet" in line for line in lines)
+
+
+def test_a_setting_between_the_ladders_levels_is_certified_not_extrapolated():
+    """p1x0.7: its row does not enter the sequence (the limits stay those of the three ladder
+    levels, a sequence of ratio 2), it is certified against them, and as the cheapest setting
+    within at both loads it is the certified one; its mesh keeps the ladder's contact-region
+    elements or finer (h 2^L <= a_H / 2) and its size cache is rebuilt when its settings change."""
+    rs = _driver()
+    rows = []
+    for load, pub in ((0.27, 13.0), (2.12, 25.0)):
+        for x in (2.0, 1.0, 0.5, 0.7):  # q = q_inf (1 + 0.012 x^2): published 1.2 % off, 0.7 x 0.59 %
+            h = x * pub
+            q = 1 + 0.012 * x * x
+            rows.append(dict(load_N=load, model=rs.MODEL, order=1, h_rim_um=h, node_spacing_um=h, status="ok",
+                             As_over_A0=0.7 * q, Qs=0.8 * q, ds=4.6e-4, As_over_A0_zone=0.7 * q, Qs_zone=0.8 * q,
+                             ds_zone=4.4e-4, cpu_s=100.0 / x ** 2.5, case=f"P{load:g}_p1_h{h:g}um",
+                             depth_layers=2, bulk_levels=2))
+    ladder = [r for r in rows if r["node_spacing_um"] / {0.27: 13.0, 2.12: 25.0}[r["load_N"]] != 0.7]
+    assert rs.extrapolations(rows) == rs.extrapolations(ladder)
+    cert, lines = rs.certification(rows)
+    mid = [c for c in cert if c.get("spacing_over_published") == 0.7]
+    assert len(mid) == 2 and all(c["within"] and c["dev_Qs"] == pytest.approx(0.0059, abs=2e-4) for c in mid)
+    assert not any(c["within"] for c in cert if c.get("spacing_over_published") == 1.0)
+    assert lines[-1] == "certified setting (controller steps): p = 1, node spacing 0.7 x the published rim size"
+    # the cases: 0.7 x the published size, L from h 2^L <= a_H / 2 (the ladder's L unchanged)
+    for load, label in ((0.27, "P0.27_p1_h9.1um"), (2.12, "P2.12_p1_h17.5um")):
+        c = rs.setting_case(load, "p1x0.7")
+        pub = rs.setting_case(load, "p1x1")
+        assert c.label == label and c.nc_levels == pub.nc_levels == 5
+        assert c.h * 2 ** c.nc_levels <= pub.h * 2 ** pub.nc_levels <= 0.5 * c.aH
+        assert rs.setting_case(load, "p1x0.7", dt=0.15).label == label + "_dt0.15"
+    assert [c.nc_levels for c in rs.cases([0.27, 2.12]) if c.order == 1] == [4, 5, 6, 4, 5, 6]
+    assert [c.label for c in rs.intermediate_cases([0.27, 2.12, 0.55])] == ["P0.27_p1_h9.1um", "P2.12_p1_h17.5um"]
+
+
+def test_a_cached_size_of_other_mesh_settings_is_built_again(tmp_path, monkeypatch):
+    rs = _driver()
+    case = rs.setting_case(0.27, "p1x0.7")
+    built = []
+    monkeypatch.setattr(rs, "size_in_child", lambda c: built.append(c.label) or
+                        dict(n_unknowns=1, n_contact_nodes=1, estimated_peak_MB=1.0, fits=True,
+                             overrides=c.overrides()))
+    cache = tmp_path / case.label / "size.json"
+    cache.parent.mkdir()
+    stale = dict(n_unknowns=2, n_contact_nodes=2, estimated_peak_MB=1.0, fits=True,
+                 overrides=dict(case.overrides(), **{"discretisation.rim_nc_levels": 6}))
+    cache.write_text(json.dumps(stale))
+    assert rs.size_table([case], 10**9, tmp_path)[case.label]["n_unknowns"] == 1
+    assert built.count(case.label) == 1  # the coarser ladder levels are sized too (then cached)
+    assert rs.size_table([case], 10**9, tmp_path)[case.label]["n_unknowns"] == 1
+    assert built.count(case.label) == 1  # the new cache holds
 
 
 def test_static_point_checks_change_one_field_of_the_study_case():
