@@ -165,10 +165,10 @@ class Case:
 
     @property
     def nc_levels(self) -> int:
-        # the largest L with h 2^L <= a_H / 2: the ladder's sizes sit 0.15-0.2 above a power of
-        # two (the same L as the nearest), a size between two levels keeps the ladder's
-        # contact-region elements or finer (p1x0.7 at 2.12 N would get base elements of 1.1 mm,
-        # which the cap mesh's rim spacing cuts down to the twice-finer mesh's)
+        # the largest L with h 2^L <= a_H / 2: log2(a_H / 2h) of the ladder's sizes is 0.15-0.2
+        # above an integer (L is also the nearest integer there); a size between two levels
+        # keeps the ladder's contact-region elements or finer (p1x0.7 at 2.12 N would get base
+        # elements of 1.1 mm, which the cap mesh's rim spacing cuts down to the twice-finer mesh's)
         return int(min(MAX_NC_LEVELS, max(1, math.floor(math.log2(0.5 * self.aH / self.h) + 1e-9))))
 
     @property
