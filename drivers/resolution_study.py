@@ -6,6 +6,10 @@ Sample runs:
     python drivers/resolution_study.py --cases P0.27_p1_h26um P0.27_p2_h52um
     python drivers/resolution_study.py --table-only              # plot and extrapolation from the table
     python drivers/resolution_study.py --loads 0.27 --step-travel # every shear step V dt = 0.288 h
+    python drivers/resolution_study.py --cases P0.27_p1_h9.1um P2.12_p1_h17.5um   # p1x0.7, between
+                                                                 # the ladder's levels (certified only)
+    python drivers/resolution_study.py --cases P2.12_p1_h17.5um  # beside a running invocation: takes
+                                                                 # that case over (each case is locked)
 
 The neo-Hookean study scenes at 0.27 N and 2.12 N, p = 1 with rim elements twice
 coarser than, equal to and twice finer than the published ones (26 / 13 / 6.5 um at
@@ -315,12 +319,19 @@ def read_table(path: Path) -> list[dict]:
 
 
 def upsert(path: Path, row: dict) -> list[dict]:
-    """Write ``row`` into the table (replacing the row of the same case); returns the table."""
+    """Write ``row`` into the table (replacing the row of the same case); returns the table.
+    The read-modify-write holds ``<table>.lock``: two invocations ending runs together keep
+    both rows."""
+    from filelock import FileLock
+
     from mfemcontact.io.output import write_table
 
-    rows = [r for r in read_table(path) if row_key(r) != row_key(row)] + [row]
-    rows.sort(key=row_key)
-    write_table(path, rows, COLUMNS)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(path) + ".lock"):
+        rows = [r for r in read_table(path) if row_key(r) != row_key(row)] + [row]
+        rows.sort(key=row_key)
+        write_table(path, rows, COLUMNS)
     return rows
 
 
@@ -514,13 +525,17 @@ def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | Non
 
     ``sizes``: {label: size_table entry} (``--max-unknowns`` skips on its unknowns).
     ``force``: run finished cases again too (their rows are replaced when the new run ends;
-    a run folder with a checkpoint of the new run resumes)."""
+    a run folder with a checkpoint of the new run resumes).  Each case is claimed first
+    (:func:`mfemcontact.costs.claim`): one another invocation is running is skipped, one it
+    has finished meanwhile too, so a second invocation beside a running one (``--cases`` of
+    its last case) takes that case over instead of running it twice."""
+    from mfemcontact.costs import claim
+
     if run_case is None:
         from mfemcontact.costs import run_case
     rows = read_table(table)
-    done = finished(rows)
     for c in todo:
-        if c.key() in done and not (force and not _finished_folder(runs / c.label)):
+        if c.key() in finished(rows) and not (force and not _finished_folder(runs / c.label)):
             print(f"{c.label}: in the table, skipped", flush=True)
             continue
         folder = runs / c.label
@@ -529,9 +544,20 @@ def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | Non
             if max_unknowns and s["n_unknowns"] > max_unknowns:
                 print(f"{c.label}: {s['n_unknowns']} unknowns > --max-unknowns {max_unknowns}, skipped", flush=True)
                 continue
-        print(f"{c.label}:", flush=True)
-        cost = run_case(study_scene(c.load), folder, c.overrides(), resume=True)
-        rows = upsert(table, result_row(c, cost, folder))
+        lock = claim(folder)
+        if lock is None:
+            print(f"{c.label}: another process is running it, skipped", flush=True)
+            continue
+        try:
+            rows = read_table(table)  # another process may have finished it meanwhile
+            if c.key() in finished(rows) and not force:
+                print(f"{c.label}: finished by another process, skipped", flush=True)
+                continue
+            print(f"{c.label}:", flush=True)
+            cost = run_case(study_scene(c.load), folder, c.overrides(), resume=True)
+            rows = upsert(table, result_row(c, cost, folder))
+        finally:
+            lock.release()
     return rows
 
 

@@ -296,19 +296,10 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
 
 
 def claim(folder: Path):
-    """A lock on the case folder (``folder/.running.lock``, :mod:`filelock`) while this process
-    runs the case, or None if another process holds it.  The lock goes with its process, also
-    a killed one, so several invocations on one study (another mpirun, a single case started
-    beside it) never run a case twice and a stale lock never blocks."""
-    from filelock import FileLock, Timeout
+    """The case lock of :func:`mfemcontact.costs.claim` (None: another process runs the case)."""
+    from mfemcontact.costs import claim as claim_folder
 
-    folder.mkdir(parents=True, exist_ok=True)
-    lock = FileLock(folder / ".running.lock")
-    try:
-        lock.acquire(timeout=0)
-    except Timeout:
-        return None
-    return lock
+    return claim_folder(folder)
 
 
 def run_case(load: float, model: str, scene, folder: Path, rank: int, force: bool) -> None:

@@ -20,6 +20,23 @@ from .io.toml_text import _toml_value
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def claim(folder: Path):
+    """A lock on a case folder (``folder/.running.lock``, :mod:`filelock`) while this process
+    runs the case, or None if another process holds it.  The lock goes with its process, also
+    a killed one, so several invocations on one study (another mpirun, a single case started
+    beside it) never run a case twice and a stale lock never blocks."""
+    from filelock import FileLock, Timeout
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(folder / ".running.lock")
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        return None
+    return lock
+
+
 def run_case(scene: Path, out: Path, overrides: dict | None = None, force: bool = False,
              log: bool = True, resume: bool = False) -> dict:
     """Run one shear case in a child process; returns its cost record (also ``out/cost.json``).

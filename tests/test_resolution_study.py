@@ -199,6 +199,22 @@ def test_table_rows_as_runs_end_finished_skipped_killed_resumed(tmp_path):
     assert len(fake.calls) == n and len(read_history(table)) == 2
 
 
+def test_a_case_another_invocation_runs_is_skipped_and_the_table_keeps_both_rows(tmp_path):
+    from mfemcontact.costs import claim
+
+    rs = _driver()
+    todo = [rs.Case(0.27, 1, 26e-6, 0.924e-3), rs.Case(0.27, 1, 13e-6, 0.924e-3)]
+    table, runs = tmp_path / "table.csv", tmp_path / "runs"
+    held = claim(runs / todo[0].label)  # another invocation runs the first case
+    fake = FakeRuns()
+    rs.run_study(todo, table, runs, run_case=fake)
+    assert [c for c, _ in fake.calls] == [todo[1].label]
+    held.release()  # its run ends: its row goes in beside this one's
+    rows = rs.run_study(todo[:1], table, runs, run_case=fake)
+    assert sorted(r["case"] for r in rows) == sorted(c.label for c in todo)
+    assert [r["case"] for r in read_history(table)].count(todo[0].label) == 1
+
+
 def test_max_unknowns_skips_the_largest(tmp_path):
     rs = _driver()
     todo = [rs.Case(2.12, 2, 100e-6, 1.84e-3), rs.Case(2.12, 2, 50e-6, 1.84e-3)]
