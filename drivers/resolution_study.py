@@ -232,8 +232,9 @@ def cases(loads, depth: int = DEPTH_LAYERS, bulk: int = BULK_LEVELS, travel: flo
 LADDER = (2.0, 1.0, 0.5)
 #: settings between the ladder's levels (order, node spacing / published): not part of a
 #: sequence (the extrapolation uses the ladder only), certified against its limits.  p = 1 at
-#: 0.7 x the published size: the deviations of p1x1 and p1x0.5 (README) interpolated at the
-#: observed rates 0.8-1.9 put it at 0.4-0.7 %, at about 2.4 x p1x1's cost against p1x0.5's 5-6 x
+#: 0.7 x the published size, the cheaper candidate the deviations of p1x1 and p1x0.5 suggested
+#: (interpolated at their rates, 0.4-0.7 % off at 2.8 x p1x1's CPU): measured, it is no closer
+#: than p1x1 (0.82 / 0.77 % at 0.27 N, 0.68 / 1.03 % at 2.12 N on A_s/A_0 / Q_s), not within
 INTERMEDIATE = ((1, 0.7),)
 #: the study settings a case can be run at, by name: (order, node spacing / published);
 #: drivers/sphere_study.py --mesh takes these names
