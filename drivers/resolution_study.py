@@ -961,7 +961,8 @@ def cost_plot(cert: list[dict], path: Path) -> None:
     """What accuracy costs at the published resolution: per run (rows of :func:`certification`
     in one reading), the worst deviation of A_s/A_0 and of Q_s from their limit interval
     against the run's CPU time, p = 1 and p = 2 marked, one colour per load, the 1 % line of
-    the certification."""
+    the certification; a row of a step rule (every shear step V dt = C h) is labelled so and
+    measured against its rule's limit."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -978,14 +979,17 @@ def cost_plot(cert: list[dict], path: Path) -> None:
                     continue
                 ax.loglog(cpu, 100 * dev, "o" if int(c["order"]) == 1 else "s", color=f"C{j}",
                           mfc="none" if int(c["order"]) == 2 else f"C{j}")
-                ax.annotate(f"p{int(c['order'])} {float(c['spacing_over_published']):g}x", (cpu, 100 * dev),
+                rule = float(c.get("step_travel") or 0.0)  # a step-rule row: against its rule's limit
+                ax.annotate(f"p{int(c['order'])} {float(c['spacing_over_published']):g}x"
+                            + (f", V dt = {rule:.3g} h" if rule else ""), (cpu, 100 * dev),
                             fontsize=6, xytext=(3, 3), textcoords="offset points")
             ax.plot([], [], "o", color=f"C{j}", label=f"P = {load:g} N")
         ax.axhline(1.0, color="k", lw=0.7, ls="--")
         plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
         for axis in (ax.xaxis, ax.yaxis):
             axis.set_major_formatter(plain)
-            axis.set_minor_formatter(plain)
+        ax.yaxis.set_minor_formatter(plain)  # the deviations span one decade: label 2, 3, ...
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # CPU: 1-2 decades
         ax.set_xlabel("CPU time of the run [s]")
         ax.set_ylabel(f"worst deviation of {name} from its limit [%]")
         ax.set_title("filled: p = 1, open squares: p = 2; label: node spacing / published", fontsize=8)
