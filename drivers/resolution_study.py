@@ -534,9 +534,12 @@ def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | Non
 
     if run_case is None:
         from mfemcontact.costs import run_case
+    def done(c: Case, rows: list[dict]) -> bool:  # its row is in (forced: and its new run ended)
+        return c.key() in finished(rows) and not (force and not _finished_folder(runs / c.label))
+
     rows = read_table(table)
     for c in todo:
-        if c.key() in finished(rows) and not (force and not _finished_folder(runs / c.label)):
+        if done(c, rows):
             print(f"{c.label}: in the table, skipped", flush=True)
             continue
         folder = runs / c.label
@@ -551,7 +554,7 @@ def run_study(todo: list[Case], table: Path, runs: Path, max_unknowns: int | Non
             continue
         try:
             rows = read_table(table)  # another process may have finished it meanwhile
-            if c.key() in finished(rows) and not force:
+            if done(c, rows):
                 print(f"{c.label}: finished by another process, skipped", flush=True)
                 continue
             print(f"{c.label}:", flush=True)
@@ -705,8 +708,7 @@ def extrapolations(rows: list[dict], reading: str = STUDY_READING, rule: float =
 
     out = []
     # the ladder's levels only: a setting between them (INTERMEDIATE) is certified, not extrapolated
-    between = {(o, f) for o, f in INTERMEDIATE}
-    ok = [r for r in sequence_rows(rows, rule) if (int(float(r["order"])), spacing_ratio(r)) not in between]
+    ok = [r for r in sequence_rows(rows, rule) if (int(float(r["order"])), spacing_ratio(r)) not in INTERMEDIATE]
     for load in sorted({float(r["load_N"]) for r in ok}):
         for order in sorted({int(float(r["order"])) for r in ok if float(r["load_N"]) == load}):
             rr = sorted((r for r in ok if float(r["load_N"]) == load and int(float(r["order"])) == order),

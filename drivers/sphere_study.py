@@ -253,9 +253,11 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
     (:func:`adopt_controller_run`).
     The unfinished cases are dealt round-robin over the ranks (every rank finds the same ones
     at the start), so a restart spreads what is left evenly.  Each case is claimed first
-    (:func:`claim`): a case another process is running, or has finished meanwhile, is skipped,
+    (:func:`mfemcontact.costs.claim`): a case another process is running, or has finished meanwhile, is skipped,
     so a second invocation beside a running study (e.g. ``--loads 2.12 --models linear``)
     takes over its last case instead of running it twice."""
+    from mfemcontact.costs import claim
+
     todo = []
     for load, model in cases:
         scene = study_scene(load, model, friction, f, mesh, travel, dt)
@@ -293,13 +295,6 @@ def run_cases(cases, out: Path, rank: int = 0, size: int = 1, force: bool = Fals
             run_case(load, model, scene, folder, rank, force)
         finally:
             lock.release()
-
-
-def claim(folder: Path):
-    """The case lock of :func:`mfemcontact.costs.claim` (None: another process runs the case)."""
-    from mfemcontact.costs import claim as claim_folder
-
-    return claim_folder(folder)
 
 
 def run_case(load: float, model: str, scene, folder: Path, rank: int, force: bool) -> None:

@@ -44,11 +44,15 @@ COLUMNS = ["check", "dt_release_s", "tau_s", "locking", "ds_mm", "As_over_A0", "
            "n_stick_sliding_max", "steps", "status"]
 
 
-def overrides(check: str) -> dict:
+def study_case():
+    """The resolution study's case these checks vary (P0.27_p1_h26um)."""
     import resolution_study as rs
 
-    case = next(c for c in rs.cases([0.27]) if c.label == "P0.27_p1_h26um")
-    return {**case.overrides(), "loading.static_stick_fraction": 0.0, **CHECKS.get(check, {})}
+    return next(c for c in rs.cases([0.27]) if c.label == "P0.27_p1_h26um")
+
+
+def overrides(check: str) -> dict:
+    return {**study_case().overrides(), "loading.static_stick_fraction": 0.0, **CHECKS.get(check, {})}
 
 
 def row(check: str, folder: Path) -> dict:
@@ -95,7 +99,7 @@ def main(argv=None) -> int:
                **{k: ROOT / "runs" / "experiments" / v for k, v in FOLDERS.items()}}
     from mfemcontact.io.output import read_history
 
-    study_case = next(c for c in rs.cases([0.27]) if c.label == "P0.27_p1_h26um")
+    study = study_case()
     kept = {r["check"]: r for r in (read_history(args.out) if Path(args.out).exists() else [])
             if r.get("status") == "ok"}
     rows = []
@@ -106,7 +110,7 @@ def main(argv=None) -> int:
         if check == "study" and r.get("As_enclosed_over_A0_zone") in (None, ""):
             # the same run's row in the resolution study's table (its zone reading is this one)
             same = [t for t in rs.read_table(ROOT / "results" / "resolution" / "table.csv")
-                    if t.get("case") == "P0.27_p1_h26um" and rs.row_key(t) == study_case.key()]
+                    if rs.row_key(t) == study.key()]
             if same and same[0].get("As_enclosed_over_A0_zone") not in (None, ""):
                 r["As_enclosed_over_A0_zone"] = same[0]["As_enclosed_over_A0_zone"]
         if r["status"] != "ok" and check != "study" and not args.table_only:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from mfemcontact.costs import claim
 from mfemcontact.io.output import HISTORY_COLUMNS, read_history, write_table
 
 from conftest import script_module
@@ -274,8 +275,8 @@ def test_a_case_another_process_runs_or_has_finished_is_not_run_twice(tmp_path, 
     import sphere_shear
     cases = [(0.27, "neo-hookean"), (0.27, "linear"), (0.55, "neo-hookean")]
     held = st.case_dir(tmp_path, *cases[0])
-    other = st.claim(held)  # another process's claim (a second lock on the file conflicts)
-    assert other is not None and st.claim(held) is None
+    other = claim(held)  # another process's claim (a second lock on the file conflicts)
+    assert other is not None and claim(held) is None
     ran = []
 
     def fake_run(scene, folder, progress=True, resume=False):
@@ -296,7 +297,7 @@ def test_a_case_another_process_runs_or_has_finished_is_not_run_twice(tmp_path, 
     lock.acquire(timeout=0)  # released after its case
     lock.release()
     other.release()
-    assert st.claim(held) is not None  # free again once its holder lets go
+    assert claim(held) is not None  # free again once its holder lets go
 
 
 def test_a_fixed_shear_step_is_the_time_step_studys_case_and_a_bad_one_is_one_error_line(tmp_path, capsys):
