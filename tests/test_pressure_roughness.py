@@ -1,0 +1,62 @@
+"""tools/pressure_roughness.py: the node-to-node roughness of a nodal field on a surface grid.
+
+A smooth field sampled on a square grid has roughness h^2 |p''| / 4 / median p (falls 4x per
+halving of h) and a positive neighbour correlation; uncorrelated node-to-node noise of rms s has
+roughness s sqrt(5/4) / median p and neighbour correlation -2/5 (c_i = e_i - mean of 4 neighbours:
+var 5/4 s^2, covariance of neighbours -1/2 s^2), whatever h."""
+
+import numpy as np
+import pytest
+
+from conftest import script_module
+
+
+def _grid(n: int, L: float = 1.0):
+    """Bilinear faces of an n x n node grid on [0, L]^2 and its node graph (edge neighbours)."""
+    from mfemcontact.physics.mechanisms import surface_adjacency
+
+    ij = np.arange(n * n).reshape(n, n)
+    faces = np.stack([ij[:-1, :-1], ij[1:, :-1], ij[1:, 1:], ij[:-1, 1:]], axis=-1).reshape(-1, 4)
+    x = np.linspace(0.0, L, n)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    return surface_adjacency(faces, None, n * n), np.column_stack([X.ravel(), Y.ravel()]), x[1] - x[0]
+
+
+def test_smooth_field_roughness_falls_as_h_squared():
+    tool = script_module("tools/pressure_roughness.py")
+    values = []
+    for n in (41, 81):
+        G, xy, h = _grid(n)
+        p = 1.0 + 0.5 * (xy[:, 0] ** 2 + xy[:, 1] ** 2)  # laplacian 2: c = -h^2 / 4 * 2 / 2 per direction pair
+        inner = (xy.min(axis=1) > 0.1) & (xy.max(axis=1) < 0.9)
+        rough, corr = tool.roughness(G, p, inner)
+        assert rough == pytest.approx(0.5 * h ** 2 / np.median(p[inner]), rel=1e-9)
+        assert corr == pytest.approx(1.0, abs=1e-9)  # c is constant for a quadratic
+        values.append(rough)
+    assert np.log2(values[0] / values[1]) == pytest.approx(2.0, abs=0.05)
+
+
+def test_white_noise_roughness_and_negative_neighbour_correlation():
+    tool = script_module("tools/pressure_roughness.py")
+    rng = np.random.default_rng(1)
+    G, xy, h = _grid(201)
+    s = 0.05
+    p = 1.0 + s * rng.standard_normal(xy.shape[0])
+    inner = (xy.min(axis=1) > 0.05) & (xy.max(axis=1) < 0.95)
+    rough, corr = tool.roughness(G, p, inner)
+    assert rough == pytest.approx(s * np.sqrt(1.25), rel=0.03)
+    assert corr == pytest.approx(-0.4, abs=0.02)
+
+
+def test_interior_excludes_nodes_next_to_an_open_node_and_outside_the_band():
+    tool = script_module("tools/pressure_roughness.py")
+    G, xy, h = _grid(21, L=2.0)
+    xy = xy - 1.0
+    on = np.hypot(*xy.T) <= 1.0
+    hole = int(np.argmin(np.hypot(xy[:, 0] - 0.7, xy[:, 1])))
+    on[hole] = False
+    m = tool.interior(G, on, xy)
+    r = np.hypot(*(xy - xy[on].mean(axis=0)).T)  # about the contact's centroid
+    assert not m[hole] and not m[G[hole].indices].any()  # the hole and its neighbours
+    assert np.all((r[m] >= 0.5 * r[on].max() - 1e-12) & (r[m] < 0.9 * r[on].max()))
+    assert m.sum() > 50

@@ -1,0 +1,139 @@
+#!/usr/bin/env python
+"""Node-to-node roughness of the contact pressure in a run's surface snapshots.
+
+    python tools/pressure_roughness.py runs/resolution/P0.27_p1_h9.1um runs/resolution/P0.27_p1_h26um_dt0.15
+    python tools/pressure_roughness.py RUN ... --d 0.12 0.24 --out results/resolution/pressure_roughness.csv
+
+Does the pressure field inside the contact resolve a smooth field, or does it carry a
+node-scale part?  At each node i of the contact interior (in contact with all its surface
+neighbours, r/R in 0.5-0.9 of the largest contact radius R about the contact centroid) the
+deviation from its neighbours' mean, c_i = p_i - mean_j p_j, is read, and per snapshot
+
+- ``roughness`` = rms(c) / median(p) over those nodes.  A smooth field gives O(h^2)
+  (-h^2 laplacian(p) / 4 on a square grid): it falls 4x per halving of h (more slowly towards
+  the rim, where p goes like the square root of the distance to it).  A node-scale part gives a
+  value that does not fall with h;
+- ``neighbour_corr`` = mean over neighbour pairs of c_i c_j / mean(c^2): positive for a smooth
+  field (c follows p''), about -0.4 for uncorrelated node-to-node noise on a square grid of
+  4 neighbours (c_i = e_i - (e_j1 + ... + e_j4) / 4);
+- ``roughness_T_stick``: the same roughness of the tangential traction |lambda_T| over the
+  interior nodes that stick (``n_stick`` of them; at a slipping node |lambda_T| = sigma);
+- ``spots_pct``: the separated spots inside the contact line (physics.mechanisms.
+  enclosed_separations), % of the nodal contact area.
+
+Read at the end of the normal loading (d = 0), at the given travels ``--d`` (mm, nearest
+snapshot) and at the static point's step (the first shear step past summary.stick_zone_point's
+``d_hi``).  Neighbours are the surface graph of physics.mechanisms.surface_adjacency (edge
+neighbours on bilinear faces, all nodes of a face at higher order: at p = 2 the stencil is the
+face, so compare p = 2 with p = 2).  Snapshots: ``surface/step_*.npz`` (io.output.SurfaceSnapshots).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+COLUMNS = ["run", "point", "d_mm", "n_nodes", "roughness", "neighbour_corr", "n_stick", "roughness_T_stick",
+           "spots_pct"]
+
+
+def roughness(adjacency, p: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
+    """(rms(c) / median(p), neighbour correlation of c) over the nodes of ``mask``, with
+    c_i = p_i - mean of p over the neighbours of i in ``adjacency`` (symmetric, (n, n); its
+    diagonal and values are ignored)."""
+    G = adjacency.tocsr().astype(float)
+    G.setdiag(0.0)
+    G.eliminate_zeros()
+    G.data[:] = 1.0
+    p = np.asarray(p, float)
+    deg = np.asarray(G.sum(axis=1)).ravel()
+    c = p - np.asarray(G @ p).ravel() / np.maximum(deg, 1.0)
+    idx = np.flatnonzero(np.asarray(mask, bool) & (deg > 0))
+    if idx.size < 2:
+        return float("nan"), float("nan")
+    ci = c[idx]
+    pairs = G[idx][:, idx].tocoo()
+    corr = float(np.sum(ci[pairs.row] * ci[pairs.col]) / max(pairs.nnz, 1) / np.mean(ci ** 2))
+    return float(np.sqrt(np.mean(ci ** 2)) / np.median(p[idx])), corr
+
+
+def interior(adjacency, active: np.ndarray, xy: np.ndarray, band=(0.5, 0.9)) -> np.ndarray:
+    """The contact nodes all of whose neighbours are in contact, at r/R in ``band`` (R the largest
+    distance of a contact node from the contact nodes' centroid)."""
+    G = adjacency.tocsr()
+    on = np.asarray(active, bool)
+    deg = np.diff(G.indptr) - (G.diagonal() != 0)
+    nb_on = np.asarray(G @ on.astype(float)).ravel() - on * (G.diagonal() != 0)
+    r = np.hypot(*(xy - xy[on].mean(axis=0)).T)
+    R = r[on].max()
+    return on & (nb_on == deg) & (r >= band[0] * R) & (r < band[1] * R)
+
+
+def run_rows(run: Path, d_mm=()) -> list[dict]:
+    """The rows of one run folder: d = 0, the travels ``d_mm`` and the static point."""
+    from mfemcontact.io.output import read_history, snapshot_lump
+    from mfemcontact.io.summary import stick_zone_point
+    from mfemcontact.physics.mechanisms import enclosed_separations, surface_adjacency
+
+    ref = np.load(run / "surface" / "reference.npz")
+    prim, X = ref["primary"], ref["X_all"]
+    G = surface_adjacency(ref["face_nodes"], snapshot_lump(ref), prim.size)
+    xy = X[prim, :2]
+    r_all = np.hypot(*xy.T)
+    outer = r_all >= 0.98 * r_all.max()
+    files = sorted(glob.glob(str(run / "surface" / "step_*.npz")))
+    d = np.array([float(np.load(f)["d"]) for f in files])
+    rows = read_history(run / "history.csv")
+    picks = [("d = 0", max(i for i, r in enumerate(rows) if r.get("phase") != "shear"))]
+    picks += [(f"d = {v:g} mm", int(np.argmin(np.abs(d - v * 1e-3)))) for v in d_mm]
+    z = stick_zone_point(rows, run / "surface")
+    if z is not None:
+        k = next((i for i, r in enumerate(rows) if r.get("phase") == "shear" and r["d"] >= z["d_hi"] - 1e-15), None)
+        if k is not None:
+            picks.append(("static point", k))
+    out = []
+    for point, k in picks:
+        with np.load(files[k]) as s:
+            on, p, A, state = s["active"] > 0.5, np.abs(s["lam_N"]), s["A"], s["state"]
+            t = np.linalg.norm(np.atleast_2d(s["lam_T"].T).T, axis=1) if "lam_T" in s else np.zeros_like(p)
+        inner = interior(G, on, xy)
+        rough, corr = roughness(G, p, inner)
+        stick = inner & (state == 1)
+        rough_t = roughness(G, t, stick)[0] if stick.sum() >= 2 else float("nan")
+        spots = enclosed_separations(G, on, outer)
+        out.append(dict(run=run.name, point=point, d_mm=round(d[k] * 1e3, 5),
+                        n_nodes=int(inner.sum()), roughness=round(rough, 5),
+                        neighbour_corr=round(corr, 3), n_stick=int(stick.sum()), roughness_T_stick=round(rough_t, 5),
+                        spots_pct=round(100 * A[spots].sum() / A[on].sum(), 3)))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("--d", type=float, nargs="*", default=[0.12, 0.24], help="travels to read, mm (nearest snapshot)")
+    ap.add_argument("--out", type=Path, help="CSV to write (rows of the same run and point replaced)")
+    args = ap.parse_args(argv)
+    from mfemcontact.io.output import write_table
+
+    rows = [r for run in args.runs for r in run_rows(run, args.d)]
+    for r in rows:
+        print("  ".join(f"{k} {r[k]}" for k in COLUMNS), flush=True)
+    if args.out:
+        old = list(csv.DictReader(args.out.open())) if args.out.exists() else []
+        keep = [r for r in old
+                if (r["run"], r["point"]) not in {(q["run"], q["point"]) for q in rows}]
+        print(f"wrote {write_table(args.out, keep + rows, COLUMNS)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
