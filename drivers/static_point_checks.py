@@ -16,6 +16,9 @@ with
 - ``locking_none``: no F-bar (``discretisation.locking`` = "none"): plain trilinear hexes at
   nu = 0.49, which lock; do the separated spots inside the contact line (column
   ``As_enclosed_over_A0_zone``, the area within the contact line) come from F-bar?
+- ``nu_0.3``, ``nu_0.45``: ``material.nu`` 0.3 and 0.45 (another material, so another static
+  point): does the node-scale part of the contact tractions that makes the spots
+  (tools/pressure_roughness.py) come from the near-incompressibility?
 
 For each: the static point read by the 1 % rule (summary.release_point, f = 0.01) and where
 the stick zone is gone (summary.stick_zone_release), with A_s/A_0 and Q_s there, and the
@@ -37,9 +40,12 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "drivers"))
 
 CHECKS = {"dt_release_0.025": {"loading.dt_release": 0.025}, "tau_0.1": {"effects.regularisation_time": 0.1},
-          "locking_none": {"discretisation.locking": "none"}}
-FOLDERS = {"dt_release_0.025": "h26_dtrel0.025", "tau_0.1": "h26_tau0.1", "locking_none": "h26_locking_none"}
-COLUMNS = ["check", "dt_release_s", "tau_s", "locking", "ds_mm", "As_over_A0", "Qs", "ds_zone_mm", "ds_zone_err_mm",
+          "locking_none": {"discretisation.locking": "none"}, "nu_0.3": {"material.nu": 0.3},
+          "nu_0.45": {"material.nu": 0.45}}
+FOLDERS = {"dt_release_0.025": "h26_dtrel0.025", "tau_0.1": "h26_tau0.1", "locking_none": "h26_locking_none",
+           "nu_0.3": "h26_nu0.3", "nu_0.45": "h26_nu0.45"}
+NU = 0.49  # the study's Poisson ratio (scenes/sphere_shear_P0.27_neohookean.toml)
+COLUMNS = ["check", "dt_release_s", "tau_s", "locking", "nu", "ds_mm", "As_over_A0", "Qs", "ds_zone_mm", "ds_zone_err_mm",
            "As_over_A0_zone", "Qs_zone", "As_enclosed_over_A0_zone", "n_stick_sliding_min",
            "n_stick_sliding_max", "steps", "status"]
 
@@ -64,7 +70,7 @@ def row(check: str, folder: Path) -> dict:
     over = overrides(check)
     out = dict(check=check, dt_release_s=over["loading.dt_release"],
                tau_s=over.get("effects.regularisation_time", 0.2), locking=over["discretisation.locking"],
-               status="missing")
+               nu=over.get("material.nu", NU), status="missing")
     info = json.loads((folder / "run.json").read_text()) if (folder / "run.json").exists() else {}
     if info.get("status") != "ok" or not (folder / "history.csv").exists():
         return out
@@ -106,7 +112,7 @@ def main(argv=None) -> int:
     for check, folder in folders.items():
         r = row(check, folder)
         if r["status"] != "ok" and check in kept:  # its folder is gone: the table's row
-            r = {**kept[check], **{k: v for k, v in r.items() if k in ("dt_release_s", "tau_s", "locking")}}
+            r = {**kept[check], **{k: v for k, v in r.items() if k in ("dt_release_s", "tau_s", "locking", "nu")}}
         if check == "study" and r.get("As_enclosed_over_A0_zone") in (None, ""):
             # the same run's row in the resolution study's table (its zone reading is this one)
             same = [t for t in rs.read_table(ROOT / "results" / "resolution" / "table.csv")

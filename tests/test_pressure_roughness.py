@@ -60,3 +60,10 @@ def test_interior_excludes_nodes_next_to_an_open_node_and_outside_the_band():
     assert not m[hole] and not m[G[hole].indices].any()  # the hole and its neighbours
     assert np.all((r[m] >= 0.5 * r[on].max() - 1e-12) & (r[m] < 0.9 * r[on].max()))
     assert m.sum() > 50
+
+
+def test_a_folder_without_snapshots_is_one_clear_error(tmp_path, capsys):
+    tool = script_module("tools/pressure_roughness.py")
+    assert tool.main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no surface snapshots" in err and str(tmp_path) in err and "Traceback" not in err

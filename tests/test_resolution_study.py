@@ -449,6 +449,10 @@ def test_static_point_checks_change_one_field_of_the_study_case():
         assert over["loading.static_stick_fraction"] == 0.0  # the whole sliding is recorded
         diff = {k for k in over if over[k] != study.get(k)} - {"loading.static_stick_fraction"}
         assert diff == set(changed)
+        assert checks.row(name, Path("/nonexistent"))["nu"] == changed.get("material.nu", checks.NU)
+    from mfemcontact.io.scene import load_scene
+
+    assert load_scene(rs.study_scene(0.27)).material.nu == checks.NU  # the nu column of the unchanged checks
 
 
 def test_a_run_ended_on_the_stick_zone_before_the_one_percent_rule_keeps_its_zone_reading(tmp_path):

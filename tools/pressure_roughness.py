@@ -124,6 +124,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from mfemcontact.io.output import write_table
 
+    missing = [str(run) for run in args.runs if not (run / "surface" / "reference.npz").exists()]
+    if missing:
+        print(f"error: no surface snapshots (surface/reference.npz) in {', '.join(missing)}", file=sys.stderr)
+        return 2
     rows = [r for run in args.runs for r in run_rows(run, args.d)]
     for r in rows:
         print("  ".join(f"{k} {r[k]}" for k in COLUMNS), flush=True)
