@@ -268,3 +268,38 @@ def test_after_a_failed_try_on_kept_factors_the_next_solves_factorise_first(rng)
     S.solve(mats[1], rhs[3])  # same matrix as the factors: converges on them
     S.solve(mats[1], rhs[4])
     assert S.factorisations == 3 and S.failed_tries == 1
+
+
+def test_fresh_factors_on_a_kept_analysis_that_fail_are_followed_by_a_new_analysis(rng, monkeypatch):
+    """The kept analysis (PARDISO's ordering, scaling and matching, made from the values of the
+    first matrix of the pattern) can spoil the factors of much later values.  When fresh factors
+    on it do not converge in double precision, the solver analyses again from the current
+    values before it fails; a new analysis that does not converge fails the solve."""
+    from mfemcontact.errors import LinearSolverError
+    from mfemcontact.solvers import direct
+
+    n = 200
+    A = (sp.random(n, n, density=0.03, random_state=3, format="csr") + 10.0 * sp.identity(n, format="csr")).tocsr()
+    A.sort_indices()
+    b = rng.standard_normal(n)
+    S = direct.ReusedFactorSolver(precision="double", refresh_iterations=4)
+    S.solve(A, b)
+    first = S._factor
+    real = direct.ReusedFactorSolver._fgmres
+
+    def fails_on_the_first_analysis(self, A_, b_, maxiter, rtol):  # stands in for spoilt factors
+        x, its, conv = real(self, A_, b_, maxiter, rtol)
+        return (np.zeros_like(x), maxiter, False) if self._factor is first else (x, its, conv)
+
+    monkeypatch.setattr(direct.ReusedFactorSolver, "_fgmres", fails_on_the_first_analysis)
+    S._refresh = True  # a fresh factorisation on the kept analysis first
+    x = S.solve(A, b)
+    assert np.linalg.norm(A @ x - b) <= 1e-9 * np.linalg.norm(b)
+    assert S.reanalyses == 1 and S._factor is not first and S.stats.extra["reanalyses"] == 1
+    # a new analysis that does not converge either: the solve fails (no loop)
+    monkeypatch.setattr(direct.ReusedFactorSolver, "_fgmres",
+                        lambda self, A_, b_, maxiter, rtol: (np.zeros(n), maxiter, False))
+    S._refresh = True
+    with pytest.raises(LinearSolverError):
+        S.solve(A, b)
+    assert S.reanalyses == 2

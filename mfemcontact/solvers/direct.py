@@ -311,8 +311,11 @@ class ReusedFactorSolver:
     A new pattern starts afresh (new analysis).  ``precision="single"`` (default)
     factorises in float32: half the memory and factorisation time; if FGMRES does not
     converge even with fresh single-precision factors (an ill-conditioned matrix, e.g.
-    nu -> 0.5), the solver switches to double precision for good and solves again.
-    ``rtol``: relative tolerance of the true residual.
+    nu -> 0.5), the solver switches to double precision for good and solves again.  The
+    analysis is kept as long as the pattern: if fresh factors on a kept analysis still do
+    not converge, a new analysis from the current values is tried before the solve fails
+    (PARDISO's scaling and matching come from the values of the analysis; ``reanalyses``
+    counts them).  ``rtol``: relative tolerance of the true residual.
     """
 
     kind = "reuse"
@@ -338,6 +341,7 @@ class ReusedFactorSolver:
         self._skip_next = 1  # the skip after the next failure (doubles per failure in a row)
         self.factorisations = 0
         self.failed_tries = 0  # tries on kept factors that did not converge in try_iterations
+        self.reanalyses = 0  # new analyses after fresh factors on a kept analysis did not converge
         self.forcing = None  # inexact Newton: this solve's relative tolerance (set_forcing), once
         self.stats = SolveStats(kind=self.kind, backend="pardiso+fgmres")
 
@@ -396,6 +400,7 @@ class ReusedFactorSolver:
                 and np.array_equal(self._pattern[0], A.indptr) and np.array_equal(self._pattern[1], A.indices))
         if not same:
             self._new_factor(A)
+        fresh_analysis = not self._factor.analysed  # the analysis is made from this matrix's values
         t_setup = 0.0
         refactored = False
         if not self._factor.analysed or self._refresh or self._skip > 0:
@@ -415,16 +420,27 @@ class ReusedFactorSolver:
                 if self.backoff:
                     self._skip = self._skip_next
                     self._skip_next = min(2 * self._skip_next, self.max_backoff)
-        for fallback in ("refactorise", "double precision"):
+        for fallback in ("refactorise", "double precision", "reanalyse"):
             if conv:
                 break
             if fallback == "refactorise" and refactored:
                 continue
             if fallback == "double precision":
                 if self.precision != "single":
-                    break
+                    continue
                 self.precision = "double"  # fresh float32 factors were not enough: for good
                 self._new_factor(A)
+                fresh_analysis = True
+            if fallback == "reanalyse":
+                if fresh_analysis:
+                    break
+                # PARDISO makes its scaling and matching (iparm 11, 13) in the analysis, from the
+                # values of that time; a refactorisation keeps them.  Before giving up: a new
+                # analysis from these values (the hard case at a_H/74 failed three fresh
+                # factorisations at d = 1.108 mm; a new process solved the same step at once)
+                self._new_factor(A)
+                fresh_analysis = True
+                self.reanalyses += 1
             t_setup += self._factorise(A)
             refactored = True
             x, its, conv = self._fgmres(A, b, self.max_iterations, rtol)
@@ -444,7 +460,7 @@ class ReusedFactorSolver:
             reuse="factorization" if not refactored else ("symbolic" if same else "none"),
             memory_mb=self._factor.memory_mb,
             extra={"refactorised": refactored, "factorisations": self.factorisations, "rtol": rtol,
-                   "failed_tries": self.failed_tries,
+                   "failed_tries": self.failed_tries, "reanalyses": self.reanalyses,
                    "perturbed_pivots": self._factor.perturbed_pivots, "precision": self.precision})
         if not conv or not np.all(np.isfinite(x)):
             raise LinearSolverError(f"FGMRES with a fresh factorisation did not converge in {its} "
