@@ -67,3 +67,54 @@ def test_a_folder_without_snapshots_is_one_clear_error(tmp_path, capsys):
     assert tool.main([str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "no surface snapshots" in err and str(tmp_path) in err and "Traceback" not in err
+
+
+def _synthetic_run(folder, n=21):
+    """A run folder with a flat n x n node contact surface (no hanging nodes), a normal-load
+    snapshot with a smooth pressure and a shear snapshot with a checkerboard on it and one open
+    node inside the contact."""
+    from mfemcontact.io.output import write_table
+
+    G, xy, h = _grid(n, L=2.0e-3)
+    xy = xy - 1.0e-3
+    ij = np.arange(n * n).reshape(n, n)
+    faces = np.stack([ij[:-1, :-1], ij[1:, :-1], ij[1:, 1:], ij[:-1, 1:]], axis=-1).reshape(-1, 4)
+    surf = folder / "surface"
+    surf.mkdir(parents=True)
+    N = n * n
+    np.savez(surf / "reference.npz", primary=np.arange(N), face_nodes=faces, X_all=np.column_stack([xy, np.zeros(N)]),
+             lump_rows=np.arange(N), lump_cols=np.arange(N), lump_vals=np.ones(N))
+    r = np.hypot(*xy.T)
+    on = r <= 0.9e-3
+    p0 = np.where(on, 1e5 * (1 - (r / 1e-3) ** 2), 0.0)
+    I, J = np.divmod(np.arange(N), n)
+    p1 = np.where(on, p0 * (1 + 0.2 * (-1.0) ** (I + J)), 0.0)
+    hole = int(np.argmin(np.hypot(xy[:, 0] - 0.5e-3, xy[:, 1])))
+    on1 = on.copy()
+    on1[hole] = False
+    p1[hole] = 0.0
+    for k, (d, act, p) in enumerate(((0.0, on, p0), (0.1e-3, on1, p1))):
+        np.savez(surf / f"step_{k + 1:04d}.npz", d=d, active=act.astype(float), lam_N=-p, A=np.full(N, h * h),
+                 state=np.where(act, 2, 0).astype(np.int8), lam_T=np.zeros((N, 2)))
+    write_table(folder / "history.csv", [dict(t=0.0, d=0.0, phase="normal"), dict(t=1.0, d=0.1e-3, phase="shear")],
+                ["t", "d", "phase"])
+    return int(on1.sum())
+
+
+def test_run_rows_read_a_smooth_and_a_checkerboarded_snapshot_and_the_spot(tmp_path):
+    tool = script_module("tools/pressure_roughness.py")
+    n_on = _synthetic_run(tmp_path)
+    rows = tool.run_rows(tmp_path, [0.1])
+    assert [r["point"] for r in rows] == ["d = 0", "d = 0.1 mm"]  # no stick zone: no static point
+    smooth, rough = rows
+    assert smooth["roughness"] < 0.05 and smooth["neighbour_corr"] > 0.5 and smooth["spots_pct"] == 0
+    assert rough["roughness"] > 0.3 and rough["neighbour_corr"] < -0.5  # the checkerboard
+    assert rough["spots_pct"] == pytest.approx(100.0 / n_on, abs=1e-3)  # the one open node, equal areas
+    assert smooth["n_stick"] == 0 and rough["n_stick"] == 0
+
+
+def test_map_is_written(tmp_path):
+    tool = script_module("tools/pressure_roughness.py")
+    _synthetic_run(tmp_path / "run")
+    out = tool.plot_map(tmp_path / "run", tmp_path / "map.png", d_mm=0.1)
+    assert out.exists() and out.stat().st_size > 10_000

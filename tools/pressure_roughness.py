@@ -3,6 +3,7 @@
 
     python tools/pressure_roughness.py runs/resolution/P0.27_p1_h9.1um runs/resolution/P0.27_p1_h26um_dt0.15
     python tools/pressure_roughness.py RUN ... --d 0.12 0.24 --out results/resolution/pressure_roughness.csv
+    python tools/pressure_roughness.py runs/resolution/P0.27_p1_h9.1um --map results/resolution/pressure_roughness.png
 
 Does the pressure field inside the contact resolve a smooth field, or does it carry a
 node-scale part?  At each node i of the contact interior (in contact with all its surface
@@ -116,11 +117,57 @@ def run_rows(run: Path, d_mm=()) -> list[dict]:
     return out
 
 
+def plot_map(run: Path, out: Path, d_mm: float | None = None) -> Path:
+    """p / pbar - 1 on the contact nodes (pbar the neighbours' mean) at the end of the normal
+    load and at the static point (or at ``d_mm``), the separated spots inside the contact line
+    in black; reference positions, half model."""
+    from mfemcontact.io.output import read_history, snapshot_lump
+    from mfemcontact.io.plots import plt, save_figure
+    from mfemcontact.io.summary import stick_zone_point
+    from mfemcontact.physics.mechanisms import enclosed_separations, surface_adjacency
+
+    ref = np.load(run / "surface" / "reference.npz")
+    prim, X = ref["primary"], ref["X_all"]
+    G = surface_adjacency(ref["face_nodes"], snapshot_lump(ref), prim.size).tocsr().astype(float)
+    G.setdiag(0.0)
+    G.eliminate_zeros()
+    G.data[:] = 1.0
+    deg = np.maximum(np.asarray(G.sum(axis=1)).ravel(), 1.0)
+    xy = X[prim, :2]
+    r_all = np.hypot(*xy.T)
+    files = sorted(glob.glob(str(run / "surface" / "step_*.npz")))
+    d = np.array([float(np.load(f)["d"]) for f in files])
+    rows = read_history(run / "history.csv")
+    k0 = max(i for i, r in enumerate(rows) if r.get("phase") != "shear")
+    if d_mm is None:
+        z = stick_zone_point(rows, run / "surface")
+        k1 = next(i for i, r in enumerate(rows) if r.get("phase") == "shear" and r["d"] >= z["d_hi"] - 1e-15)
+    else:
+        k1 = int(np.argmin(np.abs(d - d_mm * 1e-3)))
+    fig, axes = plt.subplots(1, 3, figsize=(12.5, 4.0), gridspec_kw=dict(width_ratios=[1, 1, 0.03]))
+    for ax, k in zip(axes[:2], (k0, k1)):
+        with np.load(files[k]) as s:
+            on, p = s["active"] > 0.5, np.abs(s["lam_N"])
+        dev = p / np.maximum(np.asarray(G @ p).ravel() / deg, 1e-30) - 1.0
+        spots = enclosed_separations(G, on, r_all >= 0.98 * r_all.max())
+        sc = ax.scatter(xy[on, 0] * 1e3, xy[on, 1] * 1e3, c=np.clip(dev[on], -0.3, 0.3), s=2, cmap="RdBu_r",
+                        vmin=-0.3, vmax=0.3, linewidths=0)
+        ax.scatter(xy[spots, 0] * 1e3, xy[spots, 1] * 1e3, c="k", s=4, linewidths=0)
+        ax.set_title(f"d = {d[k] * 1e3:.3f} mm: {int(spots.sum())} spot nodes (black)")
+        ax.set_aspect("equal")
+        ax.set_xlabel("X [mm] (plate moves in +x)")
+    axes[0].set_ylabel("Y [mm]")
+    fig.colorbar(sc, cax=axes[2], label="p / mean of neighbours - 1")
+    fig.suptitle(f"{run.name}: node-to-node part of the contact pressure")
+    return save_figure(fig, out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("--d", type=float, nargs="*", default=[0.12, 0.24], help="travels to read, mm (nearest snapshot)")
     ap.add_argument("--out", type=Path, help="CSV to write (rows of the same run and point replaced)")
+    ap.add_argument("--map", type=Path, help="PNG of p / pbar - 1 of the first run at d = 0 and the static point")
     args = ap.parse_args(argv)
     from mfemcontact.io.output import write_table
 
@@ -136,6 +183,8 @@ def main(argv=None) -> int:
         keep = [r for r in old
                 if (r["run"], r["point"]) not in {(q["run"], q["point"]) for q in rows}]
         print(f"wrote {write_table(args.out, keep + rows, COLUMNS)}")
+    if args.map:
+        print(f"wrote {plot_map(args.runs[0], args.map)}")
     return 0
 
 
