@@ -67,6 +67,8 @@ def test_a_folder_without_snapshots_is_one_clear_error(tmp_path, capsys):
     assert tool.main([str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "no surface snapshots" in err and str(tmp_path) in err and "Traceback" not in err
+    assert tool.main([str(tmp_path), "--band", "0.9", "0.5"]) == 2
+    assert "--band 0.9 0.5: need 0 <= LO < HI <= 1" in capsys.readouterr().err
 
 
 def _synthetic_run(folder, n=21):
@@ -106,6 +108,9 @@ def test_run_rows_read_a_smooth_and_a_checkerboarded_snapshot_and_the_spot(tmp_p
     n_on = _synthetic_run(tmp_path)
     rows = tool.run_rows(tmp_path, [0.1])
     assert [r["point"] for r in rows] == ["d = 0", "d = 0.1 mm"]  # no stick zone: no static point
+    assert rows[0]["band"] == "0.5-0.9"
+    inner = tool.run_rows(tmp_path, [0.1], band=(0.0, 0.3))[1]
+    assert inner["band"] == "0-0.3" and inner["n_nodes"] < rows[1]["n_nodes"] and inner["spots_pct"] == rows[1]["spots_pct"]
     smooth, rough = rows
     assert smooth["roughness"] < 0.05 and smooth["neighbour_corr"] > 0.5 and smooth["spots_pct"] == 0
     assert rough["roughness"] > 0.3 and rough["neighbour_corr"] < -0.5  # the checkerboard
@@ -118,3 +123,17 @@ def test_map_is_written(tmp_path):
     _synthetic_run(tmp_path / "run")
     out = tool.plot_map(tmp_path / "run", tmp_path / "map.png", d_mm=0.1)
     assert out.exists() and out.stat().st_size > 10_000
+
+
+def test_contact_centre_lies_on_the_symmetry_plane_of_a_half_model():
+    from mfemcontact.physics.mechanisms import contact_centre
+
+    t = np.linspace(0.0, np.pi, 181)
+    r = np.linspace(0.0, 1e-3, 21)
+    T, Rr = np.meshgrid(t, r)
+    half = np.column_stack([0.2e-3 + (Rr * np.cos(T)).ravel(), (Rr * np.sin(T)).ravel()])  # y >= 0
+    on = np.ones(len(half), bool)
+    assert contact_centre(half, on) == pytest.approx([0.2e-3, 0.0], abs=1e-9)
+    assert half[:, 1].mean() > 0.3e-3  # the centroid of the half is well off the plane
+    full = np.vstack([half, half * [1, -1]]) + [0.0, 0.5e-3]  # a whole disc off the origin
+    assert contact_centre(full, np.ones(len(full), bool)) == pytest.approx([0.2e-3, 0.5e-3], abs=1e-9)

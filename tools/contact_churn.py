@@ -7,7 +7,7 @@ Per step of the shear (plate travel d in mm): the nodes that lost contact, gaine
 started to stick, what the new sticking nodes were the step before (open, slipping, or
 "decaying": in contact again after a separation, their tangential traction still the decayed
 one of the last converged state, theory.md section 4), and where the lost and gained nodes
-lie: r/R (distance from the contact centroid over the largest contact radius, 10-90 %
+lie: r/R (distance from the contact's centre, physics.mechanisms.contact_centre, over the largest contact radius, 10-90 %
 percentiles), x/R (the plate moves in +x) and the fraction on the leading side x > 0.
 Reads ``surface/step_*.npz`` (mfemcontact.io.output.SurfaceSnapshots: ``state`` 0 open,
 1 stick, 2 slip, 3 decaying); steps whose mesh differs from the step before (rim following)
@@ -23,6 +23,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from mfemcontact.physics.mechanisms import contact_centre  # noqa: E402
 
 
 def _where(x: np.ndarray, centre: np.ndarray, R: float) -> str:
@@ -45,7 +48,7 @@ def churn(run: Path, d_from: float = 0.0, d_to: float = np.inf) -> list[str]:
         if prev is not None and prev.size == st.size and d_from <= d <= d_to:
             inc = st > 0
             if inc.any():
-                centre = x[inc][:, :2].mean(0)
+                centre = contact_centre(x, inc)
                 R = float(np.hypot(*(x[inc][:, :2] - centre).T).max())
                 lost, gained = (prev > 0) & (st == 0), (prev == 0) & (st > 0)
                 new = (st == 1) & (prev != 1)

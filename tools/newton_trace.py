@@ -12,7 +12,7 @@ default the step controller's next step) and runs one Newton solve of it with th
 options, the exact matrix and no fallback (the first attempt of the step,
 ``problems.friction_bound``). Printed per iteration: the residual norm (N), the line-search
 step, and the contact nodes whose state (open, stick, slip, decaying) changed from the
-previous iterate, with where they are (x/R, y/R from the contact centroid over the largest
+previous iterate, with where they are (x/R, y/R from the contact's centre (physics.mechanisms.contact_centre) over the largest
 contact radius, reference positions; the plate moves in +x). Semi-smooth Newton cycling shows
 as the same few nodes flipping back and forth while the residual stalls. ``--csv`` writes the
 same per iteration (the changed nodes as ``from>to@x/R,y/R`` separated by ``;``).
@@ -33,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from mfemcontact.runner import linear_solver, newton_options  # noqa: E402
+from mfemcontact.physics.mechanisms import contact_centre  # noqa: E402
 from mfemcontact.solvers import newton  # noqa: E402
 from soft_mode import STATE_NAMES, open_step, run_arguments  # noqa: E402
 
@@ -56,11 +57,11 @@ def trace_step(prob, x0: np.ndarray, solve, options) -> tuple[newton.NewtonResul
 
 
 def contact_positions(prob, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(x/R, y/R of every contact node's reference position from the centroid of the nodes in
-    contact at x, over the largest contact radius; the in-contact mask)."""
+    """(x/R, y/R of every contact node's reference position from the contact's centre at x
+    (physics.mechanisms.contact_centre), over the largest contact radius; the in-contact mask)."""
     X = prob.surface.X[:, :2]
     inc = np.asarray(prob.evaluate(x)["state"]) > 0
-    centre = X[inc].mean(0)
+    centre = contact_centre(X, inc)
     return (X - centre) / float(np.hypot(*(X[inc] - centre).T).max()), inc
 
 

@@ -7,7 +7,7 @@
 
 Does the pressure field inside the contact resolve a smooth field, or does it carry a
 node-scale part?  At each node i of the contact interior (in contact with all its surface
-neighbours, r/R in 0.5-0.9 of the largest contact radius R about the contact centroid) the
+neighbours, r/R in 0.5-0.9 (``--band``) of the largest contact radius R about the contact's centre) the
 deviation from its neighbours' mean, c_i = p_i - mean_j p_j, is read, and per snapshot
 
 - ``roughness`` = rms(c) / median(p) over those nodes.  A smooth field gives O(h^2)
@@ -42,7 +42,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-COLUMNS = ["run", "point", "d_mm", "n_nodes", "roughness", "neighbour_corr", "n_stick", "roughness_T_stick",
+COLUMNS = ["run", "point", "band", "d_mm", "n_nodes", "roughness", "neighbour_corr", "n_stick", "roughness_T_stick",
            "spots_pct"]
 
 
@@ -67,19 +67,22 @@ def roughness(adjacency, p: np.ndarray, mask: np.ndarray) -> tuple[float, float]
 
 
 def interior(adjacency, active: np.ndarray, xy: np.ndarray, band=(0.5, 0.9)) -> np.ndarray:
-    """The contact nodes all of whose neighbours are in contact, at r/R in ``band`` (R the largest
-    distance of a contact node from the contact nodes' centroid)."""
+    """The contact nodes all of whose neighbours are in contact, at r/R in ``band`` (r from the
+    contact's centre, physics.mechanisms.contact_centre; R the largest r of a contact node)."""
+    from mfemcontact.physics.mechanisms import contact_centre
+
     G = adjacency.tocsr()
     on = np.asarray(active, bool)
     deg = np.diff(G.indptr) - (G.diagonal() != 0)
     nb_on = np.asarray(G @ on.astype(float)).ravel() - on * (G.diagonal() != 0)
-    r = np.hypot(*(xy - xy[on].mean(axis=0)).T)
+    r = np.hypot(*(xy - contact_centre(xy, on)).T)
     R = r[on].max()
     return on & (nb_on == deg) & (r >= band[0] * R) & (r < band[1] * R)
 
 
-def run_rows(run: Path, d_mm=()) -> list[dict]:
-    """The rows of one run folder: d = 0, the travels ``d_mm`` and the static point."""
+def run_rows(run: Path, d_mm=(), band=(0.5, 0.9)) -> list[dict]:
+    """The rows of one run folder: d = 0, the travels ``d_mm`` and the static point, over the
+    interior contact nodes at r/R in ``band``."""
     from mfemcontact.io.output import read_history, snapshot_lump
     from mfemcontact.io.summary import stick_zone_point
     from mfemcontact.physics.mechanisms import enclosed_separations, surface_adjacency
@@ -105,12 +108,12 @@ def run_rows(run: Path, d_mm=()) -> list[dict]:
         with np.load(files[k]) as s:
             on, p, A, state = s["active"] > 0.5, np.abs(s["lam_N"]), s["A"], s["state"]
             t = np.linalg.norm(np.atleast_2d(s["lam_T"].T).T, axis=1) if "lam_T" in s else np.zeros_like(p)
-        inner = interior(G, on, xy)
+        inner = interior(G, on, xy, band)
         rough, corr = roughness(G, p, inner)
         stick = inner & (state == 1)
         rough_t = roughness(G, t, stick)[0] if stick.sum() >= 2 else float("nan")
         spots = enclosed_separations(G, on, outer)
-        out.append(dict(run=run.name, point=point, d_mm=round(d[k] * 1e3, 5),
+        out.append(dict(run=f"{run.parent.name}/{run.name}", point=point, band=f"{band[0]:g}-{band[1]:g}", d_mm=round(d[k] * 1e3, 5),
                         n_nodes=int(inner.sum()), roughness=round(rough, 5),
                         neighbour_corr=round(corr, 3), n_stick=int(stick.sum()), roughness_T_stick=round(rough_t, 5),
                         spots_pct=round(100 * A[spots].sum() / A[on].sum(), 3)))
@@ -158,7 +161,7 @@ def plot_map(run: Path, out: Path, d_mm: float | None = None) -> Path:
         ax.set_xlabel("X [mm] (plate moves in +x)")
     axes[0].set_ylabel("Y [mm]")
     fig.colorbar(sc, cax=axes[2], label="p / mean of neighbours - 1")
-    fig.suptitle(f"{run.name}: node-to-node part of the contact pressure")
+    fig.suptitle(f"{run.parent.name}/{run.name}: node-to-node part of the contact pressure")
     return save_figure(fig, out)
 
 
@@ -166,22 +169,30 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("--d", type=float, nargs="*", default=[0.12, 0.24], help="travels to read, mm (nearest snapshot)")
-    ap.add_argument("--out", type=Path, help="CSV to write (rows of the same run and point replaced)")
+    ap.add_argument("--band", type=float, nargs=2, default=[0.5, 0.9], metavar=("LO", "HI"),
+                    help="r/R band of the nodes read (default 0.5 0.9)")
+    ap.add_argument("--out", type=Path, help="CSV to write (rows of the same run, point and band replaced)")
     ap.add_argument("--map", type=Path, help="PNG of p / pbar - 1 of the first run at d = 0 and the static point")
     args = ap.parse_args(argv)
     from mfemcontact.io.output import write_table
 
+    if not 0.0 <= args.band[0] < args.band[1] <= 1.0:
+        print(f"error: --band {args.band[0]:g} {args.band[1]:g}: need 0 <= LO < HI <= 1", file=sys.stderr)
+        return 2
     missing = [str(run) for run in args.runs if not (run / "surface" / "reference.npz").exists()]
     if missing:
         print(f"error: no surface snapshots (surface/reference.npz) in {', '.join(missing)}", file=sys.stderr)
         return 2
-    rows = [r for run in args.runs for r in run_rows(run, args.d)]
+    rows = [r for run in args.runs for r in run_rows(run, args.d, tuple(args.band))]
     for r in rows:
         print("  ".join(f"{k} {r[k]}" for k in COLUMNS), flush=True)
     if args.out:
         old = list(csv.DictReader(args.out.open())) if args.out.exists() else []
         keep = [r for r in old
-                if (r["run"], r["point"]) not in {(q["run"], q["point"]) for q in rows}]
+                if (r["run"], r["point"], r.get("band") or "0.5-0.9") not in
+                {(q["run"], q["point"], q["band"]) for q in rows}]
+        for r in keep:
+            r.setdefault("band", "0.5-0.9")
         print(f"wrote {write_table(args.out, keep + rows, COLUMNS)}")
     if args.map:
         print(f"wrote {plot_map(args.runs[0], args.map)}")

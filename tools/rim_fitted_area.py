@@ -28,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mfemcontact.io.output import snapshot_lump  # noqa: E402
+from mfemcontact.physics.mechanisms import contact_centre  # noqa: E402
 from mfemcontact.physics.contact_area import polygon_areas, rim_fitted_area  # noqa: E402
 
 
@@ -37,7 +38,7 @@ def rim_noise(xy: np.ndarray, p: np.ndarray, active: np.ndarray, radius: float) 
     idx = np.flatnonzero(active)
     if idx.size < 12:
         return float("nan")
-    centre = xy[idx].mean(axis=0)
+    centre = contact_centre(xy, active)
     r = np.hypot(*(xy[idx] - centre).T)
     tree = cKDTree(xy[idx])
     out = []

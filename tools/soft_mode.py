@@ -43,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from mfemcontact.errors import InputError  # noqa: E402
 from mfemcontact.fem.fields import element_centre_F  # noqa: E402
 from mfemcontact.io import checkpoint as ckpt  # noqa: E402
+from mfemcontact.physics.mechanisms import contact_centre  # noqa: E402
 from mfemcontact.io.scene import load_scene, parse_override  # noqa: E402
 from mfemcontact.physics.friction import STATE_DECAY, STATE_OPEN, STATE_SLIP, STATE_STICK  # noqa: E402
 from mfemcontact.problems.contact_problem import Step  # noqa: E402
@@ -237,7 +238,7 @@ def main(argv=None) -> int:
     u_full = prob.M_full @ np.concatenate([x[:prob.n_u], [x[prob.block_offsets[3]]]])
     Xc = surf.X + u_full[surf.vdofs]
     inc = state > 0
-    centre = Xc[inc][:, :2].mean(0)
+    centre = contact_centre(Xc, inc)
     Rmax = float(np.hypot(*(Xc[inc][:, :2] - centre).T).max())
     print(f"{a.run}: d = {L.shear_velocity * t * 1e3:.4f} mm, next step dt = {dt:.3g} s; {J.shape[0]} unknowns")
     print(f"  smallest |eigenvalue| of J u = lambda |diag J| u: {abs(lam):.3e} (1 for a diagonal matrix); "

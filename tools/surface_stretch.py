@@ -9,7 +9,7 @@
 Per snapshot (plate travel d in mm): the smallest in-plane principal stretch lambda_1 of the
 surface faces (mfemcontact.physics.surface_stretch, at face centres) among those in contact
 (all four corners) and among the open ones within 1.5 contact radii, where the smallest lies
-(r/R from the contact centroid over the largest contact radius, x/R with the plate moving in
+(r/R from the contact's centre (physics.mechanisms.contact_centre) over the largest contact radius, x/R with the plate moving in
 +x: x > 0 is the leading side), and the area of open faces below the creasing stretch 0.65 of
 a compressed neo-Hookean half-space (Hong, Zhao & Suo 2009; Biot's wrinkling at 0.544). A
 free surface that approaches those stretches can fold, and the quasi-static Newton matrix
@@ -30,6 +30,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from mfemcontact.io.output import snapshot_lump  # noqa: E402
+from mfemcontact.physics.mechanisms import contact_centre  # noqa: E402
 from mfemcontact.physics.surface_stretch import CREASE_STRETCH, face_centres, face_stretches  # noqa: E402
 
 
@@ -52,7 +53,7 @@ def stretch_history(run: Path) -> list[dict]:
         lam = face_stretches(X, x, faces)[:, 0]
         c = face_centres(x, faces)
         pts = x[contact_all]
-        centre = pts[:, :2].mean(0)
+        centre = contact_centre(x, contact_all)
         R = float(np.hypot(*(pts[:, :2] - centre).T).max())
         r = np.hypot(*(c[:, :2] - centre).T) / R
         s = (c[:, 0] - centre[0]) / R

@@ -12,6 +12,8 @@ Pure functions of node sets and nodal tributary areas (no MFEM):
   nodes are replaced by their master nodes).
 - :func:`enclosed_separations`: the separated nodes enclosed by the contact (spots inside
   the contact line), whose areas make the contact area the area within the contact line.
+- :func:`contact_centre`: the in-plane centre of the contact (on the symmetry plane of a half
+  model), the origin of the r/R the diagnostics report.
 - :func:`contact_sizes`: extents along and across the shear direction of the
   main connected contact region (separated spots excluded); the rim is placed
   at the midpoint of every edge between a contact node and a separated one.
@@ -99,6 +101,19 @@ def main_region(adjacency: sp.csr_matrix, in_contact: np.ndarray, weights: np.nd
     w = np.bincount(labels, weights=np.asarray(weights, float)[idx])
     out[idx[labels == int(np.argmax(w))]] = True
     return out
+
+
+def contact_centre(xy: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
+    """In-plane centre (m) of the contact nodes ``xy[in_contact]`` (xy: (n, 2) or (n, 3), all
+    candidate nodes): their centroid, with y = 0 when every candidate node lies at y >= 0 (a half
+    model: the symmetry plane y = 0 halves the contact, whose centre lies on it; the centroid
+    of the half would sit 4R/(3 pi) off it)."""
+    xy = np.asarray(xy, float)[:, :2]
+    c = xy[np.asarray(in_contact, bool)].mean(axis=0)
+    scale = float(np.abs(xy).max()) if xy.size else 1.0
+    if xy[:, 1].min() >= -1e-9 * scale:
+        c[1] = 0.0
+    return c
 
 
 def enclosed_separations(adjacency: sp.csr_matrix, in_contact: np.ndarray, outer: np.ndarray) -> np.ndarray:
