@@ -6,9 +6,10 @@
 Per step of the shear (plate travel d in mm): the nodes that lost contact, gained contact and
 started to stick, what the new sticking nodes were the step before (open, slipping, or
 "decaying": in contact again after a separation, their tangential traction still the decayed
-one of the last converged state, theory.md section 4), and where the lost and gained nodes
-lie: r/R (distance from the contact's centre, physics.mechanisms.contact_centre, over the largest contact radius, 10-90 %
-percentiles), x/R (the plate moves in +x) and the fraction on the leading side x > 0.
+one of the last converged state, theory.md section 4), and where the lost and gained nodes lie:
+r/R (distance from the contact's centre, physics.mechanisms.contact_centre, over the largest
+contact radius, 10-90 % percentiles), x/R (the plate moves in +x) and the fraction on the
+leading side x > 0.
 Reads ``surface/step_*.npz`` (mfemcontact.io.output.SurfaceSnapshots: ``state`` 0 open,
 1 stick, 2 slip, 3 decaying); steps whose mesh differs from the step before (rim following)
 are skipped.

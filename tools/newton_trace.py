@@ -12,8 +12,9 @@ default the step controller's next step) and runs one Newton solve of it with th
 options, the exact matrix and no fallback (the first attempt of the step,
 ``problems.friction_bound``). Printed per iteration: the residual norm (N), the line-search
 step, and the contact nodes whose state (open, stick, slip, decaying) changed from the
-previous iterate, with where they are (x/R, y/R from the contact's centre (physics.mechanisms.contact_centre) over the largest
-contact radius, reference positions; the plate moves in +x). Semi-smooth Newton cycling shows
+previous iterate, with where they are (x/R, y/R from the contact's centre,
+physics.mechanisms.contact_centre, over the largest contact radius, reference positions; the
+plate moves in +x). Semi-smooth Newton cycling shows
 as the same few nodes flipping back and forth while the residual stalls. ``--csv`` writes the
 same per iteration (the changed nodes as ``from>to@x/R,y/R`` separated by ``;``).
 ``--lagged-area`` solves the step with the contact forces on the committed state's tributary

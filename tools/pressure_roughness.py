@@ -46,18 +46,31 @@ COLUMNS = ["run", "point", "band", "d_mm", "n_nodes", "roughness", "neighbour_co
            "spots_pct"]
 
 
-def roughness(adjacency, p: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
-    """(rms(c) / median(p), neighbour correlation of c) over the nodes of ``mask``, with
-    c_i = p_i - mean of p over the neighbours of i in ``adjacency`` (symmetric, (n, n); its
-    diagonal and values are ignored)."""
+def _unit_graph(adjacency):
+    """The neighbour graph of ``adjacency`` (symmetric, (n, n)) as a CSR of ones without its
+    diagonal."""
     G = adjacency.tocsr().astype(float)
     G.setdiag(0.0)
     G.eliminate_zeros()
     G.data[:] = 1.0
+    return G
+
+
+def neighbour_mean(G, p: np.ndarray) -> np.ndarray:
+    """Mean of ``p`` over the neighbours of each node in the unit graph ``G`` (p itself where a
+    node has none)."""
+    deg = np.diff(G.indptr)
+    return np.where(deg > 0, np.asarray(G @ p).ravel() / np.maximum(deg, 1), p)
+
+
+def roughness(adjacency, p: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
+    """(rms(c) / median(p), neighbour correlation of c) over the nodes of ``mask``, with
+    c_i = p_i - mean of p over the neighbours of i in ``adjacency`` (symmetric, (n, n); its
+    diagonal and values are ignored)."""
+    G = _unit_graph(adjacency)
     p = np.asarray(p, float)
-    deg = np.asarray(G.sum(axis=1)).ravel()
-    c = p - np.asarray(G @ p).ravel() / np.maximum(deg, 1.0)
-    idx = np.flatnonzero(np.asarray(mask, bool) & (deg > 0))
+    c = p - neighbour_mean(G, p)
+    idx = np.flatnonzero(np.asarray(mask, bool) & (np.diff(G.indptr) > 0))
     if idx.size < 2:
         return float("nan"), float("nan")
     ci = c[idx]
@@ -71,50 +84,58 @@ def interior(adjacency, active: np.ndarray, xy: np.ndarray, band=(0.5, 0.9)) -> 
     contact's centre, physics.mechanisms.contact_centre; R the largest r of a contact node)."""
     from mfemcontact.physics.mechanisms import contact_centre
 
-    G = adjacency.tocsr()
+    G = _unit_graph(adjacency)
     on = np.asarray(active, bool)
-    deg = np.diff(G.indptr) - (G.diagonal() != 0)
-    nb_on = np.asarray(G @ on.astype(float)).ravel() - on * (G.diagonal() != 0)
+    nb_on = np.asarray(G @ on.astype(float)).ravel()
     r = np.hypot(*(xy - contact_centre(xy, on)).T)
     R = r[on].max()
-    return on & (nb_on == deg) & (r >= band[0] * R) & (r < band[1] * R)
+    return on & (nb_on == np.diff(G.indptr)) & (r >= band[0] * R) & (r < band[1] * R)
+
+
+def _open_run(run: Path) -> dict:
+    """A run folder's surface: the unit neighbour graph ``G`` of its contact nodes, their
+    reference positions ``xy``, the candidate surface's edge ``outer``, the snapshot ``files``,
+    their travels ``d`` (m), the history ``rows`` and ``static``, the index of the static
+    point's snapshot (the first shear row past the stick zone's release; None without one)."""
+    from mfemcontact.io.output import read_history, snapshot_lump
+    from mfemcontact.io.summary import stick_zone_point, zone_end_row
+    from mfemcontact.physics.mechanisms import candidate_edge, surface_adjacency
+
+    ref = np.load(run / "surface" / "reference.npz")
+    prim, X = ref["primary"], ref["X_all"]
+    files = sorted(glob.glob(str(run / "surface" / "step_*.npz")))
+    rows = read_history(run / "history.csv")
+    released = stick_zone_point(rows, run / "surface") is not None
+    return dict(G=_unit_graph(surface_adjacency(ref["face_nodes"], snapshot_lump(ref), prim.size)),
+                xy=X[prim, :2], outer=candidate_edge(X[prim]), files=files,
+                d=np.array([float(np.load(f)["d"]) for f in files]), rows=rows,
+                normal_end=max(i for i, r in enumerate(rows) if r.get("phase") != "shear"),
+                static=zone_end_row(rows, run / "surface") if released else None)
 
 
 def run_rows(run: Path, d_mm=(), band=(0.5, 0.9)) -> list[dict]:
     """The rows of one run folder: d = 0, the travels ``d_mm`` and the static point, over the
     interior contact nodes at r/R in ``band``."""
-    from mfemcontact.io.output import read_history, snapshot_lump
-    from mfemcontact.io.summary import stick_zone_point
-    from mfemcontact.physics.mechanisms import enclosed_separations, surface_adjacency
+    from mfemcontact.physics.mechanisms import enclosed_separations
 
-    ref = np.load(run / "surface" / "reference.npz")
-    prim, X = ref["primary"], ref["X_all"]
-    G = surface_adjacency(ref["face_nodes"], snapshot_lump(ref), prim.size)
-    xy = X[prim, :2]
-    r_all = np.hypot(*xy.T)
-    outer = r_all >= 0.98 * r_all.max()
-    files = sorted(glob.glob(str(run / "surface" / "step_*.npz")))
-    d = np.array([float(np.load(f)["d"]) for f in files])
-    rows = read_history(run / "history.csv")
-    picks = [("d = 0", max(i for i, r in enumerate(rows) if r.get("phase") != "shear"))]
+    o = _open_run(run)
+    G, xy, d = o["G"], o["xy"], o["d"]
+    picks = [("d = 0", o["normal_end"])]
     picks += [(f"d = {v:g} mm", int(np.argmin(np.abs(d - v * 1e-3)))) for v in d_mm]
-    z = stick_zone_point(rows, run / "surface")
-    if z is not None:
-        k = next((i for i, r in enumerate(rows) if r.get("phase") == "shear" and r["d"] >= z["d_hi"] - 1e-15), None)
-        if k is not None:
-            picks.append(("static point", k))
+    if o["static"] is not None:
+        picks.append(("static point", o["static"]))
     out = []
     for point, k in picks:
-        with np.load(files[k]) as s:
+        with np.load(o["files"][k]) as s:
             on, p, A, state = s["active"] > 0.5, np.abs(s["lam_N"]), s["A"], s["state"]
-            t = np.linalg.norm(np.atleast_2d(s["lam_T"].T).T, axis=1) if "lam_T" in s else np.zeros_like(p)
+            t = np.linalg.norm(s["lam_T"], axis=1)
         inner = interior(G, on, xy, band)
         rough, corr = roughness(G, p, inner)
         stick = inner & (state == 1)
         rough_t = roughness(G, t, stick)[0] if stick.sum() >= 2 else float("nan")
-        spots = enclosed_separations(G, on, outer)
-        out.append(dict(run=f"{run.parent.name}/{run.name}", point=point, band=f"{band[0]:g}-{band[1]:g}", d_mm=round(d[k] * 1e3, 5),
-                        n_nodes=int(inner.sum()), roughness=round(rough, 5),
+        spots = enclosed_separations(G, on, o["outer"])
+        out.append(dict(run=f"{run.parent.name}/{run.name}", point=point, band=f"{band[0]:g}-{band[1]:g}",
+                        d_mm=round(d[k] * 1e3, 5), n_nodes=int(inner.sum()), roughness=round(rough, 5),
                         neighbour_corr=round(corr, 3), n_stick=int(stick.sum()), roughness_T_stick=round(rough_t, 5),
                         spots_pct=round(100 * A[spots].sum() / A[on].sum(), 3)))
     return out
@@ -124,35 +145,20 @@ def plot_map(run: Path, out: Path, d_mm: float | None = None) -> Path:
     """p / pbar - 1 on the contact nodes (pbar the neighbours' mean) at the end of the normal
     load and at the static point (or at ``d_mm``), the separated spots inside the contact line
     in black; reference positions, half model."""
-    from mfemcontact.io.output import read_history, snapshot_lump
     from mfemcontact.io.plots import plt, save_figure
-    from mfemcontact.io.summary import stick_zone_point
-    from mfemcontact.physics.mechanisms import enclosed_separations, surface_adjacency
+    from mfemcontact.physics.mechanisms import enclosed_separations
 
-    ref = np.load(run / "surface" / "reference.npz")
-    prim, X = ref["primary"], ref["X_all"]
-    G = surface_adjacency(ref["face_nodes"], snapshot_lump(ref), prim.size).tocsr().astype(float)
-    G.setdiag(0.0)
-    G.eliminate_zeros()
-    G.data[:] = 1.0
-    deg = np.maximum(np.asarray(G.sum(axis=1)).ravel(), 1.0)
-    xy = X[prim, :2]
-    r_all = np.hypot(*xy.T)
-    files = sorted(glob.glob(str(run / "surface" / "step_*.npz")))
-    d = np.array([float(np.load(f)["d"]) for f in files])
-    rows = read_history(run / "history.csv")
-    k0 = max(i for i, r in enumerate(rows) if r.get("phase") != "shear")
-    if d_mm is None:
-        z = stick_zone_point(rows, run / "surface")
-        k1 = next(i for i, r in enumerate(rows) if r.get("phase") == "shear" and r["d"] >= z["d_hi"] - 1e-15)
-    else:
-        k1 = int(np.argmin(np.abs(d - d_mm * 1e-3)))
+    o = _open_run(run)
+    G, xy, d = o["G"], o["xy"], o["d"]
+    k1 = o["static"] if d_mm is None else int(np.argmin(np.abs(d - d_mm * 1e-3)))
+    if k1 is None:
+        raise ValueError(f"{run}: no static point (the stick zone is not released); give d_mm")
     fig, axes = plt.subplots(1, 3, figsize=(12.5, 4.0), gridspec_kw=dict(width_ratios=[1, 1, 0.03]))
-    for ax, k in zip(axes[:2], (k0, k1)):
-        with np.load(files[k]) as s:
+    for ax, k in zip(axes[:2], (o["normal_end"], k1)):
+        with np.load(o["files"][k]) as s:
             on, p = s["active"] > 0.5, np.abs(s["lam_N"])
-        dev = p / np.maximum(np.asarray(G @ p).ravel() / deg, 1e-30) - 1.0
-        spots = enclosed_separations(G, on, r_all >= 0.98 * r_all.max())
+        dev = p / np.maximum(neighbour_mean(G, p), 1e-30) - 1.0
+        spots = enclosed_separations(G, on, o["outer"])
         sc = ax.scatter(xy[on, 0] * 1e3, xy[on, 1] * 1e3, c=np.clip(dev[on], -0.3, 0.3), s=2, cmap="RdBu_r",
                         vmin=-0.3, vmax=0.3, linewidths=0)
         ax.scatter(xy[spots, 0] * 1e3, xy[spots, 1] * 1e3, c="k", s=4, linewidths=0)
@@ -187,12 +193,9 @@ def main(argv=None) -> int:
     for r in rows:
         print("  ".join(f"{k} {r[k]}" for k in COLUMNS), flush=True)
     if args.out:
+        new = {(q["run"], q["point"], q["band"]) for q in rows}
         old = list(csv.DictReader(args.out.open())) if args.out.exists() else []
-        keep = [r for r in old
-                if (r["run"], r["point"], r.get("band") or "0.5-0.9") not in
-                {(q["run"], q["point"], q["band"]) for q in rows}]
-        for r in keep:
-            r.setdefault("band", "0.5-0.9")
+        keep = [r for r in old if (r["run"], r["point"], r["band"]) not in new]
         print(f"wrote {write_table(args.out, keep + rows, COLUMNS)}")
     if args.map:
         print(f"wrote {plot_map(args.runs[0], args.map)}")

@@ -9,8 +9,9 @@
 Per snapshot (plate travel d in mm): the smallest in-plane principal stretch lambda_1 of the
 surface faces (mfemcontact.physics.surface_stretch, at face centres) among those in contact
 (all four corners) and among the open ones within 1.5 contact radii, where the smallest lies
-(r/R from the contact's centre (physics.mechanisms.contact_centre) over the largest contact radius, x/R with the plate moving in
-+x: x > 0 is the leading side), and the area of open faces below the creasing stretch 0.65 of
+(r/R from the contact's centre, physics.mechanisms.contact_centre, over the largest contact
+radius, x/R with the plate moving in +x: x > 0 is the leading side), and the area of open faces
+below the creasing stretch 0.65 of
 a compressed neo-Hookean half-space (Hong, Zhao & Suo 2009; Biot's wrinkling at 0.544). A
 free surface that approaches those stretches can fold, and the quasi-static Newton matrix
 becomes singular where it does. Reads ``surface/reference.npz`` (X_all, face_nodes, primary)

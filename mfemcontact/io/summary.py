@@ -250,7 +250,7 @@ def enclosed_areas(surface) -> list[dict] | None:
 
     import numpy as np
 
-    from ..physics.mechanisms import enclosed_separations, surface_adjacency
+    from ..physics.mechanisms import candidate_edge, enclosed_separations, surface_adjacency
     from .output import snapshot_lump
 
     folder = Path(surface)
@@ -261,8 +261,7 @@ def enclosed_areas(surface) -> list[dict] | None:
         prim, faces, X = ref["primary"], ref["face_nodes"], ref["X_all"]
         lump = snapshot_lump(ref)
     G = surface_adjacency(faces, lump, prim.size)
-    r = np.hypot(X[prim, 0], X[prim, 1])
-    outer = r >= 0.98 * r.max()
+    outer = candidate_edge(X[prim])
     out = []
     for f in files:
         with np.load(f) as z:
@@ -273,10 +272,11 @@ def enclosed_areas(surface) -> list[dict] | None:
     return out
 
 
-def zone_end_row(rows: list[dict]) -> int:
-    """Index of the first shear row at or past the stick zone's release (:func:`stick_zone_point`,
-    its ``d_hi``): the row up to which the static point was read; the last row without a release."""
-    z = stick_zone_point(rows)
+def zone_end_row(rows: list[dict], surface=None) -> int:
+    """Index of the first shear row at or past the stick zone's release (:func:`stick_zone_point`
+    of ``rows`` and ``surface``, its ``d_hi``): the row up to which the static point was read;
+    the last row without a release."""
+    z = stick_zone_point(rows, surface)
     if z is None:
         return len(rows) - 1
     return next((k for k, r in enumerate(rows) if r.get("phase") == "shear" and r["d"] >= z["d_hi"] - 1e-15),

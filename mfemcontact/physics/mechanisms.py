@@ -12,6 +12,7 @@ Pure functions of node sets and nodal tributary areas (no MFEM):
   nodes are replaced by their master nodes).
 - :func:`enclosed_separations`: the separated nodes enclosed by the contact (spots inside
   the contact line), whose areas make the contact area the area within the contact line.
+- :func:`candidate_edge`: the nodes at the edge of the candidate surface (outside any contact).
 - :func:`contact_centre`: the in-plane centre of the contact (on the symmetry plane of a half
   model), the origin of the r/R the diagnostics report.
 - :func:`contact_sizes`: extents along and across the shear direction of the
@@ -114,6 +115,14 @@ def contact_centre(xy: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
     if xy[:, 1].min() >= -1e-9 * scale:
         c[1] = 0.0
     return c
+
+
+def candidate_edge(X: np.ndarray) -> np.ndarray:
+    """Bool mask of the nodes at the edge of the candidate surface (reference positions ``X``,
+    (n, 2) or (n, 3), centred on the axis): beyond 0.98 of its largest radius, far outside any
+    contact; the ``outer`` nodes of :func:`enclosed_separations`."""
+    r = np.hypot(X[:, 0], X[:, 1])
+    return r >= 0.98 * r.max()
 
 
 def enclosed_separations(adjacency: sp.csr_matrix, in_contact: np.ndarray, outer: np.ndarray) -> np.ndarray:
